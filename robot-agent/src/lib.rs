@@ -1,0 +1,1 @@
+//! The on-robot RobOTA agent.
