@@ -1,0 +1,179 @@
+//! Count lattices for the exact planner: every vector of non-negative increments over `g` arms
+//! summing to at most `horizon`, layered by sum, with successor links. They depend on neither
+//! rewards nor tasks, so they are built once per shape and shared.
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// A fast multiplicative hasher for the packed integer keys used here (not DoS resistant; the
+/// keys are counts the engine generates itself).
+#[derive(Default, Clone, Copy)]
+pub(crate) struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = (self.0.rotate_left(5) ^ *b as u64).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn write_u128(&mut self, v: u128) {
+        self.write_u64(v as u64);
+        self.write_u64((v >> 64) as u64);
+    }
+}
+
+/// HashMap with [`KeyHasher`].
+pub(crate) type KeyMap<K, V> = HashMap<K, V, BuildHasherDefault<KeyHasher>>;
+
+/// Packs up to eight 16-bit counts into one key.
+pub(crate) fn pack(counts: &[u16]) -> u128 {
+    counts
+        .iter()
+        .enumerate()
+        .fold(0u128, |k, (i, &c)| k | (c as u128) << (16 * i))
+}
+
+/// Number of lattice points C(horizon + g, g), saturating.
+pub(crate) fn lattice_size(g: usize, horizon: usize) -> f64 {
+    let mut r = 1.0f64;
+    for i in 1..=g {
+        r = r * (horizon + i) as f64 / i as f64;
+    }
+    r
+}
+
+/// The increment lattice of one shape.
+pub(crate) struct Lattice {
+    /// Largest increment sum.
+    pub horizon: usize,
+    /// Increments of each point (first `g` entries used).
+    pub delta: Vec<[u16; 8]>,
+    /// Points of layer t are `layer_start[t]..layer_start[t+1]`.
+    pub layer_start: Vec<usize>,
+    /// `succ[p * g + a]`: the point one step along arm `a` (`u32::MAX` on the top layer).
+    pub succ: Vec<u32>,
+    /// Row offsets of value tables: point p owns `row_off[p] .. row_off[p] + horizon - t + 1`.
+    pub row_off: Vec<usize>,
+    /// Total length of a value table.
+    pub table_len: usize,
+    index: KeyMap<u128, u32>,
+}
+
+impl Lattice {
+    fn build(g: usize, horizon: usize) -> Lattice {
+        let mut delta: Vec<[u16; 8]> = vec![[0; 8]];
+        let mut layer_start = vec![0, 1];
+        for _t in 0..horizon {
+            let (lo, hi) = (
+                layer_start[layer_start.len() - 2],
+                layer_start[layer_start.len() - 1],
+            );
+            for p in lo..hi {
+                let d = delta[p];
+                // Generate each composition once: only raise arms at or after the last raised one.
+                let last = (0..g).rev().find(|&a| d[a] > 0).unwrap_or(0);
+                for a in last..g {
+                    let mut n = d;
+                    n[a] += 1;
+                    delta.push(n);
+                }
+            }
+            layer_start.push(delta.len());
+        }
+        let mut index = KeyMap::default();
+        index.reserve(delta.len());
+        for (p, d) in delta.iter().enumerate() {
+            index.insert(pack(&d[..g]), p as u32);
+        }
+        let mut succ = vec![u32::MAX; delta.len() * g];
+        let mut row_off = Vec::with_capacity(delta.len() + 1);
+        let mut off = 0;
+        for t in 0..=horizon {
+            for p in layer_start[t]..layer_start[t + 1] {
+                row_off.push(off);
+                off += horizon - t + 1;
+                if t < horizon {
+                    for a in 0..g {
+                        let mut n = delta[p];
+                        n[a] += 1;
+                        succ[p * g + a] = index[&pack(&n[..g])];
+                    }
+                }
+            }
+        }
+        row_off.push(off);
+        Lattice {
+            horizon,
+            delta,
+            layer_start,
+            succ,
+            row_off,
+            table_len: off,
+            index,
+        }
+    }
+
+    /// The point with these increments, if within the lattice.
+    pub fn point(&self, delta: &[u16]) -> Option<usize> {
+        self.index.get(&pack(delta)).map(|&p| p as usize)
+    }
+
+    /// Number of points.
+    #[cfg(test)]
+    pub fn len(&self) -> usize {
+        self.delta.len()
+    }
+
+    /// Layer (increment sum) of a point.
+    #[cfg(test)]
+    pub fn layer_of(&self, p: usize) -> usize {
+        self.delta[p].iter().map(|&d| d as usize).sum()
+    }
+}
+
+type LatticeCache = Mutex<HashMap<(usize, usize), Arc<Lattice>>>;
+
+/// The shared lattice of a shape, built on first use.
+pub(crate) fn lattice(g: usize, horizon: usize) -> Arc<Lattice> {
+    static CACHE: OnceLock<LatticeCache> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(l) = cache
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .get(&(g, horizon))
+    {
+        return l.clone();
+    }
+    let built = Arc::new(Lattice::build(g, horizon));
+    let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
+    map.entry((g, horizon)).or_insert(built).clone()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lattice_enumerates_every_composition_once() {
+        let l = lattice(3, 4);
+        assert_eq!(l.len() as f64, lattice_size(3, 4));
+        assert_eq!(l.len(), 35);
+        for p in 0..l.len() {
+            let t = l.layer_of(p);
+            assert!(p >= l.layer_start[t] && p < l.layer_start[t + 1]);
+            if t < 4 {
+                for a in 0..3 {
+                    let s = l.succ[p * 3 + a] as usize;
+                    assert_eq!(l.layer_of(s), t + 1);
+                    assert_eq!(l.delta[s][a], l.delta[p][a] + 1);
+                }
+            }
+        }
+    }
+}

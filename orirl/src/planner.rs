@@ -1,0 +1,739 @@
+//! V* and Q* of the session MDP under a linear reward w·φ.
+//!
+//! The reward of SPEC §3 splits into a part that depends only on the sequence of groups
+//! (`act.group`, X, X2, XX), one only on the sequence of variants (`act.standing`, V, V2, VV) and
+//! one only on the sequence of durations (`act.dur`, T). The parts are coupled only by the number
+//! of activities m and by the end, which depends on durations alone. So from a state s
+//!
+//!   V*(s) = max(0, max_m  G(x, m) + W(v, m) + D(elapsed, m))
+//!
+//! where G, W and D are each part's best discounted return over exactly m more activities
+//! (D only over duration sequences that keep the session running until the m-th activity).
+//! G and W are exact dynamic programmes over the count lattice of the groups (variants);
+//! D is a dynamic programme over elapsed time on the 15 s grid of the representative seconds.
+//! When the group lattice would exceed [`PlannerOptions::max_exact_states`] (sessions longer
+//! than about 675 s), G falls back to a beam search whose gap the tests measure.
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::catalogue::Catalogue;
+use crate::error::{Error, Result};
+use crate::features::{
+    ACT_DUR, ACT_GROUP, ACT_STANDING, Counts, DurationBucket, GAMMA, Group, N_FEATURES, T, V, V2,
+    VV, Variant, X, X2, XX, time_bucket,
+};
+use crate::lattice::{KeyMap, Lattice, lattice, lattice_size, pack};
+use crate::trajectory::planned_feature_sum;
+
+/// Shortest representative activity, seconds: bounds the number of activities left.
+const MIN_ACTIVITY_S: f64 = 45.0;
+/// Grid of the representative seconds (45, 90, 150, 210 are multiples of 15).
+const GRID_S: f64 = 15.0;
+
+/// Planner configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PlannerOptions {
+    /// Largest group count lattice solved exactly (default 500 000 points: exact up to 15
+    /// activities of 8 groups, i.e. sessions up to 675 s, which includes the 600 s default).
+    pub max_exact_states: usize,
+    /// Beam width of the approximate group planner beyond that (default 256).
+    pub beam_width: usize,
+}
+
+impl Default for PlannerOptions {
+    fn default() -> Self {
+        PlannerOptions {
+            max_exact_states: 500_000,
+            beam_width: 256,
+        }
+    }
+}
+
+/// Maximum number of activities that can still start from `elapsed` (each at least 45 s).
+pub fn activities_left(elapsed_s: f64, session_length_s: f64) -> usize {
+    if elapsed_s >= session_length_s {
+        0
+    } else {
+        ((session_length_s - elapsed_s) / MIN_ACTIVITY_S).ceil() as usize
+    }
+}
+
+/// One arm of a count part: s(x) = a·x + (b + c)·x² is its per-step "stationary" reward at
+/// count x, and picking it from count x earns `act + s(x+1) − s(x) − c·(x+1)` on top of Σ s.
+#[derive(Debug, Clone, Copy, Default)]
+struct Arm {
+    act: f64,
+    a: f64,
+    b: f64,
+    c: f64,
+}
+
+impl Arm {
+    fn s(&self, x: f64) -> f64 {
+        self.a * x + (self.b + self.c) * x * x
+    }
+}
+
+struct ExactTable {
+    root: [u16; 8],
+    lat: Arc<Lattice>,
+    w: Vec<f64>,
+}
+
+struct BeamNode {
+    counts: [u16; 8],
+    f: f64,
+    parent: u32,
+    arm: u8,
+}
+
+struct BeamRun {
+    horizon: usize,
+    layers: Vec<Vec<BeamNode>>,
+}
+
+/// A part of the reward over counts (groups or variants): exact lattice DP or beam.
+struct CountPart {
+    arms: Vec<Arm>,
+    pick: Vec<usize>,
+    opts: PlannerOptions,
+    tables: Vec<ExactTable>,
+    beams: KeyMap<u128, BeamRun>,
+    used_beam: bool,
+}
+
+impl CountPart {
+    fn new(arms: Vec<Arm>, pick: Vec<usize>, opts: PlannerOptions) -> CountPart {
+        CountPart {
+            arms,
+            pick,
+            opts,
+            tables: Vec::new(),
+            beams: KeyMap::default(),
+            used_beam: false,
+        }
+    }
+
+    fn stationary(&self, x: &[u16; 8]) -> f64 {
+        self.arms.iter().zip(x).map(|(a, &c)| a.s(c as f64)).sum()
+    }
+
+    /// Reward of one step along arm `dim` from counts `x`, given Σ s(x) = `base`.
+    fn step_reward_with(&self, x: &[u16; 8], dim: usize, base: f64) -> f64 {
+        let arm = &self.arms[dim];
+        let c = x[dim] as f64;
+        base + arm.act + arm.s(c + 1.0) - arm.s(c) - arm.c * (c + 1.0)
+    }
+
+    fn step_reward(&self, x: &[u16; 8], dim: usize) -> f64 {
+        self.step_reward_with(x, dim, self.stationary(x))
+    }
+
+    fn lookup(&self, x: &[u16; 8], need: usize) -> Option<(usize, usize)> {
+        'tables: for (ti, t) in self.tables.iter().enumerate() {
+            let mut delta = [0u16; 8];
+            let mut sum = 0usize;
+            for (d, &c) in x.iter().enumerate() {
+                let r = t.root[d];
+                if !self.pick.contains(&d) {
+                    if c != r {
+                        continue 'tables;
+                    }
+                    continue;
+                }
+                if c < r {
+                    continue 'tables;
+                }
+                sum += (c - r) as usize;
+            }
+            if sum + need > t.lat.horizon {
+                continue;
+            }
+            for (j, &d) in self.pick.iter().enumerate() {
+                delta[j] = x[d] - t.root[d];
+            }
+            if let Some(p) = t.lat.point(&delta[..self.pick.len()]) {
+                return Some((ti, p));
+            }
+        }
+        None
+    }
+
+    /// Makes sure `values(x, need)` is answered from a table or a beam rooted at `x` or above it.
+    fn ensure(&mut self, x: &[u16; 8], need: usize) {
+        if self.lookup(x, need).is_some() {
+            return;
+        }
+        let g = self.pick.len();
+        if g == 0 || lattice_size(g, need) <= self.opts.max_exact_states as f64 {
+            if self.tables.len() > 32 {
+                self.tables.truncate(1);
+            }
+            let t = self.build_table(x, need);
+            self.tables.push(t);
+        } else if self.beams.get(&pack(x)).is_none_or(|b| b.horizon < need) {
+            self.used_beam = true;
+            if self.beams.len() > 4096 {
+                self.beams.clear();
+            }
+            let run = self.beam(x, need);
+            self.beams.insert(pack(x), run);
+        }
+    }
+
+    fn build_table(&self, root: &[u16; 8], horizon: usize) -> ExactTable {
+        let g = self.pick.len();
+        let lat = lattice(g.max(1), horizon);
+        let mut w = vec![f64::NEG_INFINITY; lat.table_len];
+        let mut r = [0.0f64; 8];
+        for t in (0..=horizon).rev() {
+            for p in lat.layer_start[t]..lat.layer_start[t + 1] {
+                let row = lat.row_off[p];
+                w[row] = 0.0;
+                if t == horizon || g == 0 {
+                    continue;
+                }
+                let mut x = *root;
+                for (j, &d) in self.pick.iter().enumerate() {
+                    x[d] += lat.delta[p][j];
+                }
+                let base = self.stationary(&x);
+                for (j, &d) in self.pick.iter().enumerate() {
+                    r[j] = self.step_reward_with(&x, d, base);
+                }
+                let len = horizon - t;
+                for j in 0..g {
+                    let srow = lat.row_off[lat.succ[p * g + j] as usize];
+                    let rj = r[j];
+                    let (dst, src) = if srow > row {
+                        let (lo, hi) = w.split_at_mut(srow);
+                        (&mut lo[row + 1..row + 1 + len], &hi[..len])
+                    } else {
+                        let (lo, hi) = w.split_at_mut(row);
+                        (&mut hi[1..1 + len], &lo[srow..srow + len])
+                    };
+                    for (o, &s) in dst.iter_mut().zip(src) {
+                        let v = rj + GAMMA * s;
+                        if v > *o {
+                            *o = v;
+                        }
+                    }
+                }
+            }
+        }
+        ExactTable {
+            root: *root,
+            lat,
+            w,
+        }
+    }
+
+    fn beam(&self, root: &[u16; 8], horizon: usize) -> BeamRun {
+        let mut layers: Vec<Vec<BeamNode>> = vec![vec![BeamNode {
+            counts: *root,
+            f: 0.0,
+            parent: 0,
+            arm: 0,
+        }]];
+        let mut disc = 1.0;
+        for _ in 0..horizon {
+            let prev = layers.last().expect("layer 0 exists");
+            let mut next: Vec<BeamNode> = Vec::with_capacity(prev.len() * self.pick.len());
+            let mut seen: KeyMap<u128, usize> = KeyMap::default();
+            for (pi, node) in prev.iter().enumerate() {
+                let base = self.stationary(&node.counts);
+                for &d in &self.pick {
+                    let mut c = node.counts;
+                    c[d] += 1;
+                    let f = node.f + disc * self.step_reward_with(&node.counts, d, base);
+                    match seen.get(&pack(&c)) {
+                        Some(&i) if next[i].f >= f => {}
+                        Some(&i) => {
+                            next[i] = BeamNode {
+                                counts: c,
+                                f,
+                                parent: pi as u32,
+                                arm: d as u8,
+                            }
+                        }
+                        None => {
+                            seen.insert(pack(&c), next.len());
+                            next.push(BeamNode {
+                                counts: c,
+                                f,
+                                parent: pi as u32,
+                                arm: d as u8,
+                            });
+                        }
+                    }
+                }
+            }
+            next.sort_by(|a, b| b.f.total_cmp(&a.f));
+            next.truncate(self.opts.beam_width.max(1));
+            layers.push(next);
+            disc *= GAMMA;
+        }
+        BeamRun { horizon, layers }
+    }
+
+    /// Best return over exactly m = 0..=need more steps from `x`, into `out`.
+    fn values(&mut self, x: &[u16; 8], need: usize, out: &mut Vec<f64>) {
+        out.clear();
+        self.ensure(x, need);
+        if let Some((ti, p)) = self.lookup(x, need) {
+            let t = &self.tables[ti];
+            let row = t.lat.row_off[p];
+            out.extend_from_slice(&t.w[row..row + need + 1]);
+        } else {
+            let run = &self.beams[&pack(x)];
+            out.extend(
+                (0..=need).map(|m| run.layers[m].first().map_or(f64::NEG_INFINITY, |n| n.f)),
+            );
+        }
+    }
+
+    /// An optimal sequence of exactly `m` arms (dims) from `x`.
+    fn path(&mut self, x: &[u16; 8], m: usize) -> Vec<usize> {
+        self.ensure(x, m);
+        if self.lookup(x, m).is_none() {
+            let run = &self.beams[&pack(x)];
+            let mut out = vec![0; m];
+            let mut i = 0usize;
+            for layer in (1..=m).rev() {
+                let n = &run.layers[layer][i];
+                out[layer - 1] = n.arm as usize;
+                i = n.parent as usize;
+            }
+            return out;
+        }
+        let mut out = Vec::with_capacity(m);
+        let mut cur = *x;
+        let mut buf = Vec::new();
+        for left in (1..=m).rev() {
+            let base = self.stationary(&cur);
+            let mut best = (f64::NEG_INFINITY, self.pick[0]);
+            for &d in &self.pick.clone() {
+                let mut n = cur;
+                n[d] += 1;
+                self.values(&n, left - 1, &mut buf);
+                let v = self.step_reward_with(&cur, d, base) + GAMMA * buf[left - 1];
+                if v > best.0 {
+                    best = (v, d);
+                }
+            }
+            out.push(best.1);
+            cur[best.1] += 1;
+        }
+        out
+    }
+}
+
+/// The duration part on the 15 s grid from one starting elapsed time.
+struct DurTable {
+    /// `d[k * (need + 1) + m]`: best return of m more activities from elapsed e0 + 15k.
+    d: Vec<f64>,
+    need: usize,
+}
+
+struct DurationPart {
+    w_dur: [f64; 4],
+    w_t: [f64; 11],
+    length: f64,
+    tables: KeyMap<u64, DurTable>,
+}
+
+impl DurationPart {
+    fn step_reward(&self, elapsed: f64, b: DurationBucket) -> f64 {
+        self.w_dur[b.index()] + self.w_t[time_bucket(elapsed + b.representative_seconds())]
+    }
+
+    fn table(&mut self, e0: f64) -> &DurTable {
+        let key = e0.to_bits();
+        if !self.tables.contains_key(&key) {
+            if self.tables.len() > 4096 {
+                self.tables.clear();
+            }
+            let need = activities_left(e0, self.length);
+            let kmax = if e0 >= self.length {
+                1
+            } else {
+                ((self.length - e0) / GRID_S).ceil() as usize + 1
+            };
+            let stride = need + 1;
+            let mut d = vec![f64::NEG_INFINITY; kmax * stride];
+            for k in (0..kmax).rev() {
+                let e = e0 + GRID_S * k as f64;
+                d[k * stride] = 0.0;
+                if e >= self.length {
+                    continue;
+                }
+                for m in 1..=need {
+                    let mut best = f64::NEG_INFINITY;
+                    for b in DurationBucket::ALL {
+                        let step = (b.representative_seconds() / GRID_S) as usize;
+                        let r = self.step_reward(e, b);
+                        let rest = if m == 1 {
+                            0.0
+                        } else if e + b.representative_seconds() >= self.length || k + step >= kmax
+                        {
+                            f64::NEG_INFINITY
+                        } else {
+                            d[(k + step) * stride + m - 1]
+                        };
+                        best = best.max(r + GAMMA * rest);
+                    }
+                    d[k * stride + m] = best;
+                }
+            }
+            self.tables.insert(key, DurTable { d, need });
+        }
+        &self.tables[&key]
+    }
+
+    fn values(&mut self, e0: f64, need: usize, out: &mut Vec<f64>) {
+        out.clear();
+        let t = self.table(e0);
+        out.extend((0..=need).map(|m| {
+            if m <= t.need {
+                t.d[m]
+            } else {
+                f64::NEG_INFINITY
+            }
+        }));
+    }
+
+    fn path(&mut self, e0: f64, m: usize) -> Vec<DurationBucket> {
+        let length = self.length;
+        let w_dur = self.w_dur;
+        let w_t = self.w_t;
+        let t = self.table(e0);
+        let stride = t.need + 1;
+        let kmax = t.d.len() / stride;
+        let mut out = Vec::with_capacity(m);
+        let mut k = 0usize;
+        for left in (1..=m).rev() {
+            let e = e0 + GRID_S * k as f64;
+            let mut best = (f64::NEG_INFINITY, DurationBucket::D0);
+            for b in DurationBucket::ALL {
+                let step = (b.representative_seconds() / GRID_S) as usize;
+                let r = w_dur[b.index()] + w_t[time_bucket(e + b.representative_seconds())];
+                let rest = if left == 1 {
+                    0.0
+                } else if e + b.representative_seconds() >= length || k + step >= kmax {
+                    f64::NEG_INFINITY
+                } else {
+                    t.d[(k + step) * stride + left - 1]
+                };
+                if r + GAMMA * rest > best.0 {
+                    best = (r + GAMMA * rest, b);
+                }
+            }
+            out.push(best.1);
+            k += (best.1.representative_seconds() / GRID_S) as usize;
+        }
+        out
+    }
+}
+
+/// Q* of every (group, variant, bucket) kind of action in one state; `stop` is worth 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QTable {
+    /// `q[group][variant][bucket]`; −∞ for kinds the catalogue lacks.
+    pub q: [[[f64; 4]; 2]; 8],
+}
+
+impl QTable {
+    /// Q* of an activity kind.
+    pub fn get(&self, g: Group, v: Variant, b: DurationBucket) -> f64 {
+        self.q[g.index()][v.index()][b.index()]
+    }
+}
+
+/// Optimal planning for one reward vector, one catalogue and one session length.
+pub struct Planner {
+    w: [f64; N_FEATURES],
+    length: f64,
+    groups: CountPart,
+    variants: CountPart,
+    durations: DurationPart,
+    group_ok: [bool; 8],
+    variant_ok: [bool; 2],
+    bufs: [Vec<f64>; 3],
+}
+
+impl Planner {
+    /// A planner for reward `w·φ` (`w` has [`N_FEATURES`] entries). The catalogue must offer
+    /// every variant of every group it has (see [`Catalogue::is_product`]).
+    pub fn new(
+        catalogue: &Catalogue,
+        session_length_s: f64,
+        w: &[f64],
+        opts: PlannerOptions,
+    ) -> Result<Planner> {
+        if w.len() != N_FEATURES || w.iter().any(|x| !x.is_finite()) {
+            return Err(Error::invalid(
+                "reward",
+                format!("needs {N_FEATURES} finite weights"),
+            ));
+        }
+        if !session_length_s.is_finite() || session_length_s <= 0.0 {
+            return Err(Error::invalid("session_length_s", "must be positive"));
+        }
+        if !catalogue.is_product() {
+            return Err(Error::invalid(
+                "catalogue",
+                "every group must offer every variant the catalogue has",
+            ));
+        }
+        let mut wa = [0.0; N_FEATURES];
+        wa.copy_from_slice(w);
+        let group_arms = (0..8)
+            .map(|g| Arm {
+                act: wa[ACT_GROUP + g],
+                a: wa[X + g],
+                b: wa[X2 + g],
+                c: wa[XX + g],
+            })
+            .collect();
+        let variant_arms = (0..2)
+            .map(|v| Arm {
+                act: if v == 0 { wa[ACT_STANDING] } else { 0.0 },
+                a: wa[V + v],
+                b: wa[V2 + v],
+                c: wa[VV + v],
+            })
+            .collect();
+        let mut group_ok = [false; 8];
+        for g in catalogue.groups() {
+            group_ok[g.index()] = true;
+        }
+        let mut variant_ok = [false; 2];
+        for v in catalogue.variants() {
+            variant_ok[v.index()] = true;
+        }
+        let mut w_dur = [0.0; 4];
+        w_dur.copy_from_slice(&wa[ACT_DUR..ACT_DUR + 4]);
+        let mut w_t = [0.0; 11];
+        w_t.copy_from_slice(&wa[T..T + 11]);
+        Ok(Planner {
+            w: wa,
+            length: session_length_s,
+            groups: CountPart::new(group_arms, (0..8).filter(|&g| group_ok[g]).collect(), opts),
+            variants: CountPart::new(
+                variant_arms,
+                (0..2).filter(|&v| variant_ok[v]).collect(),
+                opts,
+            ),
+            durations: DurationPart {
+                w_dur,
+                w_t,
+                length: session_length_s,
+                tables: KeyMap::default(),
+            },
+            group_ok,
+            variant_ok,
+            bufs: [Vec::new(), Vec::new(), Vec::new()],
+        })
+    }
+
+    /// The reward vector.
+    pub fn reward(&self) -> &[f64; N_FEATURES] {
+        &self.w
+    }
+
+    /// Whether every answer so far was exact (no beam search was needed).
+    pub fn is_exact(&self) -> bool {
+        !self.groups.used_beam && !self.variants.used_beam
+    }
+
+    fn v8(v: &[u16; 2]) -> [u16; 8] {
+        let mut o = [0u16; 8];
+        o[..2].copy_from_slice(v);
+        o
+    }
+
+    /// Best (m, value) over m ≥ 1 more activities, or (0, 0) when stopping is best.
+    fn best_m(&mut self, s: &Counts) -> (usize, f64) {
+        let need = activities_left(s.elapsed_s, self.length);
+        if need == 0 {
+            return (0, 0.0);
+        }
+        let [g, v, d] = &mut self.bufs;
+        self.groups.values(&s.x, need, g);
+        self.variants.values(&Self::v8(&s.v), need, v);
+        self.durations.values(s.elapsed_s, need, d);
+        let mut best = (0, 0.0);
+        for m in 1..=need {
+            let val = g[m] + v[m] + d[m];
+            if val > best.1 {
+                best = (m, val);
+            }
+        }
+        best
+    }
+
+    /// V*(s): 0 in a finished session, else the best of stopping and continuing.
+    pub fn value(&mut self, s: &Counts) -> f64 {
+        self.best_m(s).1
+    }
+
+    /// Q* of every action kind in state `s`.
+    pub fn q_table(&mut self, s: &Counts) -> QTable {
+        let need0 = activities_left(s.elapsed_s, self.length);
+        self.groups.ensure(&s.x, need0);
+        self.variants.ensure(&Self::v8(&s.v), need0);
+        let need = activities_left(s.elapsed_s + MIN_ACTIVITY_S, self.length);
+        let mut gv: [(f64, Vec<f64>); 8] = Default::default();
+        let gbase = self.groups.stationary(&s.x);
+        for g in 0..8 {
+            if !self.group_ok[g] {
+                continue;
+            }
+            let mut n = s.x;
+            n[g] += 1;
+            let mut buf = Vec::new();
+            self.groups.values(&n, need, &mut buf);
+            gv[g] = (self.groups.step_reward_with(&s.x, g, gbase), buf);
+        }
+        let v8 = Self::v8(&s.v);
+        let mut vv: [(f64, Vec<f64>); 2] = Default::default();
+        for v in 0..2 {
+            if !self.variant_ok[v] {
+                continue;
+            }
+            let mut n = v8;
+            n[v] += 1;
+            let mut buf = Vec::new();
+            self.variants.values(&n, need, &mut buf);
+            vv[v] = (self.variants.step_reward(&v8, v), buf);
+        }
+        let mut dv: [(f64, bool, Vec<f64>); 4] = Default::default();
+        for b in DurationBucket::ALL {
+            let e = s.elapsed_s + b.representative_seconds();
+            let r = self.durations.step_reward(s.elapsed_s, b);
+            let mut buf = Vec::new();
+            let done = e >= self.length;
+            if !done {
+                let n = activities_left(e, self.length);
+                self.durations.values(e, n, &mut buf);
+            }
+            dv[b.index()] = (r, done, buf);
+        }
+        let mut q = [[[f64::NEG_INFINITY; 4]; 2]; 8];
+        for g in 0..8 {
+            if !self.group_ok[g] {
+                continue;
+            }
+            for v in 0..2 {
+                if !self.variant_ok[v] {
+                    continue;
+                }
+                for (b, (rd, done, d)) in dv.iter().enumerate() {
+                    let mut future = 0.0f64;
+                    if !done {
+                        for m in 1..d.len() {
+                            future = future.max(gv[g].1[m] + vv[v].1[m] + d[m]);
+                        }
+                    }
+                    q[g][v][b] = gv[g].0 + vv[v].0 + rd + GAMMA * future;
+                }
+            }
+        }
+        QTable { q }
+    }
+
+    /// An optimal continuation from `s` as (group, variant, bucket) steps (empty: stop now).
+    pub fn optimal_steps(&mut self, s: &Counts) -> Vec<(Group, Variant, DurationBucket)> {
+        let (m, _) = self.best_m(s);
+        if m == 0 {
+            return Vec::new();
+        }
+        let gp = self.groups.path(&s.x, m);
+        let vp = self.variants.path(&Self::v8(&s.v), m);
+        let dp = self.durations.path(s.elapsed_s, m);
+        (0..m)
+            .map(|i| (Group::ALL[gp[i]], Variant::ALL[vp[i]], dp[i]))
+            .collect()
+    }
+
+    /// Discounted feature sum of the optimal continuation from `s` (relative discount from s).
+    pub fn optimal_feature_sum(&mut self, s: &Counts) -> [f64; N_FEATURES] {
+        let steps = self.optimal_steps(s);
+        planned_feature_sum(&steps, s)
+    }
+}
+
+/// w·μ.
+pub fn dot(w: &[f64], mu: &[f64]) -> f64 {
+    w.iter().zip(mu).map(|(a, b)| a * b).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::add_phi;
+
+    /// Brute force: enumerate every action sequence (representative seconds).
+    fn brute(cat: &Catalogue, length: f64, w: &[f64], s: &Counts) -> f64 {
+        if s.elapsed_s >= length {
+            return 0.0;
+        }
+        let mut best = 0.0f64;
+        for o in cat.options() {
+            for b in DurationBucket::ALL {
+                let mut phi = [0.0; N_FEATURES];
+                add_phi(
+                    s,
+                    o.group,
+                    o.variant,
+                    b,
+                    b.representative_seconds(),
+                    1.0,
+                    &mut phi,
+                );
+                let n = s.after(o.group, o.variant, b.representative_seconds());
+                best = best.max(dot(w, &phi) + GAMMA * brute(cat, length, w, &n));
+            }
+        }
+        best
+    }
+
+    fn tiny_catalogue() -> Catalogue {
+        use crate::catalogue::OptionSpec;
+        Catalogue::new(vec![
+            OptionSpec::new("neck.standing", Group::Neck, Variant::Standing),
+            OptionSpec::new("neck.non_standing", Group::Neck, Variant::NonStanding),
+            OptionSpec::new("back.standing", Group::Back, Variant::Standing),
+            OptionSpec::new("back.non_standing", Group::Back, Variant::NonStanding),
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn value_matches_brute_force_on_a_fixed_reward() {
+        let cat = tiny_catalogue();
+        let mut w = vec![0.0; N_FEATURES];
+        w[ACT_GROUP + 4] = 1.0;
+        w[X2 + 4] = -0.3;
+        w[ACT_STANDING] = 0.4;
+        w[T + 3] = -2.0;
+        w[ACT_DUR] = -0.2;
+        let mut p = Planner::new(&cat, 240.0, &w, PlannerOptions::default()).unwrap();
+        let s = Counts::default();
+        let v = p.value(&s);
+        assert!((v - brute(&cat, 240.0, &w, &s)).abs() < 1e-9);
+        let mu = p.optimal_feature_sum(&s);
+        assert!(
+            (dot(&w, &mu) - v).abs() < 1e-9,
+            "the planned trajectory achieves V*"
+        );
+    }
+
+    #[test]
+    fn activities_left_counts_starts_before_the_end() {
+        assert_eq!(activities_left(0.0, 600.0), 14);
+        assert_eq!(activities_left(15.0, 60.0), 1);
+        assert_eq!(activities_left(60.0, 60.0), 0);
+    }
+}
