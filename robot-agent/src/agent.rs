@@ -15,7 +15,7 @@ use crate::journal::{self, Journal, SessionHeader};
 use crate::outbox::Outbox;
 use crate::patient::Patient;
 use crate::patient::interactive::Terminal;
-use crate::patient::simulated::{Simulated, Traits};
+use crate::patient::simulated::{Simulated, load_traits};
 use crate::sync::{SyncSettings, Syncer};
 
 /// Shortest sleep of the loop, so a clock edge can never make it spin.
@@ -95,7 +95,7 @@ pub fn run_with_io<R: BufRead, W: Write>(
     let mut front = if args.interactive {
         Front::Terminal(Terminal::new(input, output))
     } else if let Some(spec) = &args.simulate {
-        let traits = Traits::load(spec)?;
+        let traits = load_traits(spec)?;
         let seed = args.seed.unwrap_or_else(rand::random);
         Front::Simulated(Box::new(Simulated::new(traits, seed)))
     } else {
