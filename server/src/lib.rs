@@ -1,2 +1,21 @@
-//! RobOTA care server: the web service (REST API under `/api/v1`, dashboard pages) and the
-//! per-patient inference jobs.
+//! RobOTA care server: the web service (REST API under `/api/v1`, dashboard pages).
+//!
+//! `main.rs` only parses the command line; everything lives here so tests can build the
+//! [`startup::Application`] in-process.
+pub mod accounts;
+pub mod api;
+pub mod auth;
+pub mod commands;
+pub mod config;
+pub mod db;
+pub mod demo;
+pub mod domain;
+pub mod error;
+pub mod extract;
+pub mod pages;
+pub mod routes;
+pub mod startup;
+pub mod state;
+
+pub use config::Config;
+pub use error::{ApiError, Result};

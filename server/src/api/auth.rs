@@ -1,0 +1,140 @@
+//! `/auth/login` (a personal token for a username and password), `/me` and `/tokens`.
+use std::net::SocketAddr;
+
+use axum::Router;
+use axum::extract::{ConnectInfo, Path, State};
+use axum::http::StatusCode;
+use axum::routing::{delete, get, post};
+use serde::{Deserialize, Serialize};
+
+use crate::auth::{self, Staff, token};
+use crate::db;
+use crate::db::tokens::ApiToken;
+use crate::error::{ApiError, Result};
+use crate::extract::ApiJson;
+use crate::state::AppState;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/auth/login", post(login))
+        .route("/me", get(get_me))
+        .route("/tokens", get(list_tokens).post(create_token))
+        .route("/tokens/{token_id}", delete(revoke_token))
+}
+
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LoginRequest {
+    pub username: String,
+    pub password: String,
+    /// Label of the token to create.
+    #[serde(default)]
+    pub token_name: Option<String>,
+}
+
+/// A token, shown this once.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct NewToken {
+    pub token: String,
+    #[serde(flatten)]
+    pub record: ApiToken,
+}
+
+/// The caller, as the API sees them.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct Me {
+    pub id: String,
+    pub username: String,
+    pub display_name: String,
+    pub role: String,
+}
+
+/// Creates a personal API token after checking username and password (rate limited).
+#[utoipa::path(post, path = "/api/v1/auth/login", tag = "auth", request_body = LoginRequest,
+    responses((status = 201, body = NewToken), (status = 401), (status = 429)))]
+pub async fn login(
+    State(state): State<AppState>,
+    ConnectInfo(addr): ConnectInfo<SocketAddr>,
+    ApiJson(req): ApiJson<LoginRequest>,
+) -> Result<(StatusCode, ApiJson<NewToken>)> {
+    let user = auth::login(&state, &addr.ip().to_string(), &req.username, &req.password).await?;
+    let name = req.token_name.unwrap_or_else(|| "login".into());
+    let mut conn = state.db.acquire().await?;
+    let new = issue_token(&mut conn, &user.id, &name).await?;
+    Ok((StatusCode::CREATED, ApiJson(new)))
+}
+
+/// Creates a token for a user and returns it with its record (the only time it is shown).
+pub async fn issue_token(
+    conn: &mut sqlx::SqliteConnection,
+    user_id: &str,
+    name: &str,
+) -> Result<NewToken> {
+    let name = name.trim();
+    if name.is_empty() || name.len() > 100 {
+        return Err(ApiError::invalid(
+            "name",
+            "token name must be 1-100 characters",
+        ));
+    }
+    let secret = token::generate(token::STAFF_PREFIX);
+    let record = db::tokens::insert(conn, user_id, name, &token::hash(&secret)).await?;
+    Ok(NewToken {
+        token: secret,
+        record,
+    })
+}
+
+#[utoipa::path(get, path = "/api/v1/me", tag = "auth", responses((status = 200, body = Me), (status = 401)))]
+pub async fn get_me(Staff(user): Staff) -> ApiJson<Me> {
+    ApiJson(Me {
+        id: user.id,
+        username: user.username,
+        display_name: user.display_name,
+        role: user.role,
+    })
+}
+
+#[utoipa::path(get, path = "/api/v1/tokens", tag = "auth", responses((status = 200, body = [ApiToken])))]
+pub async fn list_tokens(
+    State(state): State<AppState>,
+    Staff(user): Staff,
+) -> Result<ApiJson<Vec<ApiToken>>> {
+    let mut conn = state.db.acquire().await?;
+    Ok(ApiJson(
+        db::tokens::list_for_user(&mut conn, &user.id).await?,
+    ))
+}
+
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CreateToken {
+    pub name: String,
+}
+
+#[utoipa::path(post, path = "/api/v1/tokens", tag = "auth", request_body = CreateToken,
+    responses((status = 201, body = NewToken)))]
+pub async fn create_token(
+    State(state): State<AppState>,
+    Staff(user): Staff,
+    ApiJson(req): ApiJson<CreateToken>,
+) -> Result<(StatusCode, ApiJson<NewToken>)> {
+    let mut conn = state.db.acquire().await?;
+    let new = issue_token(&mut conn, &user.id, &req.name).await?;
+    Ok((StatusCode::CREATED, ApiJson(new)))
+}
+
+#[utoipa::path(delete, path = "/api/v1/tokens/{token_id}", tag = "auth",
+    responses((status = 204), (status = 404)))]
+pub async fn revoke_token(
+    State(state): State<AppState>,
+    Staff(user): Staff,
+    Path(token_id): Path<String>,
+) -> Result<StatusCode> {
+    let mut conn = state.db.acquire().await?;
+    if db::tokens::revoke(&mut conn, &user.id, &token_id).await? {
+        Ok(StatusCode::NO_CONTENT)
+    } else {
+        Err(ApiError::NotFound)
+    }
+}

@@ -1,0 +1,63 @@
+//! `POST /robot/heartbeat` and `GET /robot/me`.
+use axum::extract::State;
+use protocol::Heartbeat;
+use serde::Serialize;
+
+use crate::auth::RobotAuth;
+use crate::db;
+use crate::error::{ApiError, Result};
+use crate::extract::ApiJson;
+use crate::state::AppState;
+
+/// What a robot learns about itself.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct RobotMe {
+    pub robot_id: String,
+    pub patient_id: String,
+    pub name: String,
+    pub last_seen_at: Option<String>,
+}
+
+/// Records the agent's version, the plan version it runs and its outbox size.
+#[utoipa::path(post, path = "/api/v1/robot/heartbeat", tag = "robot",
+    responses((status = 200, body = RobotMe, description = "robot token only"), (status = 401), (status = 403)))]
+pub async fn post_heartbeat(
+    State(state): State<AppState>,
+    RobotAuth(robot): RobotAuth,
+    ApiJson(beat): ApiJson<Heartbeat>,
+) -> Result<ApiJson<RobotMe>> {
+    if beat.agent_version.trim().is_empty() || beat.agent_version.len() > 100 {
+        return Err(ApiError::invalid(
+            "agent_version",
+            "agent version must be 1-100 characters",
+        ));
+    }
+    if beat.plan_version.is_some_and(|v| v < 0) {
+        return Err(ApiError::invalid(
+            "plan_version",
+            "plan version is negative",
+        ));
+    }
+    let mut conn = state.db.acquire().await?;
+    db::robots::record_heartbeat(&mut conn, &robot.id, &beat).await?;
+    let robot = db::robots::get(&mut conn, &robot.id)
+        .await?
+        .ok_or(ApiError::Unauthorized)?;
+    Ok(ApiJson(RobotMe {
+        robot_id: robot.id,
+        patient_id: robot.patient_id,
+        name: robot.name,
+        last_seen_at: robot.last_seen_at,
+    }))
+}
+
+#[utoipa::path(get, path = "/api/v1/robot/me", tag = "robot",
+    responses((status = 200, body = RobotMe, description = "robot token only"), (status = 401)))]
+pub async fn get_robot_me(RobotAuth(robot): RobotAuth) -> ApiJson<RobotMe> {
+    ApiJson(RobotMe {
+        robot_id: robot.id,
+        patient_id: robot.patient_id,
+        name: robot.name,
+        last_seen_at: robot.last_seen_at,
+    })
+}

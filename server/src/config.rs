@@ -1,0 +1,93 @@
+//! Service configuration: one struct filled from command-line flags and the environment.
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// The `server` command line.
+#[derive(Debug, Parser)]
+#[command(name = "server", version, about = "RobOTA care server")]
+pub struct Cli {
+    #[command(flatten)]
+    pub config: Config,
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// Admin subcommands; without one the server runs.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Create a staff user and print a one-time password.
+    CreateUser {
+        /// Login name.
+        #[arg(long)]
+        username: String,
+        /// `admin`, `therapist` or `caregiver`.
+        #[arg(long)]
+        role: String,
+        /// Name shown on pages (defaults to the username).
+        #[arg(long)]
+        display_name: Option<String>,
+    },
+    /// Create a personal API token for a staff user and print it (shown once).
+    CreateToken {
+        /// The user the token acts as.
+        #[arg(long)]
+        username: String,
+        /// A label for the token.
+        #[arg(long, default_value = "cli")]
+        name: String,
+    },
+    /// Write a consistent copy of the database to FILE (SQLite `VACUUM INTO`).
+    Backup {
+        /// Destination file; must not exist.
+        file: PathBuf,
+    },
+}
+
+/// Settings of a running server. Every field is a flag and an environment variable.
+#[derive(Debug, Clone, Args)]
+pub struct Config {
+    /// Address to listen on; port 0 picks a free port.
+    #[arg(long, env = "ROBOTA_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: SocketAddr,
+    /// SQLite database file (created with its directory when missing).
+    #[arg(long, env = "ROBOTA_DB", default_value = "./data/robota.db")]
+    pub db: PathBuf,
+    /// Seed demo data into an empty database and write `demo-credentials.json` beside it.
+    #[arg(long, env = "ROBOTA_DEMO", default_value_t = false)]
+    pub demo: bool,
+    /// Mark cookies `Secure` (needs HTTPS). Off by default for http://127.0.0.1.
+    #[arg(long, env = "ROBOTA_SECURE_COOKIES", default_value_t = false)]
+    pub secure_cookies: bool,
+    /// Largest accepted request body in bytes.
+    #[arg(long, env = "ROBOTA_MAX_BODY_BYTES", default_value_t = 1024 * 1024)]
+    pub max_body_bytes: usize,
+    /// Seconds a request may take before it is answered 408.
+    #[arg(long, env = "ROBOTA_REQUEST_TIMEOUT_S", default_value_t = 30)]
+    pub request_timeout_s: u64,
+    /// Failed logins allowed per client address and username within the window.
+    #[arg(long, env = "ROBOTA_LOGIN_MAX_FAILURES", default_value_t = 5)]
+    pub login_max_failures: u32,
+    /// Length of the login rate-limit window in seconds.
+    #[arg(long, env = "ROBOTA_LOGIN_WINDOW_S", default_value_t = 300)]
+    pub login_window_s: u64,
+    /// Hours a browser session lasts.
+    #[arg(long, env = "ROBOTA_SESSION_HOURS", default_value_t = 12)]
+    pub session_hours: i64,
+    /// Directory of static assets served at /static.
+    #[arg(long, env = "ROBOTA_STATIC_DIR", default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../web/static"))]
+    pub static_dir: PathBuf,
+}
+
+impl Config {
+    /// Defaults for a server on `127.0.0.1:0` over the given database file (tests use this).
+    pub fn for_db(db: impl Into<PathBuf>) -> Self {
+        let cli = Cli::parse_from(["server"]);
+        Config {
+            listen: "127.0.0.1:0".parse().expect("valid address"),
+            db: db.into(),
+            ..cli.config
+        }
+    }
+}

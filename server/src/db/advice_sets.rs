@@ -1,0 +1,113 @@
+//! Advice sets (tasks) and the groups each targets.
+use serde::Serialize;
+use sqlx::SqliteConnection;
+
+/// An advice set with its target groups.
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
+pub struct AdviceSet {
+    pub key: String,
+    pub catalogue: String,
+    pub title: String,
+    pub advice_text: String,
+    pub target_groups: Vec<String>,
+    pub builtin: bool,
+}
+
+#[derive(sqlx::FromRow)]
+struct Row {
+    key: String,
+    catalogue: String,
+    title: String,
+    advice_text: String,
+    builtin: bool,
+}
+
+async fn groups(conn: &mut SqliteConnection, key: &str) -> sqlx::Result<Vec<String>> {
+    sqlx::query_scalar(
+        "SELECT body_group FROM advice_set_groups WHERE advice_set = ? ORDER BY body_group",
+    )
+    .bind(key)
+    .fetch_all(conn)
+    .await
+}
+
+pub async fn list(conn: &mut SqliteConnection) -> sqlx::Result<Vec<AdviceSet>> {
+    let rows: Vec<Row> = sqlx::query_as(
+        "SELECT key, catalogue, title, advice_text, builtin FROM advice_sets \
+         ORDER BY builtin DESC, created_at, key",
+    )
+    .fetch_all(&mut *conn)
+    .await?;
+    let mut out = Vec::with_capacity(rows.len());
+    for r in rows {
+        let target_groups = groups(conn, &r.key).await?;
+        out.push(AdviceSet {
+            key: r.key,
+            catalogue: r.catalogue,
+            title: r.title,
+            advice_text: r.advice_text,
+            target_groups,
+            builtin: r.builtin,
+        });
+    }
+    Ok(out)
+}
+
+pub async fn get(conn: &mut SqliteConnection, key: &str) -> sqlx::Result<Option<AdviceSet>> {
+    let row: Option<Row> = sqlx::query_as(
+        "SELECT key, catalogue, title, advice_text, builtin FROM advice_sets WHERE key = ?",
+    )
+    .bind(key)
+    .fetch_optional(&mut *conn)
+    .await?;
+    let Some(r) = row else { return Ok(None) };
+    let target_groups = groups(conn, &r.key).await?;
+    Ok(Some(AdviceSet {
+        key: r.key,
+        catalogue: r.catalogue,
+        title: r.title,
+        advice_text: r.advice_text,
+        target_groups,
+        builtin: r.builtin,
+    }))
+}
+
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    set: &AdviceSet,
+    created_by: &str,
+) -> sqlx::Result<()> {
+    sqlx::query(
+        "INSERT INTO advice_sets (key, catalogue, title, advice_text, builtin, created_by, created_at) \
+         VALUES (?, ?, ?, ?, FALSE, ?, ?)",
+    )
+    .bind(&set.key)
+    .bind(&set.catalogue)
+    .bind(&set.title)
+    .bind(&set.advice_text)
+    .bind(created_by)
+    .bind(super::now())
+    .execute(&mut *conn)
+    .await?;
+    for g in &set.target_groups {
+        sqlx::query("INSERT INTO advice_set_groups (advice_set, body_group) VALUES (?, ?)")
+            .bind(&set.key)
+            .bind(g)
+            .execute(&mut *conn)
+            .await?;
+    }
+    Ok(())
+}
+
+/// The groups that have at least one option in a catalogue.
+pub async fn catalogue_groups(
+    conn: &mut SqliteConnection,
+    catalogue: &str,
+) -> sqlx::Result<Vec<String>> {
+    sqlx::query_scalar(
+        "SELECT DISTINCT body_group FROM catalogue_options WHERE catalogue = ? ORDER BY body_group",
+    )
+    .bind(catalogue)
+    .fetch_all(conn)
+    .await
+}

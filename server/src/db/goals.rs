@@ -1,0 +1,197 @@
+//! Goals and their versions; an edit or status change appends a version.
+use serde::Serialize;
+use sqlx::SqliteConnection;
+
+use crate::domain::{GoalSettings, GoalStatus};
+
+/// One version of a goal.
+#[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
+pub struct GoalVersion {
+    pub goal_id: String,
+    pub version: i64,
+    pub advice_text: String,
+    pub sessions_per_day: i64,
+    pub session_length_s: f64,
+    pub break_time_s: f64,
+    pub start_date: String,
+    pub end_date: Option<String>,
+    pub priority: i64,
+    pub status: String,
+    pub created_by: String,
+    pub created_at: String,
+}
+
+/// A goal with its current version.
+#[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
+pub struct Goal {
+    pub id: String,
+    pub patient_id: String,
+    pub advice_set: String,
+    #[sqlx(rename = "goal_status")]
+    pub status: String,
+    pub current_version: i64,
+    #[sqlx(rename = "goal_created_at")]
+    pub created_at: String,
+    #[sqlx(rename = "goal_updated_at")]
+    pub updated_at: String,
+    #[sqlx(flatten)]
+    pub current: GoalVersion,
+}
+
+const GOAL_COLUMNS: &str = "g.id, g.patient_id, g.advice_set, g.status AS goal_status, \
+     g.current_version, g.created_at AS goal_created_at, g.updated_at AS goal_updated_at, v.goal_id, v.version, v.advice_text, v.sessions_per_day, \
+     v.session_length_s, v.break_time_s, v.start_date, v.end_date, v.priority, v.status, \
+     v.created_by, v.created_at";
+
+const VERSION_COLUMNS: &str = "goal_id, version, advice_text, sessions_per_day, session_length_s, \
+     break_time_s, start_date, end_date, priority, status, created_by, created_at";
+
+async fn insert_version(
+    conn: &mut SqliteConnection,
+    goal_id: &str,
+    version: i64,
+    s: &GoalSettings,
+    status: GoalStatus,
+    created_by: &str,
+    at: &str,
+) -> sqlx::Result<()> {
+    sqlx::query(
+        "INSERT INTO goal_versions (goal_id, version, advice_text, sessions_per_day, \
+         session_length_s, break_time_s, start_date, end_date, priority, status, created_by, \
+         created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(goal_id)
+    .bind(version)
+    .bind(&s.advice_text)
+    .bind(s.sessions_per_day)
+    .bind(s.session_length_s)
+    .bind(s.break_time_s)
+    .bind(s.start_date.to_string())
+    .bind(s.end_date.map(|d| d.to_string()))
+    .bind(s.priority)
+    .bind(status.as_str())
+    .bind(created_by)
+    .bind(at)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// Creates a goal at version 1.
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+    advice_set: &str,
+    s: &GoalSettings,
+    status: GoalStatus,
+    created_by: &str,
+) -> sqlx::Result<String> {
+    let id = super::new_id();
+    let now = super::now();
+    sqlx::query(
+        "INSERT INTO goals (id, patient_id, advice_set, current_version, status, created_at, \
+         updated_at) VALUES (?, ?, ?, 1, ?, ?, ?)",
+    )
+    .bind(&id)
+    .bind(patient_id)
+    .bind(advice_set)
+    .bind(status.as_str())
+    .bind(&now)
+    .bind(&now)
+    .execute(&mut *conn)
+    .await?;
+    insert_version(conn, &id, 1, s, status, created_by, &now).await?;
+    Ok(id)
+}
+
+/// Appends a version and makes it current; returns the new version number.
+pub async fn add_version(
+    conn: &mut SqliteConnection,
+    goal_id: &str,
+    s: &GoalSettings,
+    status: GoalStatus,
+    created_by: &str,
+) -> sqlx::Result<i64> {
+    let now = super::now();
+    let version: i64 = sqlx::query_scalar(
+        "UPDATE goals SET current_version = current_version + 1, status = ?, updated_at = ? \
+         WHERE id = ? RETURNING current_version",
+    )
+    .bind(status.as_str())
+    .bind(&now)
+    .bind(goal_id)
+    .fetch_one(&mut *conn)
+    .await?;
+    insert_version(conn, goal_id, version, s, status, created_by, &now).await?;
+    Ok(version)
+}
+
+pub async fn get(conn: &mut SqliteConnection, goal_id: &str) -> sqlx::Result<Option<Goal>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {GOAL_COLUMNS} FROM goals g JOIN goal_versions v \
+         ON v.goal_id = g.id AND v.version = g.current_version WHERE g.id = ?"
+    )))
+    .bind(goal_id)
+    .fetch_optional(conn)
+    .await
+}
+
+pub async fn list_for_patient(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Vec<Goal>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {GOAL_COLUMNS} FROM goals g JOIN goal_versions v \
+         ON v.goal_id = g.id AND v.version = g.current_version WHERE g.patient_id = ? \
+         ORDER BY g.created_at, g.id"
+    )))
+    .bind(patient_id)
+    .fetch_all(conn)
+    .await
+}
+
+pub async fn list_versions(
+    conn: &mut SqliteConnection,
+    goal_id: &str,
+) -> sqlx::Result<Vec<GoalVersion>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {VERSION_COLUMNS} FROM goal_versions WHERE goal_id = ? ORDER BY version"
+    )))
+    .bind(goal_id)
+    .fetch_all(conn)
+    .await
+}
+
+pub async fn get_version(
+    conn: &mut SqliteConnection,
+    goal_id: &str,
+    version: i64,
+) -> sqlx::Result<Option<GoalVersion>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {VERSION_COLUMNS} FROM goal_versions WHERE goal_id = ? AND version = ?"
+    )))
+    .bind(goal_id)
+    .bind(version)
+    .fetch_optional(conn)
+    .await
+}
+
+impl GoalVersion {
+    /// The version's settings, parsed back (stored values were validated on the way in).
+    pub fn settings(&self) -> anyhow::Result<GoalSettings> {
+        let fmt = time::macros::format_description!("[year]-[month]-[day]");
+        Ok(GoalSettings {
+            advice_text: self.advice_text.clone(),
+            sessions_per_day: self.sessions_per_day,
+            session_length_s: self.session_length_s,
+            break_time_s: self.break_time_s,
+            start_date: time::Date::parse(&self.start_date, fmt)?,
+            end_date: self
+                .end_date
+                .as_deref()
+                .map(|d| time::Date::parse(d, fmt))
+                .transpose()?,
+            priority: self.priority,
+        })
+    }
+}

@@ -1,0 +1,168 @@
+//! Inference jobs: a durable queue in the database, coalesced per patient.
+//!
+//! At most one job per patient is `queued` (a partial unique index enforces it), so a burst of
+//! uploads makes one job; an upload that arrives while a job runs queues exactly one more, which
+//! will see the new sessions. A job found `running` at start-up was cut off by a stop and goes
+//! back to `queued`.
+use serde::Serialize;
+use sqlx::SqliteConnection;
+
+/// A job as listed and polled.
+#[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
+pub struct Job {
+    pub id: String,
+    pub patient_id: String,
+    /// `queued`, `running`, `succeeded` or `failed`.
+    pub state: String,
+    /// `sessions` (new uploads), `on_demand` (staff) or `demo`.
+    pub reason: String,
+    pub requested_by: Option<String>,
+    /// Constraint-generation iteration reached (progress: `iteration` of `max_iterations`).
+    pub iteration: i64,
+    pub max_iterations: i64,
+    /// How many times the job was started (more than 1 after a restart cut it off).
+    pub attempts: i64,
+    pub error: Option<String>,
+    /// The model version the job stored, when it succeeded.
+    pub model_version: Option<i64>,
+    /// `current` (became current), `kept_previous` (shadow check failed) or none yet.
+    pub outcome: Option<String>,
+    pub created_at: String,
+    pub started_at: Option<String>,
+    pub finished_at: Option<String>,
+}
+
+const COLUMNS: &str = "id, patient_id, state, reason, requested_by, iteration, max_iterations, \
+     attempts, error, model_version, outcome, created_at, started_at, finished_at";
+
+/// Queue a job for the patient unless one is already queued; returns the queued job either way.
+pub async fn enqueue(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+    reason: &str,
+    requested_by: Option<&str>,
+) -> sqlx::Result<Job> {
+    sqlx::query(
+        "INSERT INTO inference_jobs (id, patient_id, state, reason, requested_by, created_at) \
+         VALUES (?, ?, 'queued', ?, ?, ?) ON CONFLICT DO NOTHING",
+    )
+    .bind(super::new_id())
+    .bind(patient_id)
+    .bind(reason)
+    .bind(requested_by)
+    .bind(super::now())
+    .execute(&mut *conn)
+    .await?;
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM inference_jobs WHERE patient_id = ? AND state = 'queued'"
+    )))
+    .bind(patient_id)
+    .fetch_one(conn)
+    .await
+}
+
+/// Take the oldest queued job whose patient has no running job, marking it running.
+pub async fn claim_next(conn: &mut SqliteConnection) -> sqlx::Result<Option<Job>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "UPDATE inference_jobs SET state = 'running', attempts = attempts + 1, started_at = ?, \
+         iteration = 0 WHERE id = (SELECT q.id FROM inference_jobs q WHERE q.state = 'queued' \
+         AND NOT EXISTS (SELECT 1 FROM inference_jobs r WHERE r.patient_id = q.patient_id \
+         AND r.state = 'running') ORDER BY q.created_at, q.id LIMIT 1) RETURNING {COLUMNS}"
+    )))
+    .bind(super::now())
+    .fetch_optional(conn)
+    .await
+}
+
+/// Put jobs cut off by a stop back in the queue. If the patient already has a queued job, the
+/// cut-off one is failed with a note instead: the queued one will cover its sessions.
+pub async fn requeue_interrupted(conn: &mut SqliteConnection) -> sqlx::Result<u64> {
+    let covered = sqlx::query(
+        "UPDATE inference_jobs SET state = 'failed', finished_at = ?, \
+         error = 'interrupted by a server stop; superseded by a queued job' \
+         WHERE state = 'running' AND patient_id IN \
+         (SELECT patient_id FROM inference_jobs WHERE state = 'queued')",
+    )
+    .bind(super::now())
+    .execute(&mut *conn)
+    .await?;
+    let requeued = sqlx::query("UPDATE inference_jobs SET state = 'queued' WHERE state = 'running'")
+        .execute(conn)
+        .await?;
+    Ok(covered.rows_affected() + requeued.rows_affected())
+}
+
+pub async fn set_progress(
+    conn: &mut SqliteConnection,
+    id: &str,
+    iteration: i64,
+    max_iterations: i64,
+) -> sqlx::Result<()> {
+    sqlx::query("UPDATE inference_jobs SET iteration = ?, max_iterations = ? WHERE id = ? AND state = 'running'")
+        .bind(iteration)
+        .bind(max_iterations)
+        .bind(id)
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
+/// Mark a running job succeeded (within the transaction that stores its model).
+pub async fn succeed(
+    conn: &mut SqliteConnection,
+    id: &str,
+    model_version: i64,
+    outcome: &str,
+) -> sqlx::Result<()> {
+    sqlx::query(
+        "UPDATE inference_jobs SET state = 'succeeded', model_version = ?, outcome = ?, \
+         finished_at = ?, error = NULL WHERE id = ?",
+    )
+    .bind(model_version)
+    .bind(outcome)
+    .bind(super::now())
+    .bind(id)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+pub async fn fail(conn: &mut SqliteConnection, id: &str, error: &str) -> sqlx::Result<()> {
+    sqlx::query("UPDATE inference_jobs SET state = 'failed', error = ?, finished_at = ? WHERE id = ?")
+        .bind(error)
+        .bind(super::now())
+        .bind(id)
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
+pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<Job>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!("SELECT {COLUMNS} FROM inference_jobs WHERE id = ?")))
+        .bind(id)
+        .fetch_optional(conn)
+        .await
+}
+
+/// A patient's jobs, newest first.
+pub async fn list_for_patient(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+    limit: i64,
+) -> sqlx::Result<Vec<Job>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM inference_jobs WHERE patient_id = ? \
+         ORDER BY created_at DESC, id DESC LIMIT ?"
+    )))
+    .bind(patient_id)
+    .bind(limit)
+    .fetch_all(conn)
+    .await
+}
+
+/// Jobs waiting or running, for the queue-depth gauge and tests that wait for quiet.
+pub async fn count_unfinished(conn: &mut SqliteConnection) -> sqlx::Result<i64> {
+    sqlx::query_scalar("SELECT COUNT(*) FROM inference_jobs WHERE state IN ('queued', 'running')")
+        .fetch_one(conn)
+        .await
+}

@@ -1,0 +1,84 @@
+//! The embedded SQLite database: opening it, migrations, and one module of SQL per entity.
+//!
+//! Every query is a free async function over `&mut SqliteConnection`; the caller (a handler)
+//! owns the transaction. Queries are checked at run time (`query_as` + `FromRow`) so a clean
+//! clone builds without a database or offline query data.
+use std::path::Path;
+use std::str::FromStr;
+use std::time::Duration;
+
+use anyhow::Context;
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{SqliteConnection, SqlitePool};
+use time::OffsetDateTime;
+use time::format_description::well_known::Rfc3339;
+
+pub mod advice_sets;
+pub mod audit;
+pub mod catalogue;
+pub mod goals;
+pub mod patients;
+pub mod robots;
+pub mod sessions;
+pub mod tokens;
+pub mod users;
+pub mod web_sessions;
+
+/// Opens (creating if missing) the database file and applies the embedded migrations.
+pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating database directory {}", dir.display()))?;
+    }
+    let options = SqliteConnectOptions::from_str("sqlite://")?
+        .filename(path)
+        .create_if_missing(true)
+        .journal_mode(SqliteJournalMode::Wal)
+        .synchronous(SqliteSynchronous::Normal)
+        .foreign_keys(true)
+        .busy_timeout(Duration::from_secs(5));
+    let pool = SqlitePoolOptions::new()
+        .max_connections(8)
+        .connect_with(options)
+        .await
+        .with_context(|| format!("opening database {}", path.display()))?;
+    sqlx::migrate!("../migrations")
+        .run(&pool)
+        .await
+        .context("applying migrations")?;
+    Ok(pool)
+}
+
+/// Writes a consistent copy of the database to `dest` (which must not exist).
+pub async fn backup(conn: &mut SqliteConnection, dest: &Path) -> anyhow::Result<()> {
+    anyhow::ensure!(!dest.exists(), "{} already exists", dest.display());
+    let dest = dest.to_str().context("backup path is not UTF-8")?;
+    sqlx::query("VACUUM INTO ?")
+        .bind(dest)
+        .execute(conn)
+        .await
+        .context("VACUUM INTO")?;
+    Ok(())
+}
+
+/// Now, as stored: RFC 3339 in UTC.
+pub fn now() -> String {
+    timestamp(OffsetDateTime::now_utc())
+}
+
+/// A time as stored: RFC 3339 in UTC.
+pub fn timestamp(t: OffsetDateTime) -> String {
+    t.to_offset(time::UtcOffset::UTC)
+        .format(&Rfc3339)
+        .expect("every UTC time formats as RFC 3339")
+}
+
+/// Reads a stored timestamp back.
+pub fn parse_timestamp(s: &str) -> anyhow::Result<OffsetDateTime> {
+    OffsetDateTime::parse(s, &Rfc3339).with_context(|| format!("stored timestamp `{s}`"))
+}
+
+/// A fresh random id.
+pub fn new_id() -> String {
+    uuid::Uuid::new_v4().to_string()
+}

@@ -1,0 +1,118 @@
+//! Model versions per patient (kept forever) and which one is current.
+use serde::Serialize;
+use sqlx::SqliteConnection;
+
+/// A stored model version. The JSON columns are kept as text and parsed by the API layer.
+#[derive(Debug, Clone, sqlx::FromRow, Serialize)]
+pub struct ModelRow {
+    pub patient_id: String,
+    pub version: i64,
+    pub job_id: String,
+    pub estimator: String,
+    pub solver_status: String,
+    pub sessions_used: i64,
+    pub session_ids: String,
+    pub result_json: String,
+    pub prediction_json: String,
+    pub shadow_json: String,
+    pub accepted: bool,
+    pub created_at: String,
+}
+
+/// What a new version carries.
+pub struct NewModel<'a> {
+    pub patient_id: &'a str,
+    pub job_id: &'a str,
+    pub estimator: &'a str,
+    pub solver_status: &'a str,
+    pub session_ids: &'a [String],
+    pub result_json: &'a str,
+    pub prediction_json: &'a str,
+    pub shadow_json: &'a str,
+    pub accepted: bool,
+}
+
+const COLUMNS: &str = "patient_id, version, job_id, estimator, solver_status, sessions_used, \
+     session_ids, result_json, prediction_json, shadow_json, accepted, created_at";
+
+/// Store a new version (the next number for the patient); when `accepted`, make it current.
+/// Run inside the transaction that also marks the job succeeded.
+pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Result<i64> {
+    let version: i64 = sqlx::query_scalar(
+        "SELECT COALESCE(MAX(version), 0) + 1 FROM model_versions WHERE patient_id = ?",
+    )
+    .bind(m.patient_id)
+    .fetch_one(&mut *conn)
+    .await?;
+    let now = super::now();
+    sqlx::query(
+        "INSERT INTO model_versions (patient_id, version, job_id, estimator, solver_status, \
+         sessions_used, session_ids, result_json, prediction_json, shadow_json, accepted, created_at) \
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(m.patient_id)
+    .bind(version)
+    .bind(m.job_id)
+    .bind(m.estimator)
+    .bind(m.solver_status)
+    .bind(m.session_ids.len() as i64)
+    .bind(serde_json::to_string(m.session_ids)?)
+    .bind(m.result_json)
+    .bind(m.prediction_json)
+    .bind(m.shadow_json)
+    .bind(m.accepted)
+    .bind(&now)
+    .execute(&mut *conn)
+    .await?;
+    if m.accepted {
+        sqlx::query(
+            "INSERT INTO current_models (patient_id, version, updated_at) VALUES (?, ?, ?) \
+             ON CONFLICT (patient_id) DO UPDATE SET version = excluded.version, updated_at = excluded.updated_at",
+        )
+        .bind(m.patient_id)
+        .bind(version)
+        .bind(&now)
+        .execute(conn)
+        .await?;
+    }
+    Ok(version)
+}
+
+/// A patient's versions, newest first.
+pub async fn list_for_patient(conn: &mut SqliteConnection, patient_id: &str) -> sqlx::Result<Vec<ModelRow>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? ORDER BY version DESC"
+    )))
+    .bind(patient_id)
+    .fetch_all(conn)
+    .await
+}
+
+pub async fn get(conn: &mut SqliteConnection, patient_id: &str, version: i64) -> sqlx::Result<Option<ModelRow>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? AND version = ?"
+    )))
+    .bind(patient_id)
+    .bind(version)
+    .fetch_optional(conn)
+    .await
+}
+
+/// The current model, if the patient has one.
+pub async fn current(conn: &mut SqliteConnection, patient_id: &str) -> sqlx::Result<Option<ModelRow>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {} FROM model_versions m JOIN current_models c \
+         ON c.patient_id = m.patient_id AND c.version = m.version WHERE m.patient_id = ?",
+        COLUMNS.split(", ").map(|c| format!("m.{c}")).collect::<Vec<_>>().join(", ")
+    )))
+    .bind(patient_id)
+    .fetch_optional(conn)
+    .await
+}
+
+pub async fn count_for_patient(conn: &mut SqliteConnection, patient_id: &str) -> sqlx::Result<i64> {
+    sqlx::query_scalar("SELECT COUNT(*) FROM model_versions WHERE patient_id = ?")
+        .bind(patient_id)
+        .fetch_one(conn)
+        .await
+}

@@ -1,0 +1,123 @@
+//! Robots registered to patients.
+use serde::Serialize;
+use sqlx::SqliteConnection;
+
+/// A robot's record (never its token).
+#[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
+pub struct Robot {
+    pub id: String,
+    pub patient_id: String,
+    pub name: String,
+    pub created_at: String,
+    pub revoked_at: Option<String>,
+    pub last_seen_at: Option<String>,
+    pub agent_version: Option<String>,
+    pub plan_version: Option<i64>,
+    pub queued_sessions: Option<i64>,
+}
+
+const COLUMNS: &str = "id, patient_id, name, created_at, revoked_at, last_seen_at, agent_version, \
+     plan_version, queued_sessions";
+
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+    name: &str,
+    token_hash: &str,
+) -> sqlx::Result<Robot> {
+    let robot = Robot {
+        id: super::new_id(),
+        patient_id: patient_id.into(),
+        name: name.into(),
+        created_at: super::now(),
+        revoked_at: None,
+        last_seen_at: None,
+        agent_version: None,
+        plan_version: None,
+        queued_sessions: None,
+    };
+    sqlx::query(
+        "INSERT INTO robots (id, patient_id, name, token_hash, created_at) VALUES (?, ?, ?, ?, ?)",
+    )
+    .bind(&robot.id)
+    .bind(&robot.patient_id)
+    .bind(&robot.name)
+    .bind(token_hash)
+    .bind(&robot.created_at)
+    .execute(conn)
+    .await?;
+    Ok(robot)
+}
+
+/// The live robot holding a token, marking it seen now.
+pub async fn authenticate(
+    conn: &mut SqliteConnection,
+    token_hash: &str,
+) -> sqlx::Result<Option<Robot>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "UPDATE robots SET last_seen_at = ? WHERE token_hash = ? AND revoked_at IS NULL \
+         RETURNING {COLUMNS}"
+    )))
+    .bind(super::now())
+    .bind(token_hash)
+    .fetch_optional(conn)
+    .await
+}
+
+pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<Robot>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM robots WHERE id = ?"
+    )))
+    .bind(id)
+    .fetch_optional(conn)
+    .await
+}
+
+pub async fn list_for_patient(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Vec<Robot>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM robots WHERE patient_id = ? ORDER BY created_at, id"
+    )))
+    .bind(patient_id)
+    .fetch_all(conn)
+    .await
+}
+
+pub async fn list_all(conn: &mut SqliteConnection) -> sqlx::Result<Vec<Robot>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM robots ORDER BY created_at, id"
+    )))
+    .fetch_all(conn)
+    .await
+}
+
+/// Revokes a robot's token; true if it was live.
+pub async fn revoke(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<bool> {
+    let done = sqlx::query("UPDATE robots SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL")
+        .bind(super::now())
+        .bind(id)
+        .execute(conn)
+        .await?;
+    Ok(done.rows_affected() == 1)
+}
+
+pub async fn record_heartbeat(
+    conn: &mut SqliteConnection,
+    id: &str,
+    beat: &protocol::Heartbeat,
+) -> sqlx::Result<()> {
+    sqlx::query(
+        "UPDATE robots SET last_seen_at = ?, agent_version = ?, plan_version = ?, \
+         queued_sessions = ? WHERE id = ?",
+    )
+    .bind(super::now())
+    .bind(&beat.agent_version)
+    .bind(beat.plan_version)
+    .bind(i64::from(beat.queued_sessions))
+    .bind(id)
+    .execute(conn)
+    .await?;
+    Ok(())
+}

@@ -1,0 +1,91 @@
+//! Personal API tokens of staff users (stored as SHA-256 hashes).
+use sqlx::SqliteConnection;
+
+use super::users::User;
+
+/// A token's record (never the token itself).
+#[derive(Debug, Clone, sqlx::FromRow, serde::Serialize, utoipa::ToSchema)]
+pub struct ApiToken {
+    pub id: String,
+    pub user_id: String,
+    pub name: String,
+    pub created_at: String,
+    pub last_used_at: Option<String>,
+    pub revoked_at: Option<String>,
+}
+
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    user_id: &str,
+    name: &str,
+    token_hash: &str,
+) -> sqlx::Result<ApiToken> {
+    let token = ApiToken {
+        id: super::new_id(),
+        user_id: user_id.into(),
+        name: name.into(),
+        created_at: super::now(),
+        last_used_at: None,
+        revoked_at: None,
+    };
+    sqlx::query(
+        "INSERT INTO api_tokens (id, user_id, name, token_hash, created_at) VALUES (?, ?, ?, ?, ?)",
+    )
+    .bind(&token.id)
+    .bind(&token.user_id)
+    .bind(&token.name)
+    .bind(token_hash)
+    .bind(&token.created_at)
+    .execute(conn)
+    .await?;
+    Ok(token)
+}
+
+/// The enabled user owning a live token, marking the token used.
+pub async fn authenticate(
+    conn: &mut SqliteConnection,
+    token_hash: &str,
+) -> sqlx::Result<Option<User>> {
+    let user: Option<User> = sqlx::query_as(
+        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, u.created_at \
+         FROM api_tokens t JOIN users u ON u.id = t.user_id \
+         WHERE t.token_hash = ? AND t.revoked_at IS NULL AND NOT u.disabled",
+    )
+    .bind(token_hash)
+    .fetch_optional(&mut *conn)
+    .await?;
+    if user.is_some() {
+        sqlx::query("UPDATE api_tokens SET last_used_at = ? WHERE token_hash = ?")
+            .bind(super::now())
+            .bind(token_hash)
+            .execute(conn)
+            .await?;
+    }
+    Ok(user)
+}
+
+pub async fn list_for_user(
+    conn: &mut SqliteConnection,
+    user_id: &str,
+) -> sqlx::Result<Vec<ApiToken>> {
+    sqlx::query_as(
+        "SELECT id, user_id, name, created_at, last_used_at, revoked_at FROM api_tokens \
+         WHERE user_id = ? ORDER BY created_at",
+    )
+    .bind(user_id)
+    .fetch_all(conn)
+    .await
+}
+
+/// Revokes one of the user's tokens; false when there is no such live token.
+pub async fn revoke(conn: &mut SqliteConnection, user_id: &str, id: &str) -> sqlx::Result<bool> {
+    let done = sqlx::query(
+        "UPDATE api_tokens SET revoked_at = ? WHERE id = ? AND user_id = ? AND revoked_at IS NULL",
+    )
+    .bind(super::now())
+    .bind(id)
+    .bind(user_id)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected() == 1)
+}

@@ -1,0 +1,123 @@
+//! Staff users.
+use sqlx::SqliteConnection;
+
+use crate::domain::Role;
+
+/// A staff user as stored.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct User {
+    pub id: String,
+    pub username: String,
+    pub display_name: String,
+    pub role: String,
+    pub password_hash: String,
+    pub disabled: bool,
+    pub created_at: String,
+}
+
+impl User {
+    /// The parsed role (the column is constrained to the three names).
+    pub fn role(&self) -> Role {
+        Role::parse(&self.role).unwrap_or(Role::Caregiver)
+    }
+}
+
+const COLUMNS: &str = "id, username, display_name, role, password_hash, disabled, created_at";
+
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    username: &str,
+    display_name: &str,
+    role: Role,
+    password_hash: &str,
+) -> sqlx::Result<User> {
+    let user = User {
+        id: super::new_id(),
+        username: username.into(),
+        display_name: display_name.into(),
+        role: role.as_str().into(),
+        password_hash: password_hash.into(),
+        disabled: false,
+        created_at: super::now(),
+    };
+    sqlx::query(
+        "INSERT INTO users (id, username, display_name, role, password_hash, disabled, created_at) \
+         VALUES (?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(&user.id)
+    .bind(&user.username)
+    .bind(&user.display_name)
+    .bind(&user.role)
+    .bind(&user.password_hash)
+    .bind(user.disabled)
+    .bind(&user.created_at)
+    .execute(conn)
+    .await?;
+    Ok(user)
+}
+
+pub async fn find_by_username(
+    conn: &mut SqliteConnection,
+    username: &str,
+) -> sqlx::Result<Option<User>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM users WHERE username = ?"
+    )))
+    .bind(username)
+    .fetch_optional(conn)
+    .await
+}
+
+pub async fn find_by_id(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<User>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM users WHERE id = ?"
+    )))
+    .bind(id)
+    .fetch_optional(conn)
+    .await
+}
+
+pub async fn list(conn: &mut SqliteConnection) -> sqlx::Result<Vec<User>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM users ORDER BY username"
+    )))
+    .fetch_all(conn)
+    .await
+}
+
+pub async fn count(conn: &mut SqliteConnection) -> sqlx::Result<i64> {
+    sqlx::query_scalar("SELECT COUNT(*) FROM users")
+        .fetch_one(conn)
+        .await
+}
+
+pub async fn update(
+    conn: &mut SqliteConnection,
+    id: &str,
+    display_name: Option<&str>,
+    disabled: Option<bool>,
+) -> sqlx::Result<u64> {
+    let done = sqlx::query(
+        "UPDATE users SET display_name = COALESCE(?, display_name), \
+         disabled = COALESCE(?, disabled) WHERE id = ?",
+    )
+    .bind(display_name)
+    .bind(disabled)
+    .bind(id)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected())
+}
+
+pub async fn set_password_hash(
+    conn: &mut SqliteConnection,
+    id: &str,
+    password_hash: &str,
+) -> sqlx::Result<()> {
+    sqlx::query("UPDATE users SET password_hash = ? WHERE id = ?")
+        .bind(password_hash)
+        .bind(id)
+        .execute(conn)
+        .await?;
+    Ok(())
+}

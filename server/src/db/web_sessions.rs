@@ -1,0 +1,58 @@
+//! Browser sessions behind the login cookie.
+use sqlx::SqliteConnection;
+
+use super::users::User;
+
+pub async fn insert(
+    conn: &mut SqliteConnection,
+    token_hash: &str,
+    user_id: &str,
+    csrf_token: &str,
+    expires_at: &str,
+) -> sqlx::Result<()> {
+    sqlx::query(
+        "INSERT INTO web_sessions (token_hash, user_id, csrf_token, created_at, expires_at) \
+         VALUES (?, ?, ?, ?, ?)",
+    )
+    .bind(token_hash)
+    .bind(user_id)
+    .bind(csrf_token)
+    .bind(super::now())
+    .bind(expires_at)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// The user and CSRF token of a live session.
+pub async fn find(
+    conn: &mut SqliteConnection,
+    token_hash: &str,
+) -> sqlx::Result<Option<(User, String)>> {
+    #[derive(sqlx::FromRow)]
+    struct Row {
+        #[sqlx(flatten)]
+        user: User,
+        csrf_token: String,
+    }
+    let row: Option<Row> = sqlx::query_as(
+        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, \
+         u.created_at, s.csrf_token \
+         FROM web_sessions s JOIN users u ON u.id = s.user_id \
+         WHERE s.token_hash = ? AND s.expires_at > ? AND NOT u.disabled",
+    )
+    .bind(token_hash)
+    .bind(super::now())
+    .fetch_optional(conn)
+    .await?;
+    Ok(row.map(|r| (r.user, r.csrf_token)))
+}
+
+pub async fn delete(conn: &mut SqliteConnection, token_hash: &str) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM web_sessions WHERE token_hash = ? OR expires_at <= ?")
+        .bind(token_hash)
+        .bind(super::now())
+        .execute(conn)
+        .await?;
+    Ok(())
+}

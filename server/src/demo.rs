@@ -1,0 +1,192 @@
+//! Demo data for `--demo`: staff of every role, four patients with goals and robots, and a
+//! `demo-credentials.json` so scripts can drive the API. Later features extend [`seed`]
+//! (simulated sessions, models) by adding steps after the ones here.
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use sqlx::SqlitePool;
+
+use crate::domain::{GoalSettings, GoalStatus, Role};
+use crate::{accounts, db};
+
+/// Everything `demo-credentials.json` holds.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DemoCredentials {
+    pub base_url: String,
+    /// One login and one personal API token per role.
+    pub staff: Vec<DemoStaff>,
+    pub patients: Vec<DemoPatient>,
+    pub robots: Vec<DemoRobot>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DemoStaff {
+    pub role: String,
+    pub username: String,
+    pub password: String,
+    pub api_token: String,
+    pub user_id: String,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DemoPatient {
+    pub patient_id: String,
+    pub display_name: String,
+    pub goal_ids: Vec<String>,
+    /// Whether the demo caregiver is linked to this patient (the therapist is linked to all).
+    pub caregiver_linked: bool,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DemoRobot {
+    pub robot_id: String,
+    pub name: String,
+    pub patient_id: String,
+    pub token: String,
+}
+
+/// `demo-credentials.json` beside the database file.
+pub fn credentials_path(db_path: &Path) -> PathBuf {
+    db_path
+        .parent()
+        .unwrap_or_else(|| Path::new("."))
+        .join("demo-credentials.json")
+}
+
+/// Writes the credentials file, readable by the owner only.
+pub fn write_credentials(path: &Path, creds: &DemoCredentials) -> anyhow::Result<()> {
+    let json = serde_json::to_vec_pretty(creds)?;
+    std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))?;
+    }
+    Ok(())
+}
+
+const PATIENTS: [(&str, &str, &[&str]); 4] = [
+    (
+        "Anna de Vries",
+        "1958-04-12",
+        &["pelvic_tilt", "wrist_tension"],
+    ),
+    ("Bram Janssen", "1949-11-03", &["kyphotic_posture"]),
+    (
+        "Carla Bakker",
+        "1962-07-21",
+        &["hip_knee_flexion", "forward_head_posture"],
+    ),
+    (
+        "Dirk Visser",
+        "1955-02-28",
+        &["limited_hallux_dorsiflexion"],
+    ),
+];
+
+/// Seeds demo data into a database without users; `None` when it already has some.
+pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<DemoCredentials>> {
+    let mut tx = pool.begin().await?;
+    if db::users::count(&mut tx).await? > 0 {
+        return Ok(None);
+    }
+    let err = |e: crate::ApiError| anyhow::anyhow!("{}", e.body().message);
+    let mut staff = Vec::new();
+    for (role, username, display) in [
+        (Role::Admin, "admin", "Ada Admin"),
+        (Role::Therapist, "therapist", "Theo Therapist"),
+        (Role::Caregiver, "caregiver", "Cora Caregiver"),
+    ] {
+        let (user, password) = accounts::create_user(&mut tx, username, Some(display), role)
+            .await
+            .map_err(err)?;
+        let api_token = accounts::create_token(&mut tx, &user.id, "demo")
+            .await
+            .map_err(err)?;
+        staff.push(DemoStaff {
+            role: role.as_str().into(),
+            username: user.username,
+            password,
+            api_token,
+            user_id: user.id,
+        });
+    }
+    let therapist_id = staff[1].user_id.clone();
+    let caregiver_id = staff[2].user_id.clone();
+
+    let mut patients = Vec::new();
+    let mut robots = Vec::new();
+    for (i, (name, dob, sets)) in PATIENTS.iter().enumerate() {
+        let patient = db::patients::insert(
+            &mut tx,
+            &db::patients::PatientFields {
+                display_name: (*name).into(),
+                date_of_birth: Some((*dob).into()),
+                notes: "Demo patient.".into(),
+                timezone: "Europe/Amsterdam".into(),
+            },
+        )
+        .await?;
+        db::patients::link(&mut tx, &patient.id, &therapist_id).await?;
+        let caregiver_linked = i < 2;
+        if caregiver_linked {
+            db::patients::link(&mut tx, &patient.id, &caregiver_id).await?;
+        }
+        let mut goal_ids = Vec::new();
+        for (j, key) in sets.iter().enumerate() {
+            let set = db::advice_sets::get(&mut tx, key)
+                .await?
+                .with_context(|| format!("advice set {key} is seeded by the migrations"))?;
+            let settings = GoalSettings {
+                advice_text: set.advice_text,
+                sessions_per_day: 2,
+                session_length_s: 600.0,
+                break_time_s: 300.0,
+                start_date: time::OffsetDateTime::now_utc().date(),
+                end_date: None,
+                priority: 10 - j as i64,
+            };
+            let status = if j == 0 {
+                GoalStatus::Active
+            } else {
+                GoalStatus::Paused
+            };
+            let id = db::goals::insert(&mut tx, &patient.id, key, &settings, status, &therapist_id)
+                .await?;
+            goal_ids.push(id);
+        }
+        let (robot, token) =
+            accounts::register_robot(&mut tx, &patient.id, &format!("robota-{}", i + 1))
+                .await
+                .map_err(err)?;
+        robots.push(DemoRobot {
+            robot_id: robot.id,
+            name: robot.name,
+            patient_id: patient.id.clone(),
+            token,
+        });
+        patients.push(DemoPatient {
+            patient_id: patient.id,
+            display_name: patient.display_name,
+            goal_ids,
+            caregiver_linked,
+        });
+    }
+    db::audit::record(
+        &mut tx,
+        db::audit::Actor::System,
+        "seed_demo",
+        None,
+        "database",
+        None,
+    )
+    .await?;
+    tx.commit().await?;
+    Ok(Some(DemoCredentials {
+        base_url: base_url.into(),
+        staff,
+        patients,
+        robots,
+    }))
+}

@@ -1,0 +1,163 @@
+//! Goal settings and status, validated as SPEC §2 and issue 2 ask.
+use serde::{Deserialize, Serialize};
+use time::Date;
+
+/// Where a goal stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalStatus {
+    /// The robot runs it.
+    Active,
+    /// Kept but not run.
+    Paused,
+    /// Reached; not run.
+    Achieved,
+    /// Dropped; not run.
+    Cancelled,
+}
+
+impl GoalStatus {
+    /// Parses the stored name.
+    pub fn parse(s: &str) -> Result<GoalStatus, String> {
+        match s {
+            "active" => Ok(GoalStatus::Active),
+            "paused" => Ok(GoalStatus::Paused),
+            "achieved" => Ok(GoalStatus::Achieved),
+            "cancelled" => Ok(GoalStatus::Cancelled),
+            other => Err(format!(
+                "unknown status `{other}` (expected active, paused, achieved or cancelled)"
+            )),
+        }
+    }
+
+    /// The stored name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            GoalStatus::Active => "active",
+            GoalStatus::Paused => "paused",
+            GoalStatus::Achieved => "achieved",
+            GoalStatus::Cancelled => "cancelled",
+        }
+    }
+}
+
+/// The editable part of a goal version, already checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GoalSettings {
+    pub advice_text: String,
+    pub sessions_per_day: i64,
+    pub session_length_s: f64,
+    pub break_time_s: f64,
+    pub start_date: Date,
+    pub end_date: Option<Date>,
+    pub priority: i64,
+}
+
+impl GoalSettings {
+    /// Checks the ranges; the error names the offending field.
+    pub fn parse(s: GoalSettings) -> Result<GoalSettings, (&'static str, String)> {
+        if s.advice_text.trim().is_empty() {
+            return Err(("advice_text", "advice text must not be empty".into()));
+        }
+        if s.advice_text.len() > 4000 {
+            return Err((
+                "advice_text",
+                "advice text is longer than 4000 bytes".into(),
+            ));
+        }
+        if !(1..=10).contains(&s.sessions_per_day) {
+            return Err(("sessions_per_day", "sessions per day must be 1-10".into()));
+        }
+        if !(s.session_length_s.is_finite() && (60.0..=3600.0).contains(&s.session_length_s)) {
+            return Err((
+                "session_length_s",
+                "session length must be 60-3600 seconds".into(),
+            ));
+        }
+        if !(s.break_time_s.is_finite() && s.break_time_s >= 0.0) {
+            return Err((
+                "break_time_s",
+                "break time must be 0 or more seconds".into(),
+            ));
+        }
+        if s.break_time_s >= s.session_length_s {
+            return Err((
+                "break_time_s",
+                "break time must be shorter than the session length".into(),
+            ));
+        }
+        if let Some(end) = s.end_date
+            && end < s.start_date
+        {
+            return Err(("end_date", "end date is before the start date".into()));
+        }
+        if !(0..=100).contains(&s.priority) {
+            return Err(("priority", "priority must be 0-100".into()));
+        }
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use time::macros::date;
+
+    fn settings() -> GoalSettings {
+        GoalSettings {
+            advice_text: "Stretch".into(),
+            sessions_per_day: 2,
+            session_length_s: 600.0,
+            break_time_s: 300.0,
+            start_date: date!(2026 - 01 - 01),
+            end_date: None,
+            priority: 0,
+        }
+    }
+
+    #[test]
+    fn default_goal_settings_are_accepted() {
+        assert!(GoalSettings::parse(settings()).is_ok());
+    }
+
+    #[test]
+    fn a_break_not_shorter_than_the_session_is_refused() {
+        let s = GoalSettings {
+            break_time_s: 600.0,
+            ..settings()
+        };
+        assert_eq!(GoalSettings::parse(s).unwrap_err().0, "break_time_s");
+    }
+
+    #[test]
+    fn session_length_outside_one_minute_to_one_hour_is_refused() {
+        for len in [59.0, 3601.0, f64::NAN] {
+            let s = GoalSettings {
+                session_length_s: len,
+                break_time_s: 10.0,
+                ..settings()
+            };
+            assert_eq!(GoalSettings::parse(s).unwrap_err().0, "session_length_s");
+        }
+    }
+
+    #[test]
+    fn dates_out_of_order_are_refused() {
+        let s = GoalSettings {
+            end_date: Some(date!(2025 - 12 - 31)),
+            ..settings()
+        };
+        assert_eq!(GoalSettings::parse(s).unwrap_err().0, "end_date");
+    }
+
+    #[test]
+    fn sessions_per_day_outside_one_to_ten_is_refused() {
+        for n in [0, 11] {
+            let s = GoalSettings {
+                sessions_per_day: n,
+                ..settings()
+            };
+            assert_eq!(GoalSettings::parse(s).unwrap_err().0, "sessions_per_day");
+        }
+    }
+}

@@ -1,0 +1,79 @@
+//! The one place where every feature's router is merged and the cross-cutting layers applied.
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::http::{StatusCode, Uri, header};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use tower_http::services::ServeDir;
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+
+use crate::error::{ApiError, body_for_status};
+use crate::state::AppState;
+use crate::{api, pages};
+
+/// The whole application. New features add `.merge(feature::router())` to `api::router()` (JSON)
+/// or `pages::router()` (HTML).
+pub fn app(state: AppState) -> Router {
+    let timeout = Duration::from_secs(state.config.request_timeout_s);
+    let body_cap = state.config.max_body_bytes;
+    let static_dir = state.config.static_dir.clone();
+    Router::new()
+        .nest("/api/v1", api::router())
+        .merge(pages::router())
+        .nest_service("/static", ServeDir::new(static_dir))
+        .fallback(fallback)
+        .layer(middleware::from_fn(shape_errors))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            timeout,
+        ))
+        .layer(DefaultBodyLimit::max(body_cap))
+        .layer(TraceLayer::new_for_http())
+        .with_state(state)
+}
+
+async fn fallback(uri: Uri) -> Response {
+    if is_api(uri.path()) {
+        ApiError::NotFound.into_response()
+    } else {
+        pages::PageError::NotFound.into_response()
+    }
+}
+
+fn is_api(path: &str) -> bool {
+    path == "/api" || path.starts_with("/api/")
+}
+
+/// Gives bare or plain-text error responses (from layers and framework rejections: 405, 408,
+/// 413, bad path parameters …) the same shape as handler errors: JSON under /api, HTML elsewhere.
+async fn shape_errors(req: Request, next: Next) -> Response {
+    let api = is_api(req.uri().path());
+    let response = next.run(req).await;
+    let status = response.status();
+    if !(status.is_client_error() || status.is_server_error()) {
+        return response;
+    }
+    let plain = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_none_or(|ct| ct.starts_with("text/plain"));
+    if !plain {
+        return response;
+    }
+    let (mut parts, _) = response.into_parts();
+    let fresh = if api {
+        (status, axum::Json(body_for_status(status))).into_response()
+    } else {
+        pages::PageError::Status(status).into_response()
+    };
+    let (fresh_parts, body) = fresh.into_parts();
+    parts.headers.remove(header::CONTENT_LENGTH);
+    for (k, v) in fresh_parts.headers.iter() {
+        parts.headers.insert(k, v.clone());
+    }
+    Response::from_parts(parts, body)
+}

@@ -1,0 +1,30 @@
+//! The shared application state handed to every handler.
+use std::sync::Arc;
+use std::time::Duration;
+
+use sqlx::SqlitePool;
+
+use crate::auth::rate_limit::LoginLimiter;
+use crate::config::Config;
+
+/// Cheap to clone; later features add their handles (job queue, …) here.
+#[derive(Clone)]
+pub struct AppState {
+    pub db: SqlitePool,
+    pub config: Arc<Config>,
+    pub login_limiter: Arc<LoginLimiter>,
+}
+
+impl AppState {
+    pub fn new(config: Config, db: SqlitePool) -> Self {
+        let login_limiter = Arc::new(LoginLimiter::new(
+            config.login_max_failures,
+            Duration::from_secs(config.login_window_s),
+        ));
+        AppState {
+            db,
+            config: Arc::new(config),
+            login_limiter,
+        }
+    }
+}

@@ -1,0 +1,374 @@
+//! End-to-end tests of the robot agent: the real `server` binary (demo data) and the real
+//! `robot-agent` binary on 127.0.0.1, each test with its own database and data directories.
+mod harness;
+
+use std::time::Duration;
+
+use harness::{Robot, Server, reported_sessions};
+use serde_json::{Value, json};
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+
+const MINUTE: Duration = Duration::from_secs(60);
+
+/// Give the robot a plan to start from. The agent fetches the real plan from
+/// `GET /api/v1/robot/plan`; while that endpoint is not served, a plan equivalent to what the
+/// server compiles for the robot's first goal is written into the agent's plan cache, which is
+/// what a robot that fetched it earlier would hold.
+async fn prime_plan(server: &Server, robot: &Robot) {
+    let (token, _) = server.robot(0);
+    let r = reqwest::Client::new()
+        .get(format!("{}/api/v1/robot/plan", server.url()))
+        .bearer_auth(token)
+        .send()
+        .await
+        .unwrap();
+    if r.status() != reqwest::StatusCode::NOT_FOUND {
+        return;
+    }
+    let patient = server.creds["patients"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["patient_id"] == robot.patient.as_str())
+        .unwrap();
+    let goal_id = patient["goal_ids"][0].as_str().unwrap();
+    let goal = server.get(&format!("/patients/{}/goals/{goal_id}", robot.patient)).await;
+    let advice_set = goal["advice_set"].as_str().unwrap();
+    let targets: &[&str] = match advice_set {
+        "forward_head_posture" => &["neck"],
+        "kyphotic_posture" => &["pecs", "traps"],
+        "wrist_tension" => &["wrists"],
+        "pelvic_tilt" => &["back"],
+        "hip_knee_flexion" => &["hips", "hamstrings"],
+        _ => &["toes"],
+    };
+    let groups = ["neck", "pecs", "traps", "wrists", "back", "hips", "hamstrings", "toes"];
+    let catalogue: Vec<Value> = groups
+        .iter()
+        .flat_map(|g| {
+            ["standing", "non_standing"].map(|v| {
+                json!({"id": format!("{g}.{v}"), "group": g, "variant": v,
+                       "title": format!("{g} ({v})"), "instructions": format!("Stretch your {g}.")})
+            })
+        })
+        .collect();
+    let ranking: Vec<Value> = catalogue
+        .iter()
+        .map(|c| {
+            let advised = targets.contains(&c["group"].as_str().unwrap());
+            json!({"option": c["id"], "score": if advised { 1.0 } else { 0.0 },
+                   "reasons": [if advised { "advised today" } else { "keeps variety" }]})
+        })
+        .collect();
+    let (length, brk) = (600.0, 300.0);
+    let plan = json!({
+        "plan": {
+            "plan_version": 1,
+            "patient_id": robot.patient,
+            "goal": {"goal_id": goal_id, "goal_version": goal["current_version"], "advice_set": advice_set,
+                     "target_groups": targets, "advice_text": "Stretch gently.", "session_length_s": length,
+                     "break_time_s": brk, "sessions_per_day": 2, "sessions_done_today": 0},
+            "graph": {"version": 1, "start": "greet",
+                "nodes": [{"id": "greet", "kind": "greet", "text": "Hello!"},
+                          {"id": "advice", "kind": "present_advice", "text": "Stretch gently."},
+                          {"id": "choose", "kind": "choose_activity"},
+                          {"id": "perform", "kind": "perform_activity"},
+                          {"id": "break", "kind": "break_prompt", "text": "Time for a break."},
+                          {"id": "bye", "kind": "farewell", "text": "Goodbye!"},
+                          {"id": "end", "kind": "end"}],
+                "edges": [{"from": "greet", "to": "advice", "guard": {"op": "always"}},
+                          {"from": "advice", "to": "choose", "guard": {"op": "always"}},
+                          {"from": "choose", "to": "bye", "guard": {"op": "patient_stopped"}},
+                          {"from": "choose", "to": "perform", "guard": {"op": "always"}},
+                          {"from": "perform", "to": "break", "guard": {"op": "all", "guards": [
+                              {"op": "elapsed_at_least", "seconds": brk}, {"op": "break_not_taken"},
+                              {"op": "elapsed_below", "seconds": length}]}},
+                          {"from": "perform", "to": "choose", "guard": {"op": "elapsed_below", "seconds": length}},
+                          {"from": "perform", "to": "bye", "guard": {"op": "always"}},
+                          {"from": "break", "to": "choose", "guard": {"op": "elapsed_below", "seconds": length}},
+                          {"from": "break", "to": "bye", "guard": {"op": "always"}},
+                          {"from": "bye", "to": "end", "guard": {"op": "always"}}]},
+            "ranking": ranking,
+            "model": null,
+            "catalogue": catalogue
+        },
+        "etag": null,
+        "fetched_at": "2026-01-01T00:00:00Z"
+    });
+    std::fs::create_dir_all(&robot.data).unwrap();
+    std::fs::write(robot.data.join("plan.json"), serde_json::to_vec_pretty(&plan).unwrap()).unwrap();
+}
+
+fn sorted(mut v: Vec<String>) -> Vec<String> {
+    v.sort();
+    v
+}
+
+#[tokio::test]
+async fn ten_simulated_sessions_are_stored_exactly_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    prime_plan(&server, &robot).await;
+
+    let (code, _, err) = robot
+        .run(&["run", "--simulate", "back_lover", "--seed", "11", "--speed", "1000", "--sessions", "10"], 2 * MINUTE)
+        .await;
+    assert_eq!(code, 0, "{err}");
+    let ran = reported_sessions(&err);
+    assert_eq!(ran.len(), 10, "{err}");
+    assert_eq!(robot.queued(), 0);
+    assert_eq!(sorted(server.session_ids(&robot.patient).await), sorted(ran.clone()));
+
+    // Another sync round re-sends nothing and the server still holds each session once.
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(server.session_ids(&robot.patient).await.len(), 10);
+    let status = robot.status().await;
+    assert_eq!(status["queued_sessions"], 0);
+    assert_eq!(status["sessions_uploaded"], 10);
+    assert!(status["last_contact"].is_string(), "{status}");
+
+    // The logs arrived as the agent ran them: simulated time, consistent and in the past.
+    let log = server.session(&robot.patient, &ran[0]).await;
+    assert!(["time_budget", "patient_stopped"].contains(&log["end_reason"].as_str().unwrap()), "{log}");
+}
+
+#[tokio::test]
+async fn sessions_run_while_the_server_is_down_all_arrive_once_after_it_returns() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    prime_plan(&server, &robot).await;
+    // The robot has talked to the server (and cached its plan) before the server goes away.
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    let port = server.port;
+    server.stop().await;
+
+    let child = robot
+        .cmd(&["run", "--simulate", "average", "--seed", "5", "--speed", "1000", "--sessions", "5", "--drain-secs", "120"])
+        .spawn()
+        .unwrap();
+    // All five sessions run and queue up on disk while the server is unreachable.
+    let mut waited = 0;
+    while robot.queued() < 5 {
+        assert!(waited < 600, "the agent did not queue 5 sessions while the server was down");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        waited += 1;
+    }
+    tokio::time::sleep(Duration::from_secs(2)).await; // a few failed upload attempts
+    assert_eq!(robot.queued(), 5);
+
+    let server = Server::start_on(tmp.path(), port).await;
+    let out = tokio::time::timeout(2 * MINUTE, child.wait_with_output()).await.unwrap().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let ran = reported_sessions(&err);
+    assert_eq!(ran.len(), 5, "{err}");
+    assert!(err.contains("upload failed"), "uploads were tried while the server was down: {err}");
+    assert_eq!(sorted(server.session_ids(&robot.patient).await), sorted(ran));
+    assert_eq!(robot.queued(), 0);
+}
+
+#[tokio::test]
+async fn an_agent_killed_during_an_upload_delivers_the_log_exactly_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    prime_plan(&server, &robot).await;
+
+    // The hook stops the agent after the server answered 201 and before the log is removed from
+    // the outbox: the worst moment to die.
+    let mut child = robot
+        .cmd(&["run", "--simulate", "average", "--seed", "3", "--speed", "1000", "--sessions", "1"])
+        .env("ROBOTA_AGENT_TEST_PAUSE_AFTER_ACK", "1")
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let mut session = None;
+    let found = tokio::time::timeout(MINUTE, async {
+        while let Some(line) = lines.next_line().await.unwrap() {
+            if let Some(id) = reported_sessions(&line).pop() {
+                session = Some(id);
+            }
+            if line.contains("test hook: acknowledged") {
+                return true;
+            }
+        }
+        false
+    })
+    .await
+    .unwrap();
+    assert!(found, "the agent never reached the upload");
+    let session = session.expect("the agent reported its session");
+    assert_eq!(server.session_ids(&robot.patient).await, vec![session.clone()], "the server stored it");
+    assert_eq!(robot.queued(), 1, "the log is still in the outbox");
+    child.kill().await.unwrap(); // SIGKILL
+    child.wait().await.unwrap();
+
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(robot.queued(), 0);
+    assert_eq!(server.session_ids(&robot.patient).await, vec![session]);
+}
+
+#[tokio::test]
+async fn a_session_cut_off_by_a_crash_is_uploaded_as_aborted_with_what_was_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    prime_plan(&server, &robot).await;
+
+    // At 20× a 600 s session takes 30 s: long enough to pull the plug in the middle.
+    let mut child = robot
+        .cmd(&["run", "--simulate", "back_lover", "--seed", "8", "--speed", "20", "--sessions", "1"])
+        .spawn()
+        .unwrap();
+    let journal_dir = robot.data.join("journal");
+    let activities_in_journal = || -> usize {
+        std::fs::read_dir(&journal_dir)
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok())
+            .filter_map(|e| std::fs::read_to_string(e.path()).ok())
+            .map(|t| t.lines().filter(|l| l.contains("\"entry\":\"activity\"")).count())
+            .sum()
+    };
+    let mut waited = 0;
+    while activities_in_journal() < 2 {
+        assert!(waited < 600, "no activities were journaled");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        waited += 1;
+    }
+    child.kill().await.unwrap(); // power cut
+    child.wait().await.unwrap();
+    let recorded = activities_in_journal();
+    assert!(server.session_ids(&robot.patient).await.is_empty());
+
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    let ids = server.session_ids(&robot.patient).await;
+    assert_eq!(ids.len(), 1, "{err}");
+    let log = server.session(&robot.patient, &ids[0]).await;
+    assert_eq!(log["end_reason"], "aborted");
+    assert_eq!(log["activities"].as_array().unwrap().len(), recorded);
+}
+
+#[tokio::test]
+async fn a_person_at_the_terminal_completes_a_session_and_the_log_matches_their_choices() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    prime_plan(&server, &robot).await;
+
+    let mut child = robot
+        .cmd(&["run", "--interactive", "--sessions", "1"])
+        .stdin(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Start, read the advice, pick the 3rd option, finish it, pick the 1st, finish it, done.
+    let script = "\n\n3\n\n1\n\n0\n";
+    let mut stdin = child.stdin.take().unwrap();
+    stdin.write_all(script.as_bytes()).await.unwrap();
+    drop(stdin);
+    let out = tokio::time::timeout(MINUTE, child.wait_with_output()).await.unwrap().unwrap();
+    let screen = String::from_utf8_lossy(&out.stdout);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}\n{screen}");
+
+    for expected in ["Hello!", "Advice: Stretch gently.", "Choose an exercise", "0. I am done for today", "Press Enter when you have finished", "Goodbye!"] {
+        assert!(screen.contains(expected), "missing {expected:?} in:\n{screen}");
+    }
+    // What the person picked, read off the menus they were shown.
+    let menus: Vec<&str> = screen.split("Choose an exercise").skip(1).collect();
+    assert_eq!(menus.len(), 3, "{screen}");
+    let pick = |menu: &str, n: usize| -> String {
+        let line = menu.lines().find(|l| l.trim_start().starts_with(&format!("{n}. "))).unwrap();
+        line.split('[').nth(1).unwrap().split(']').next().unwrap().to_string()
+    };
+    let chosen = vec![pick(menus[0], 3), pick(menus[1], 1)];
+
+    let ids = reported_sessions(&err);
+    assert_eq!(ids.len(), 1, "{err}");
+    assert_eq!(server.session_ids(&robot.patient).await, ids);
+    let log = server.session(&robot.patient, &ids[0]).await;
+    let done: Vec<String> =
+        log["activities"].as_array().unwrap().iter().map(|a| a["option"].as_str().unwrap().to_string()).collect();
+    assert_eq!(done, chosen);
+    assert_eq!(log["end_reason"], "patient_stopped");
+}
+
+#[tokio::test]
+async fn a_refused_token_stops_the_agent_with_its_own_exit_code() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    std::fs::write(&robot.token_file, "rbt_not_a_real_token").unwrap();
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 5, "{err}");
+    assert!(err.contains("refused the robot token"), "{err}");
+    assert!(!err.contains("rbt_not_a_real_token"), "the token must never be printed: {err}");
+}
+
+#[tokio::test]
+async fn configuration_errors_have_distinct_exit_codes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let robot = Robot {
+        data: tmp.path().join("data"),
+        token_file: tmp.path().join("token"),
+        patient: String::new(),
+        server_url: "http://127.0.0.1:9".into(),
+    };
+    std::fs::write(&robot.token_file, "rbt_x").unwrap();
+
+    let (code, _, err) = robot.run(&["--server", "localhost:8080", "sync"], MINUTE).await;
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("bad server URL"), "{err}");
+
+    let (code, _, err) = robot.run(&["--token-file", "/nonexistent/token", "sync"], MINUTE).await;
+    assert_eq!(code, 4, "{err}");
+
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let (code, _, err) = robot.run(&["--data-dir", file.join("data").to_str().unwrap(), "sync"], MINUTE).await;
+    assert_eq!(code, 6, "{err}");
+    assert!(err.contains("data directory"), "{err}");
+
+    let (code, _, err) = robot.run(&["run", "--simulate", "no_such_preset"], MINUTE).await;
+    assert_eq!(code, 8, "{err}");
+}
+
+#[tokio::test]
+async fn a_log_the_server_refuses_is_moved_aside_and_does_not_block_the_queue() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    prime_plan(&server, &robot).await;
+    // A log naming an option the catalogue does not have, queued ahead of a good session.
+    let outbox = robot.data.join("outbox");
+    std::fs::create_dir_all(&outbox).unwrap();
+    let plan: Value = serde_json::from_slice(&std::fs::read(robot.data.join("plan.json")).unwrap()).unwrap();
+    let goal = &plan["plan"]["goal"];
+    let bad = uuid::Uuid::new_v4();
+    let log = json!({"session_id": bad, "goal_id": goal["goal_id"], "goal_version": goal["goal_version"],
+        "plan_version": 1, "started_at": "2026-01-01T10:00:00Z", "ended_at": "2026-01-01T10:05:00Z",
+        "end_reason": "patient_stopped",
+        "activities": [{"option": "elbow.standing", "started_at": "2026-01-01T10:01:00Z", "duration_s": 60.0}],
+        "events": []});
+    std::fs::write(outbox.join(format!("{bad}.json")), serde_json::to_vec(&log).unwrap()).unwrap();
+
+    let (code, _, err) =
+        robot.run(&["run", "--simulate", "average", "--seed", "2", "--speed", "1000", "--sessions", "1"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    let good = reported_sessions(&err);
+    assert_eq!(server.session_ids(&robot.patient).await, good, "the good session got through");
+    assert_eq!(robot.queued(), 0);
+    let rejected = robot.data.join("rejected");
+    assert!(rejected.join(format!("{bad}.json")).is_file());
+    let why: Value =
+        serde_json::from_slice(&std::fs::read(rejected.join(format!("{bad}.error.json"))).unwrap()).unwrap();
+    assert_eq!(why["status"], 422, "{why}");
+    assert_eq!(why["error"]["field"], "activities[0].option", "{why}");
+    assert_eq!(robot.status().await["rejected_sessions"], 1);
+}

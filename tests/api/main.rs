@@ -1,0 +1,1 @@
+//! End-to-end API tests: one binary, a module per feature.
