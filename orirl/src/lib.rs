@@ -15,8 +15,12 @@
 pub mod catalogue;
 pub mod error;
 pub mod features;
+pub mod inference;
 mod lattice;
+pub mod likelihood;
+mod optimize;
 pub mod planner;
+mod qp;
 pub mod simulator;
 pub mod task;
 pub mod trajectory;

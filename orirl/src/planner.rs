@@ -450,6 +450,46 @@ impl QTable {
     }
 }
 
+/// Q* of one action kind and its discounted feature sum ψ (Q* = w·ψ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActionFeatures {
+    /// Group of the activity.
+    pub group: Group,
+    /// Variant of the activity.
+    pub variant: Variant,
+    /// Duration bucket.
+    pub bucket: DurationBucket,
+    /// Q*(s, a).
+    pub q: f64,
+    /// φ(s′) + γ·μ*(s′).
+    pub psi: [f64; N_FEATURES],
+}
+
+/// Immediate part rewards and successor part values of each action kind.
+#[derive(Default)]
+struct Successors {
+    g: [(f64, Vec<f64>); 8],
+    v: [(f64, Vec<f64>); 2],
+    d: [(f64, bool, Vec<f64>); 4],
+}
+
+impl Successors {
+    /// (m, value) of the best continuation after kind (g, v, b); m = 0 means stop after it.
+    fn best_future(&self, g: usize, v: usize, b: usize) -> (usize, f64) {
+        let (_, done, d) = &self.d[b];
+        let mut best = (0, 0.0);
+        if !done {
+            for m in 1..d.len() {
+                let val = self.g[g].1[m] + self.v[v].1[m] + d[m];
+                if val > best.1 {
+                    best = (m, val);
+                }
+            }
+        }
+        best
+    }
+}
+
 /// Optimal planning for one reward vector, one catalogue and one session length.
 pub struct Planner {
     w: [f64; N_FEATURES],
@@ -578,13 +618,13 @@ impl Planner {
         self.best_m(s).1
     }
 
-    /// Q* of every action kind in state `s`.
-    pub fn q_table(&mut self, s: &Counts) -> QTable {
+    /// Immediate rewards and successor part values of every action kind from `s`.
+    fn successors(&mut self, s: &Counts) -> Successors {
         let need0 = activities_left(s.elapsed_s, self.length);
         self.groups.ensure(&s.x, need0);
         self.variants.ensure(&Self::v8(&s.v), need0);
         let need = activities_left(s.elapsed_s + MIN_ACTIVITY_S, self.length);
-        let mut gv: [(f64, Vec<f64>); 8] = Default::default();
+        let mut out = Successors::default();
         let gbase = self.groups.stationary(&s.x);
         for g in 0..8 {
             if !self.group_ok[g] {
@@ -592,34 +632,35 @@ impl Planner {
             }
             let mut n = s.x;
             n[g] += 1;
-            let mut buf = Vec::new();
-            self.groups.values(&n, need, &mut buf);
-            gv[g] = (self.groups.step_reward_with(&s.x, g, gbase), buf);
+            self.groups.values(&n, need, &mut out.g[g].1);
+            out.g[g].0 = self.groups.step_reward_with(&s.x, g, gbase);
         }
         let v8 = Self::v8(&s.v);
-        let mut vv: [(f64, Vec<f64>); 2] = Default::default();
         for v in 0..2 {
             if !self.variant_ok[v] {
                 continue;
             }
             let mut n = v8;
             n[v] += 1;
-            let mut buf = Vec::new();
-            self.variants.values(&n, need, &mut buf);
-            vv[v] = (self.variants.step_reward(&v8, v), buf);
+            self.variants.values(&n, need, &mut out.v[v].1);
+            out.v[v].0 = self.variants.step_reward(&v8, v);
         }
-        let mut dv: [(f64, bool, Vec<f64>); 4] = Default::default();
         for b in DurationBucket::ALL {
             let e = s.elapsed_s + b.representative_seconds();
-            let r = self.durations.step_reward(s.elapsed_s, b);
-            let mut buf = Vec::new();
-            let done = e >= self.length;
-            if !done {
+            let slot = &mut out.d[b.index()];
+            slot.0 = self.durations.step_reward(s.elapsed_s, b);
+            slot.1 = e >= self.length;
+            if !slot.1 {
                 let n = activities_left(e, self.length);
-                self.durations.values(e, n, &mut buf);
+                self.durations.values(e, n, &mut slot.2);
             }
-            dv[b.index()] = (r, done, buf);
         }
+        out
+    }
+
+    /// Q* of every action kind in state `s`.
+    pub fn q_table(&mut self, s: &Counts) -> QTable {
+        let succ = self.successors(s);
         let mut q = [[[f64::NEG_INFINITY; 4]; 2]; 8];
         for g in 0..8 {
             if !self.group_ok[g] {
@@ -629,18 +670,73 @@ impl Planner {
                 if !self.variant_ok[v] {
                     continue;
                 }
-                for (b, (rd, done, d)) in dv.iter().enumerate() {
-                    let mut future = 0.0f64;
-                    if !done {
-                        for m in 1..d.len() {
-                            future = future.max(gv[g].1[m] + vv[v].1[m] + d[m]);
-                        }
-                    }
-                    q[g][v][b] = gv[g].0 + vv[v].0 + rd + GAMMA * future;
+                for b in 0..4 {
+                    let (_, future) = succ.best_future(g, v, b);
+                    q[g][v][b] = succ.g[g].0 + succ.v[v].0 + succ.d[b].0 + GAMMA * future;
                 }
             }
         }
         QTable { q }
+    }
+
+    /// For every action kind available in `s`: its Q* and ψ = φ(s′) + γ·μ*(s′), the discounted
+    /// feature sum of taking it and continuing optimally, so that Q* = w·ψ. These are the
+    /// gradients of Q* with respect to w that the likelihood estimator needs.
+    pub fn action_features(&mut self, s: &Counts) -> Vec<ActionFeatures> {
+        let succ = self.successors(s);
+        let mut gpaths: KeyMap<u64, Vec<usize>> = KeyMap::default();
+        let mut vpaths: KeyMap<u64, Vec<usize>> = KeyMap::default();
+        let mut dpaths: KeyMap<u64, Vec<DurationBucket>> = KeyMap::default();
+        let mut out = Vec::with_capacity(64);
+        for g in 0..8 {
+            if !self.group_ok[g] {
+                continue;
+            }
+            for v in 0..2 {
+                if !self.variant_ok[v] {
+                    continue;
+                }
+                for b in DurationBucket::ALL {
+                    let (m, future) = succ.best_future(g, v, b.index());
+                    let q = succ.g[g].0 + succ.v[v].0 + succ.d[b.index()].0 + GAMMA * future;
+                    let (group, variant) = (Group::ALL[g], Variant::ALL[v]);
+                    let secs = b.representative_seconds();
+                    let next = s.after(group, variant, secs);
+                    let mut psi = [0.0; N_FEATURES];
+                    crate::features::add_phi(s, group, variant, b, secs, 1.0, &mut psi);
+                    if m > 0 {
+                        let key = (m as u64) << 8;
+                        let gp = gpaths
+                            .entry(key | g as u64)
+                            .or_insert_with(|| self.groups.path(&next.x, m))
+                            .clone();
+                        let vp = vpaths
+                            .entry(key | v as u64)
+                            .or_insert_with(|| self.variants.path(&Self::v8(&next.v), m))
+                            .clone();
+                        let dp = dpaths
+                            .entry(key | b.index() as u64)
+                            .or_insert_with(|| self.durations.path(next.elapsed_s, m))
+                            .clone();
+                        let steps: Vec<_> = (0..m)
+                            .map(|i| (Group::ALL[gp[i]], Variant::ALL[vp[i]], dp[i]))
+                            .collect();
+                        let cont = planned_feature_sum(&steps, &next);
+                        for f in 0..N_FEATURES {
+                            psi[f] += GAMMA * cont[f];
+                        }
+                    }
+                    out.push(ActionFeatures {
+                        group,
+                        variant,
+                        bucket: b,
+                        q,
+                        psi,
+                    });
+                }
+            }
+        }
+        out
     }
 
     /// An optimal continuation from `s` as (group, variant, bucket) steps (empty: stop now).
