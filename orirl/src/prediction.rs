@@ -1,0 +1,71 @@
+//! The prediction experiment of thesis Fig. 5.3: for n = 1 … N−1, learn from the first n
+//! sessions and predict session n+1's total duration as that of the optimal policy for its task.
+use serde::{Deserialize, Serialize};
+
+use crate::catalogue::Catalogue;
+use crate::error::{Error, Result};
+use crate::features::Counts;
+use crate::inference::{InferenceResult, Observation, Settings, infer};
+use crate::planner::Planner;
+use crate::task::{Task, omega};
+
+/// The prediction for one session.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PredictionPoint {
+    /// Sessions learned from.
+    pub n: usize,
+    /// Task of the predicted session.
+    pub task: String,
+    /// Duration of the optimal policy, seconds (representative bucket seconds).
+    pub predicted_s: f64,
+    /// Measured duration of the session, seconds.
+    pub actual_s: f64,
+    /// (predicted − actual)².
+    pub squared_error: f64,
+}
+
+/// Total seconds of the optimal policy for `task` under a learned model, from the start state.
+pub fn predicted_duration(
+    catalogue: &Catalogue,
+    task: &Task,
+    model: &InferenceResult,
+    settings: &Settings,
+) -> Result<f64> {
+    let w = omega(&model.theta, model.k_of(&task.name), task);
+    let mut p = Planner::new(catalogue, task.session_length_s, &w, settings.planner)?;
+    Ok(p.optimal_steps(&Counts::default())
+        .iter()
+        .map(|s| s.2.representative_seconds())
+        .sum())
+}
+
+/// Runs the experiment over `observations` in order; one point per n = 1 … N−1.
+pub fn prediction_experiment(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+) -> Result<Vec<PredictionPoint>> {
+    if observations.len() < 2 {
+        return Err(Error::NoSessions);
+    }
+    let mut out = Vec::with_capacity(observations.len() - 1);
+    for n in 1..observations.len() {
+        let model = infer(settings, catalogue, tasks, &observations[..n], &mut |_| {})?;
+        let next = &observations[n];
+        let task = tasks
+            .iter()
+            .find(|t| t.name == next.task)
+            .ok_or_else(|| Error::UnknownTask(next.task.clone()))?;
+        let predicted_s = predicted_duration(catalogue, task, &model, settings)?;
+        let actual_s = next.trajectory.total_duration_s();
+        out.push(PredictionPoint {
+            n,
+            task: task.name.clone(),
+            predicted_s,
+            actual_s,
+            squared_error: (predicted_s - actual_s).powi(2),
+        });
+    }
+    Ok(out)
+}

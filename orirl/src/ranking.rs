@@ -1,0 +1,301 @@
+//! Option ranking for the robot: every option's score in the current session state (the Q* of
+//! its best duration under ω = θ + k·R), best first, with its largest contributions in words.
+//! A [`Ranker`] keeps its planner tables between calls, so re-ranking during a session costs
+//! microseconds; the free function [`rank`] builds one for a single call.
+use serde::{Deserialize, Serialize};
+
+use crate::catalogue::Catalogue;
+use crate::error::{Error, Result};
+use crate::features::{
+    ACT_GROUP, ACT_STANDING, Counts, DurationBucket, N_FEATURES, Variant, X, X2, XX,
+};
+use crate::planner::{Planner, PlannerOptions};
+use crate::task::{Task, omega};
+
+/// A session state a ranking can be asked for.
+pub trait SessionStateLike {
+    /// The state's counts (validating option ids against the catalogue).
+    fn counts(&self, catalogue: &Catalogue) -> Result<Counts>;
+}
+
+impl SessionStateLike for Counts {
+    fn counts(&self, _: &Catalogue) -> Result<Counts> {
+        Ok(*self)
+    }
+}
+
+impl SessionStateLike for protocol::SessionState {
+    fn counts(&self, catalogue: &Catalogue) -> Result<Counts> {
+        Counts::from_session_state(self, catalogue)
+    }
+}
+
+/// One ranked option.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ranked {
+    /// Option id.
+    pub option: String,
+    /// Q* of its best duration.
+    pub score: f64,
+    /// That duration.
+    pub best_bucket: DurationBucket,
+    /// Largest contributions in words, largest first.
+    pub reasons: Vec<String>,
+}
+
+impl From<Ranked> for protocol::RankedOption {
+    fn from(r: Ranked) -> Self {
+        protocol::RankedOption {
+            option: r.option,
+            score: r.score,
+            reasons: r.reasons,
+        }
+    }
+}
+
+/// Ranks options for one task and model; reuse it for every state of a session.
+pub struct Ranker {
+    catalogue: Catalogue,
+    task: Task,
+    theta: [f64; N_FEATURES],
+    k: f64,
+    planner: Planner,
+}
+
+impl Ranker {
+    /// A ranker for `task` under θ (SPEC order, [`N_FEATURES`] entries) and k.
+    pub fn new(
+        catalogue: &Catalogue,
+        task: &Task,
+        theta: &[f64],
+        k: f64,
+        opts: PlannerOptions,
+    ) -> Result<Ranker> {
+        task.validate()?;
+        if theta.len() != N_FEATURES || theta.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "theta",
+                format!("needs {N_FEATURES} finite weights"),
+            ));
+        }
+        if !k.is_finite() {
+            return Err(Error::invalid("k", "must be finite"));
+        }
+        let w = omega(theta, k, task);
+        let planner = Planner::new(catalogue, task.session_length_s, &w, opts)?;
+        let mut th = [0.0; N_FEATURES];
+        th.copy_from_slice(theta);
+        Ok(Ranker {
+            catalogue: catalogue.clone(),
+            task: task.clone(),
+            theta: th,
+            k,
+            planner,
+        })
+    }
+
+    /// Every option in `state`, best first.
+    pub fn rank(&mut self, state: &impl SessionStateLike) -> Result<Vec<Ranked>> {
+        let s = state.counts(&self.catalogue)?;
+        let q = self.planner.q_table(&s);
+        let groups = self.catalogue.groups();
+        let mean_group = groups
+            .iter()
+            .map(|g| self.theta[ACT_GROUP + g.index()])
+            .sum::<f64>()
+            / groups.len().max(1) as f64;
+        let mut out: Vec<(usize, Ranked)> = self
+            .catalogue
+            .options()
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                let (mut best, mut bucket) = (f64::NEG_INFINITY, DurationBucket::D0);
+                for b in DurationBucket::ALL {
+                    let v = q.get(o.group, o.variant, b);
+                    if v > best {
+                        best = v;
+                        bucket = b;
+                    }
+                }
+                let reasons = self.reasons(&s, o.group, o.variant, mean_group);
+                (
+                    i,
+                    Ranked {
+                        option: o.id.clone(),
+                        score: best,
+                        best_bucket: bucket,
+                        reasons,
+                    },
+                )
+            })
+            .collect();
+        out.sort_by(|a, b| b.1.score.total_cmp(&a.1.score).then(a.0.cmp(&b.0)));
+        Ok(out.into_iter().map(|(_, r)| r).collect())
+    }
+
+    fn reasons(
+        &self,
+        s: &Counts,
+        g: crate::features::Group,
+        v: Variant,
+        mean_group: f64,
+    ) -> Vec<String> {
+        let th = &self.theta;
+        let mut items: Vec<(f64, String)> = Vec::new();
+        let pref = th[ACT_GROUP + g.index()] - mean_group;
+        if pref > 0.0 {
+            items.push((pref, format!("likes {} exercises ({pref:+.1})", g.as_str())));
+        } else {
+            items.push((
+                pref,
+                format!("dislikes {} exercises ({pref:+.1})", g.as_str()),
+            ));
+        }
+        let st = th[ACT_STANDING];
+        match (v, st >= 0.0) {
+            (Variant::Standing, true) => items.push((st, format!("prefers standing ({st:+.1})"))),
+            (Variant::Standing, false) => {
+                items.push((st, format!("prefers sitting or lying ({st:+.1})")))
+            }
+            (Variant::NonStanding, true) => {
+                items.push((-st, format!("prefers standing ({:+.1})", -st)))
+            }
+            (Variant::NonStanding, false) => {
+                items.push((-st, format!("prefers sitting or lying ({:+.1})", -st)))
+            }
+        }
+        let x = s.x[g.index()] as f64;
+        if x >= 1.0 {
+            let (a, b, c) = (th[X + g.index()], th[X2 + g.index()], th[XX + g.index()]);
+            let sfn = |n: f64| a * n + (b + c) * n * n;
+            let rep = sfn(x + 1.0) - sfn(x) - c * (x + 1.0);
+            let times = match s.x[g.index()] {
+                1 => "once".to_string(),
+                2 => "twice".to_string(),
+                n => format!("{n} times"),
+            };
+            items.push((rep, format!("just did {} {times} ({rep:+.1})", g.as_str())));
+        }
+        items.retain(|(v, _)| v.abs() >= 0.05);
+        items.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
+        let mut out: Vec<String> = Vec::new();
+        if self.task.targets(g) {
+            out.push(if self.k > 0.0 {
+                format!("advised today ({:+.1})", self.k)
+            } else {
+                format!("advised today, but little motivation ({:+.1})", self.k)
+            });
+        }
+        out.extend(items.into_iter().take(3).map(|(_, s)| s));
+        out
+    }
+}
+
+/// Ranks every option for `task` under θ and k in `state`, best first.
+pub fn rank(
+    catalogue: &Catalogue,
+    task: &Task,
+    theta: &[f64],
+    k: f64,
+    state: &impl SessionStateLike,
+) -> Result<Vec<Ranked>> {
+    Ranker::new(catalogue, task, theta, k, PlannerOptions::default())?.rank(state)
+}
+
+/// [`rank`] in protocol types, for the plan and the `/robot/rank` endpoint.
+pub fn rank_protocol(
+    catalogue: &Catalogue,
+    task: &Task,
+    theta: &[f64],
+    k: f64,
+    state: &protocol::SessionState,
+) -> Result<Vec<protocol::RankedOption>> {
+    Ok(rank(catalogue, task, theta, k, state)?
+        .into_iter()
+        .map(Into::into)
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::Group;
+
+    #[test]
+    fn liked_standing_group_ranks_first_with_reasons() {
+        let cat = Catalogue::prehab_rsi();
+        let task = Task::prehab_tasks(600.0).remove(0);
+        let mut th = [0.0; N_FEATURES];
+        th[ACT_GROUP + Group::Back.index()] = 1.0;
+        th[ACT_GROUP + Group::Wrists.index()] = -1.0;
+        th[ACT_STANDING] = 0.8;
+        th[crate::features::T] = 0.5;
+        let r = rank(&cat, &task, &th, 0.2, &Counts::default()).unwrap();
+        assert_eq!(r.len(), 16);
+        assert_eq!(r[0].option, "back.standing");
+        assert!(
+            r[0].reasons
+                .iter()
+                .any(|s| s.starts_with("prefers standing (+0.8)")),
+            "{:?}",
+            r[0].reasons
+        );
+        let pos = |id: &str| r.iter().position(|x| x.option == id).unwrap();
+        assert!(pos("back.standing") < pos("wrists.standing"));
+        assert!(
+            r.iter()
+                .find(|x| x.option == "neck.standing")
+                .unwrap()
+                .reasons[0]
+                .starts_with("advised today")
+        );
+        assert!(r.windows(2).all(|w| w[0].score >= w[1].score));
+    }
+
+    #[test]
+    fn repetition_is_named_in_words() {
+        let cat = Catalogue::prehab_rsi();
+        let task = Task::prehab_tasks(600.0).remove(0);
+        let mut th = [0.0; N_FEATURES];
+        th[X2] = -0.5;
+        let state = protocol::SessionState {
+            activities: vec![
+                protocol::StateActivity {
+                    option: "neck.standing".into(),
+                    duration_s: 60.0,
+                },
+                protocol::StateActivity {
+                    option: "neck.non_standing".into(),
+                    duration_s: 60.0,
+                },
+            ],
+        };
+        let r = rank_protocol(&cat, &task, &th, 1.0, &state).unwrap();
+        let neck = r.iter().find(|x| x.option == "neck.standing").unwrap();
+        assert!(
+            neck.reasons
+                .iter()
+                .any(|s| s.starts_with("just did neck twice")),
+            "{:?}",
+            neck.reasons
+        );
+    }
+
+    #[test]
+    fn unknown_option_in_state_is_an_error() {
+        let cat = Catalogue::prehab_rsi();
+        let task = Task::prehab_tasks(600.0).remove(0);
+        let state = protocol::SessionState {
+            activities: vec![protocol::StateActivity {
+                option: "x".into(),
+                duration_s: 1.0,
+            }],
+        };
+        assert_eq!(
+            rank(&cat, &task, &[0.0; N_FEATURES], 1.0, &state).unwrap_err(),
+            Error::UnknownOption("x".into())
+        );
+        assert!(rank(&cat, &task, &[0.0; 3], 1.0, &Counts::default()).is_err());
+    }
+}
