@@ -158,8 +158,9 @@ pub fn run_with_io<R: BufRead, W: Write>(
         let log = run_one(&dir, &plan, patient, args.speed)?;
         done += 1;
         eprintln!(
-            "robot-agent: session {done}{} done: {} activities, {:.0} s, {} (plan {}); queued for upload",
+            "robot-agent: session {done}{} {} done: {} activities, {:.0} s, {} (plan {}); queued for upload",
             args.sessions.map(|n| format!("/{n}")).unwrap_or_default(),
+            log.session_id,
             log.activities.len(),
             log.activities.iter().map(|a| a.duration_s).sum::<f64>(),
             log.end_reason.as_str(),

@@ -23,25 +23,47 @@ pub fn bins() -> &'static Bins {
     BINS.get_or_init(|| {
         // …/target/<profile>/deps/agent-<hash>
         let exe = std::env::current_exe().expect("test executable path");
-        let profile_dir = exe.parent().and_then(Path::parent).expect("target/<profile>").to_path_buf();
+        let profile_dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("target/<profile>")
+            .to_path_buf();
         let target_dir = profile_dir.parent().expect("target dir").to_path_buf();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = std::process::Command::new(cargo);
-        cmd.args(["build", "--quiet", "-p", "server", "-p", "robot-agent", "--bins"])
-            .env("CARGO_TARGET_DIR", &target_dir)
-            .current_dir(env!("CARGO_MANIFEST_DIR"));
+        cmd.args([
+            "build",
+            "--quiet",
+            "-p",
+            "server",
+            "-p",
+            "robot-agent",
+            "--bins",
+        ])
+        .env("CARGO_TARGET_DIR", &target_dir)
+        .current_dir(env!("CARGO_MANIFEST_DIR"));
         if profile_dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
         }
         let status = cmd.status().expect("run cargo build");
-        assert!(status.success(), "building the server and agent binaries failed");
-        Bins { server: profile_dir.join("server"), agent: profile_dir.join("robot-agent") }
+        assert!(
+            status.success(),
+            "building the server and agent binaries failed"
+        );
+        Bins {
+            server: profile_dir.join("server"),
+            agent: profile_dir.join("robot-agent"),
+        }
     })
 }
 
 /// A free loopback port (bound and released; the server binds it right after).
 pub fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 /// A demo server process.
@@ -61,7 +83,11 @@ impl Server {
 
     /// Start (or restart) the demo server over `dir`'s database on `port`.
     pub async fn start_on(dir: &Path, port: u16) -> Server {
-        let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join("server.log")).unwrap();
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(dir.join("server.log"))
+            .unwrap();
         let child = Command::new(&bins().server)
             .arg("--demo")
             .arg("--db")
@@ -87,11 +113,22 @@ impl Server {
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
-        assert!(up, "server did not come up: {}", std::fs::read_to_string(dir.join("server.log")).unwrap_or_default());
-        let creds: Value =
-            serde_json::from_slice(&std::fs::read(dir.join("demo-credentials.json")).expect("demo-credentials.json"))
-                .unwrap();
-        Server { child: Some(child), port, dir: dir.to_path_buf(), creds, http }
+        assert!(
+            up,
+            "server did not come up: {}",
+            std::fs::read_to_string(dir.join("server.log")).unwrap_or_default()
+        );
+        let creds: Value = serde_json::from_slice(
+            &std::fs::read(dir.join("demo-credentials.json")).expect("demo-credentials.json"),
+        )
+        .unwrap();
+        Server {
+            child: Some(child),
+            port,
+            dir: dir.to_path_buf(),
+            creds,
+            http,
+        }
     }
 
     /// Stop the server process (SIGKILL: the harshest way a server goes away).
@@ -109,13 +146,19 @@ impl Server {
     /// The `i`-th demo robot: (token, patient id).
     pub fn robot(&self, i: usize) -> (String, String) {
         let r = &self.creds["robots"][i];
-        (r["token"].as_str().unwrap().to_string(), r["patient_id"].as_str().unwrap().to_string())
+        (
+            r["token"].as_str().unwrap().to_string(),
+            r["patient_id"].as_str().unwrap().to_string(),
+        )
     }
 
     /// A staff API token that may read every demo patient's sessions.
     pub fn therapist_token(&self) -> String {
         let staff = self.creds["staff"].as_array().unwrap();
-        let t = staff.iter().find(|s| s["role"] == "therapist").expect("a demo therapist");
+        let t = staff
+            .iter()
+            .find(|s| s["role"] == "therapist")
+            .expect("a demo therapist");
         t["api_token"].as_str().unwrap().to_string()
     }
 
@@ -150,7 +193,9 @@ impl Server {
 
     /// Session ids stored for `patient`.
     pub async fn session_ids(&self, patient: &str) -> Vec<String> {
-        let list = self.get(&format!("/patients/{patient}/sessions?limit=1000")).await;
+        let list = self
+            .get(&format!("/patients/{patient}/sessions?limit=1000"))
+            .await;
         list.as_array()
             .expect("a JSON list of sessions")
             .iter()
@@ -160,7 +205,9 @@ impl Server {
 
     /// The stored log of one session.
     pub async fn session(&self, patient: &str, id: &str) -> Value {
-        self.get(&format!("/patients/{patient}/sessions/{id}")).await["log"].clone()
+        self.get(&format!("/patients/{patient}/sessions/{id}"))
+            .await["log"]
+            .clone()
     }
 }
 
@@ -178,7 +225,12 @@ impl Robot {
         let (token, patient) = server.robot(i);
         let token_file = dir.join(format!("robot-{i}.token"));
         std::fs::write(&token_file, format!("{token}\n")).unwrap();
-        Robot { data: dir.join(format!("robot-{i}-data")), token_file, patient, server_url: server.url() }
+        Robot {
+            data: dir.join(format!("robot-{i}-data")),
+            token_file,
+            patient,
+            server_url: server.url(),
+        }
     }
 
     /// A `robot-agent` command for this robot (fast polls and short backoff, as tests need).
@@ -216,7 +268,9 @@ impl Robot {
 
     /// `robot-agent status --json`.
     pub async fn status(&self) -> Value {
-        let (code, out, err) = self.run(&["status", "--json"], Duration::from_secs(30)).await;
+        let (code, out, err) = self
+            .run(&["status", "--json"], Duration::from_secs(30))
+            .await;
         assert_eq!(code, 0, "status failed: {err}");
         serde_json::from_str(&out).unwrap()
     }
@@ -224,7 +278,11 @@ impl Robot {
     /// Files in the outbox.
     pub fn queued(&self) -> usize {
         std::fs::read_dir(self.data.join("outbox"))
-            .map(|d| d.filter_map(|e| e.ok()).filter(|e| !e.file_name().to_string_lossy().starts_with('.')).count())
+            .map(|d| {
+                d.filter_map(|e| e.ok())
+                    .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                    .count()
+            })
             .unwrap_or(0)
     }
 }
@@ -242,5 +300,10 @@ pub fn reported_sessions(stderr: &str) -> Vec<String> {
 /// VmRSS of a process in kB.
 pub fn rss_kb(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
 }
