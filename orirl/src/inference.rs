@@ -77,16 +77,21 @@ pub struct Settings {
     pub tolerance: f64,
     /// Cap on constraint-generation iterations [15].
     pub max_iterations: usize,
-    /// Likelihood refinement rounds (each re-plans the continuations) [4].
+    /// Likelihood rounds (each re-plans the continuations, then refits) [6].
     pub likelihood_iterations: usize,
     /// Ridge on scaled θ′ and K in the likelihood fit [0.5].
     pub ridge: f64,
+    /// Start the likelihood fit from the max-margin solution instead of θ = 0 [false].
+    pub likelihood_warm_start: bool,
     /// Rescale feature blocks inside the QP and the fit [true].
     pub scale_features: bool,
     /// Planner options (exactness cap, beam width).
     pub planner: PlannerOptions,
-    /// Clarabel's iteration cap [200]. 0 or 1 makes every QP stop with `MaxIterations`, so
-    /// inference fails with [`Error::Solver`]: the documented way to force a failed job.
+    /// Iteration cap of the numerical solver: Clarabel for the max-margin QP, L-BFGS for the
+    /// likelihood fit [200]. A solver that stops at the cap fails the job with
+    /// [`Error::Solver`] `{ status: "MaxIterations", .. }`; so `solver_max_iter(1)` (or 0)
+    /// deterministically makes any inference fail, whichever the estimator: the documented way
+    /// to force a failed job in tests.
     pub solver_max_iter: u32,
 }
 
@@ -101,8 +106,9 @@ impl Default for Settings {
             alpha: None,
             tolerance: 1e-3,
             max_iterations: 15,
-            likelihood_iterations: 4,
+            likelihood_iterations: 6,
             ridge: 0.5,
+            likelihood_warm_start: false,
             scale_features: true,
             planner: PlannerOptions::default(),
             solver_max_iter: 200,
@@ -174,6 +180,11 @@ impl SettingsBuilder {
         "Sets the likelihood refinement rounds."
     );
     setter!(ridge, f64, "Sets the likelihood ridge.");
+    setter!(
+        likelihood_warm_start,
+        bool,
+        "Warm-starts the likelihood fit at the max-margin solution."
+    );
     setter!(
         scale_features,
         bool,
@@ -263,10 +274,10 @@ pub struct InferenceResult {
     pub alpha: f64,
     /// Per-iteration diagnostics (max-margin iterations, then likelihood rounds).
     pub iterations: Vec<IterationRecord>,
-    /// The thesis's max-margin θ (kept when the likelihood estimator ran on top of it).
-    pub max_margin_theta: Vec<f64>,
-    /// The max-margin K.
-    pub max_margin_k: BTreeMap<String, f64>,
+    /// The thesis's max-margin θ, when max-margin ran (as the estimator or as warm start).
+    pub max_margin_theta: Option<Vec<f64>>,
+    /// The max-margin K, when max-margin ran.
+    pub max_margin_k: Option<BTreeMap<String, f64>>,
     /// Whether constraint generation stopped because nothing was violated (not at the cap).
     pub converged: bool,
     /// Clarabel's status of the last QP.
@@ -445,12 +456,13 @@ pub fn infer(
         timings: Timings::default(),
         exact: true,
     };
-    let max_total = settings.max_iterations
-        + if settings.estimator == Estimator::Likelihood {
-            settings.likelihood_iterations
-        } else {
-            0
-        };
+    let max_total = match (settings.estimator, settings.likelihood_warm_start) {
+        (Estimator::MaxMargin, _) => settings.max_iterations + 1,
+        (Estimator::Likelihood, false) => settings.likelihood_iterations + 1,
+        (Estimator::Likelihood, true) => {
+            settings.max_iterations + settings.likelihood_iterations + 1
+        }
+    };
 
     let mut theta = vec![0.0; N_FEATURES];
     let mut k = vec![1.0; nt];
@@ -460,7 +472,8 @@ pub fn infer(
     let mut converged = false;
     let mut status = String::from("Unsolved");
     let mut iteration = 0usize;
-    loop {
+    let run_mm = settings.estimator == Estimator::MaxMargin || settings.likelihood_warm_start;
+    while run_mm {
         progress(Progress {
             iteration: iteration + 1,
             max_iterations: max_total,
@@ -537,30 +550,32 @@ pub fn infer(
         xi = sol.xi;
         iteration += 1;
     }
-    let mm_theta = theta.clone();
-    let mm_k = k.clone();
+    let mm = run_mm.then(|| (theta.clone(), k.clone()));
     let mut alpha = records.last().map_or(1.0, |r| r.nll.alpha);
 
-    if settings.estimator == Estimator::Likelihood && settings.likelihood_iterations > 0 {
+    if settings.estimator == Estimator::Likelihood {
         let t0 = Instant::now();
-        // Warm start at the max-margin solution at its fitted α (α is absorbed into θ and K).
-        let a0 = if alpha > 0.0 { alpha } else { 1.0 };
-        let mut z: Vec<f64> = theta
-            .iter()
-            .zip(&scale)
-            .map(|(t, s)| a0 * t * s)
-            .chain(k.iter().map(|v| a0 * v))
-            .collect();
-        let mut best = (
-            records.last().map_or(f64::INFINITY, |r| r.nll.total.sum),
-            theta.clone(),
-            k.clone(),
-            alpha,
-        );
+        // Start at zero, or at the max-margin solution at its fitted α (α is absorbed into θ, K).
+        let mut z: Vec<f64> = if settings.likelihood_warm_start {
+            let a0 = if alpha > 0.0 { alpha } else { 1.0 };
+            theta
+                .iter()
+                .zip(&scale)
+                .map(|(t, s)| a0 * t * s)
+                .chain(k.iter().map(|v| a0 * v))
+                .collect()
+        } else {
+            vec![0.0; N_FEATURES]
+                .into_iter()
+                .chain(std::iter::repeat_n(1.0, nt))
+                .collect()
+        };
+        let mut best: Option<(f64, Vec<f64>, Vec<f64>, f64)> = None;
         let (kind_list, log_mult) = kinds(catalogue);
-        for round in 0..settings.likelihood_iterations {
+        let first = records.len();
+        for round in 0..=settings.likelihood_iterations {
             progress(Progress {
-                iteration: iteration + round + 2,
+                iteration: records.len() + 1,
                 max_iterations: max_total,
             });
             let th: Vec<f64> = z[..N_FEATURES]
@@ -570,7 +585,27 @@ pub fn infer(
                 .collect();
             let kk = z[N_FEATURES..].to_vec();
             let mut planners = job.planners(&th, &kk)?;
-            // ψ of every action kind at every observed choice, under the current continuations.
+            if round > 0 || first == 0 {
+                let (_, rep) = job.diagnostics(&mut planners);
+                let total = rep.total.sum;
+                if best.as_ref().is_none_or(|b| total < b.0) {
+                    best = Some((total, th.clone(), kk.clone(), rep.alpha));
+                }
+                records.push(IterationRecord {
+                    iteration: records.len(),
+                    phase: Estimator::Likelihood,
+                    theta: th,
+                    k: job.k_map(&kk),
+                    nll: rep,
+                    mse_to_final: 0.0,
+                    constraints: 0,
+                });
+            }
+            if round == settings.likelihood_iterations {
+                break;
+            }
+            // ψ of every action kind at every observed choice, under the current continuations:
+            // with them fixed, Q* = ω·ψ is linear and the choice likelihood is concave.
             let tp = Instant::now();
             let mut data = Vec::new();
             for &(ti, o) in &job.obs {
@@ -603,64 +638,43 @@ pub fn infer(
                 }
             }
             job.timings.planning_ms += tp.elapsed().as_secs_f64() * 1e3;
-            if round > 0 {
-                let (_, rep) = job.diagnostics(&mut planners);
-                let total = rep.total.sum;
-                records.push(IterationRecord {
-                    iteration: records.len(),
-                    phase: Estimator::Likelihood,
-                    theta: th.clone(),
-                    k: job.k_map(&kk),
-                    nll: rep.clone(),
-                    mse_to_final: 0.0,
-                    constraints: 0,
-                });
-                if total < best.0 {
-                    best = (total, th.clone(), kk.clone(), rep.alpha);
-                }
-            }
             let ridge = settings.ridge;
             let before = z.clone();
-            z = lbfgs(|x, g| mnl_objective(&data, nt, ridge, x, g), z, 200, 1e-6);
+            let (znew, ok) = lbfgs(
+                |x, g| mnl_objective(&data, nt, ridge, x, g),
+                z,
+                settings.solver_max_iter as usize,
+                1e-5,
+            );
+            if !ok {
+                return Err(Error::Solver {
+                    status: "MaxIterations".into(),
+                    iteration: records.len(),
+                });
+            }
+            z = znew;
             let change = z
                 .iter()
                 .zip(&before)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            if round + 1 == settings.likelihood_iterations || change < 1e-4 {
-                let th: Vec<f64> = z[..N_FEATURES]
-                    .iter()
-                    .zip(&scale)
-                    .map(|(t, s)| t / s)
-                    .collect();
-                let kk = z[N_FEATURES..].to_vec();
-                let mut planners = job.planners(&th, &kk)?;
-                let (_, rep) = job.diagnostics(&mut planners);
-                let total = rep.total.sum;
-                records.push(IterationRecord {
-                    iteration: records.len(),
-                    phase: Estimator::Likelihood,
-                    theta: th.clone(),
-                    k: job.k_map(&kk),
-                    nll: rep.clone(),
-                    mse_to_final: 0.0,
-                    constraints: 0,
-                });
-                if total < best.0 {
-                    best = (total, th, kk, rep.alpha);
-                }
+            if change < 1e-5 {
                 break;
             }
         }
-        theta = best.1;
-        k = best.2;
-        alpha = best.3;
+        if let Some(b) = best {
+            theta = b.1;
+            k = b.2;
+            alpha = b.3;
+        }
         job.timings.likelihood_ms += t0.elapsed().as_secs_f64() * 1e3;
     }
 
     // Each phase's convergence is measured against that phase's own final θ (thesis Fig. 5.4).
     let final_c = centre(&theta).theta;
-    let final_mm = centre(&mm_theta).theta;
+    let final_mm = mm
+        .as_ref()
+        .map_or_else(|| final_c.clone(), |m| centre(&m.0).theta);
     for r in &mut records {
         let c = centre(&r.theta).theta;
         let final_c = if r.phase == Estimator::MaxMargin {
@@ -694,8 +708,8 @@ pub fn infer(
         k: job.k_map(&k),
         alpha,
         iterations: records,
-        max_margin_theta: mm_theta,
-        max_margin_k: job.k_map(&mm_k),
+        max_margin_k: mm.as_ref().map(|m| job.k_map(&m.1)),
+        max_margin_theta: mm.map(|m| m.0),
         converged,
         solver_status: status,
         exact_planning: job.exact,

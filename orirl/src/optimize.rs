@@ -1,13 +1,14 @@
 //! A small L-BFGS minimiser with Armijo backtracking, for the smooth likelihood objectives.
 
 /// Minimises `f` (which returns the value and writes the gradient) from `x0`.
-/// Stops after `max_iter` iterations or when the gradient's max-norm falls below `tol`.
+/// Stops when the gradient max-norm falls below `tol·(1 + |f|)` or no step improves `f` any
+/// more (both count as converged), or after `max_iter` iterations (not converged).
 pub(crate) fn lbfgs(
     mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
     x0: Vec<f64>,
     max_iter: usize,
     tol: f64,
-) -> Vec<f64> {
+) -> (Vec<f64>, bool) {
     const HISTORY: usize = 8;
     let n = x0.len();
     let mut x = x0;
@@ -18,8 +19,11 @@ pub(crate) fn lbfgs(
     let mut xn = vec![0.0; n];
     let mut gn = vec![0.0; n];
     for _ in 0..max_iter {
-        if !fx.is_finite() || g.iter().fold(0.0f64, |m, v| m.max(v.abs())) < tol {
-            break;
+        if !fx.is_finite() {
+            return (x, false);
+        }
+        if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) < tol * (1.0 + fx.abs()) {
+            return (x, true);
         }
         // Two-loop recursion for the search direction d = −H·g.
         let mut d: Vec<f64> = g.iter().map(|v| -v).collect();
@@ -72,18 +76,19 @@ pub(crate) fn lbfgs(
                 g.copy_from_slice(&gn);
                 fx = fnew;
                 accepted = true;
-                if improvement.abs() < 1e-12 * (1.0 + fx.abs()) {
-                    return x;
+                if improvement.abs() < 1e-13 * (1.0 + fx.abs()) {
+                    return (x, true);
                 }
                 break;
             }
             step *= 0.5;
         }
         if !accepted {
-            break;
+            return (x, true);
         }
     }
-    x
+    let converged = g.iter().fold(0.0f64, |m, v| m.max(v.abs())) < tol * (1.0 + fx.abs());
+    (x, converged)
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -108,7 +113,8 @@ mod tests {
             g[1] = 200.0 * (b - a * a);
             (1.0 - a).powi(2) + 100.0 * (b - a * a).powi(2)
         };
-        let x = lbfgs(f, vec![-1.2, 1.0], 500, 1e-10);
+        let (x, ok) = lbfgs(f, vec![-1.2, 1.0], 500, 1e-12);
+        assert!(ok);
         assert!(
             (x[0] - 1.0).abs() < 1e-4 && (x[1] - 1.0).abs() < 1e-4,
             "{x:?}"
