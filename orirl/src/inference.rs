@@ -473,82 +473,84 @@ pub fn infer(
     let mut status = String::from("Unsolved");
     let mut iteration = 0usize;
     let run_mm = settings.estimator == Estimator::MaxMargin || settings.likelihood_warm_start;
-    while run_mm {
-        progress(Progress {
-            iteration: iteration + 1,
-            max_iterations: max_total,
-        });
-        let mut planners = job.planners(&theta, &k)?;
-        let (_, rep) = job.diagnostics(&mut planners);
-        records.push(IterationRecord {
-            iteration,
-            phase: Estimator::MaxMargin,
-            theta: theta.clone(),
-            k: job.k_map(&k),
-            nll: rep,
-            mse_to_final: 0.0,
-            constraints: constraints.len(),
-        });
-        if iteration >= settings.max_iterations {
-            break;
-        }
-        // Constraint generation: the optimal policy of each task under the current ω_i.
-        let t0 = Instant::now();
-        let mut added = 0;
-        for ti in 0..nt {
-            let (Some(p), Some(mh)) = (planners[ti].as_mut(), mu_hat[ti].as_ref()) else {
-                continue;
-            };
-            let mu_pi = p.optimal_feature_sum(&Default::default());
-            let mut dmu = [0.0; N_FEATURES];
-            let mut dmu_scaled = [0.0; N_FEATURES];
-            for f in 0..N_FEATURES {
-                dmu[f] = mh[f] - mu_pi[f];
-                dmu_scaled[f] = dmu[f] / scale[f];
+    if run_mm {
+        loop {
+            progress(Progress {
+                iteration: iteration + 1,
+                max_iterations: max_total,
+            });
+            let mut planners = job.planners(&theta, &k)?;
+            let (_, rep) = job.diagnostics(&mut planners);
+            records.push(IterationRecord {
+                iteration,
+                phase: Estimator::MaxMargin,
+                theta: theta.clone(),
+                k: job.k_map(&k),
+                nll: rep,
+                mse_to_final: 0.0,
+                constraints: constraints.len(),
+            });
+            if iteration >= settings.max_iterations {
+                break;
             }
-            let dr = dot(&tasks[ti].reward(), &dmu);
-            let m = match settings.margin_kind {
-                Margin::Constant => settings.margin,
-                Margin::FeatureDistance => {
-                    settings.margin * dmu_scaled.iter().map(|v| v * v).sum::<f64>().sqrt()
+            // Constraint generation: the optimal policy of each task under the current ω_i.
+            let t0 = Instant::now();
+            let mut added = 0;
+            for ti in 0..nt {
+                let (Some(p), Some(mh)) = (planners[ti].as_mut(), mu_hat[ti].as_ref()) else {
+                    continue;
+                };
+                let mu_pi = p.optimal_feature_sum(&Default::default());
+                let mut dmu = [0.0; N_FEATURES];
+                let mut dmu_scaled = [0.0; N_FEATURES];
+                for f in 0..N_FEATURES {
+                    dmu[f] = mh[f] - mu_pi[f];
+                    dmu_scaled[f] = dmu[f] / scale[f];
                 }
-            };
-            let achieved = dot(&theta, &dmu) + k[ti] * dr;
-            if iteration == 0 || m - achieved - xi[ti] > settings.tolerance {
-                constraints.push(Constraint {
-                    task: ti,
-                    dmu_scaled,
-                    dr,
-                    margin: m,
-                });
-                added += 1;
+                let dr = dot(&tasks[ti].reward(), &dmu);
+                let m = match settings.margin_kind {
+                    Margin::Constant => settings.margin,
+                    Margin::FeatureDistance => {
+                        settings.margin * dmu_scaled.iter().map(|v| v * v).sum::<f64>().sqrt()
+                    }
+                };
+                let achieved = dot(&theta, &dmu) + k[ti] * dr;
+                if iteration == 0 || m - achieved - xi[ti] > settings.tolerance {
+                    constraints.push(Constraint {
+                        task: ti,
+                        dmu_scaled,
+                        dr,
+                        margin: m,
+                    });
+                    added += 1;
+                }
             }
+            job.timings.planning_ms += t0.elapsed().as_secs_f64() * 1e3;
+            if added == 0 {
+                converged = true;
+                break;
+            }
+            let t0 = Instant::now();
+            let sol = solve(
+                nt,
+                &constraints,
+                settings.b,
+                settings.c,
+                settings.solver_max_iter,
+            )
+            .map_err(|status| Error::Solver { status, iteration })?;
+            job.timings.qp_ms += t0.elapsed().as_secs_f64() * 1e3;
+            status = sol.status;
+            theta = sol
+                .theta_scaled
+                .iter()
+                .zip(&scale)
+                .map(|(t, s)| t / s)
+                .collect();
+            k = sol.k;
+            xi = sol.xi;
+            iteration += 1;
         }
-        job.timings.planning_ms += t0.elapsed().as_secs_f64() * 1e3;
-        if added == 0 {
-            converged = true;
-            break;
-        }
-        let t0 = Instant::now();
-        let sol = solve(
-            nt,
-            &constraints,
-            settings.b,
-            settings.c,
-            settings.solver_max_iter,
-        )
-        .map_err(|status| Error::Solver { status, iteration })?;
-        job.timings.qp_ms += t0.elapsed().as_secs_f64() * 1e3;
-        status = sol.status;
-        theta = sol
-            .theta_scaled
-            .iter()
-            .zip(&scale)
-            .map(|(t, s)| t / s)
-            .collect();
-        k = sol.k;
-        xi = sol.xi;
-        iteration += 1;
     }
     let mm = run_mm.then(|| (theta.clone(), k.clone()));
     let mut alpha = records.last().map_or(1.0, |r| r.nll.alpha);
