@@ -47,7 +47,7 @@ pub fn run_session(
     recorder: &mut dyn Recorder,
 ) -> Result<SessionLog, NotRunnable> {
     let (goal, graph) = runnable(plan)?;
-    let ranker = Ranker::new(plan);
+    let mut ranker = Ranker::new(plan);
     let mut log = SessionLog {
         session_id: header.session_id,
         goal_id: header.goal_id,

@@ -8,14 +8,13 @@ use std::io;
 use std::path::Path;
 
 use orirl::catalogue::Catalogue;
-use orirl::features::Group;
 use orirl::simulator::{self, SimulatedPatient, Traits};
-use orirl::task::Task;
-use protocol::{CatalogueEntry, PlanGoal};
+use protocol::CatalogueEntry;
 
 use super::{Choice, Offer, Patient};
 use crate::clock::Clock;
 use crate::error::{AgentError, Result};
+use crate::ranking::task_of;
 
 /// Traits from a preset name or a JSON file (any path that exists, or that ends in `.json`).
 pub fn load_traits(spec: &str) -> Result<Traits> {
@@ -36,16 +35,6 @@ pub fn load_traits(spec: &str) -> Result<Traits> {
         .validate()
         .map_err(|e| AgentError::BadConfig(format!("traits: {e}")))?;
     Ok(traits)
-}
-
-/// The advice set of `goal` as an orirl task (groups the engine does not know are left out).
-pub fn task_of(goal: &PlanGoal) -> Task {
-    let groups = goal
-        .target_groups
-        .iter()
-        .filter_map(|g| Group::parse(g).ok())
-        .collect();
-    Task::new(goal.advice_set.clone(), groups, goal.session_length_s)
 }
 
 /// A simulated patient behind the [`Patient`] interface.
