@@ -1,1 +1,12 @@
-//! End-to-end API tests: one binary, a module per feature.
+//! End-to-end API tests on a real listener: one binary, a module per feature.
+mod authz;
+mod bench;
+mod catalogue;
+mod goals;
+mod meta;
+mod pages;
+mod patients;
+mod restart;
+mod robots;
+mod sessions;
+mod staff;

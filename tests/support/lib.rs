@@ -1,1 +1,393 @@
-//! Shared helpers for the end-to-end tests: spawning the real server on 127.0.0.1:0.
+//! Shared helpers for the end-to-end tests: the server in-process on 127.0.0.1:0 with its own
+//! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), and the real
+//! `server` binary as a child process for restart and crash tests ([`ServerProcess`]).
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use reqwest::{Client, Response};
+use serde_json::{Value, json};
+use server::config::Config;
+use server::domain::{GoalSettings, GoalStatus, Role};
+use server::startup::Application;
+use server::{accounts, db};
+use sqlx::SqlitePool;
+use tempfile::TempDir;
+use tokio::io::{AsyncBufReadExt, BufReader};
+
+/// A staff account with its password and a personal API token.
+#[derive(Debug, Clone)]
+pub struct StaffCreds {
+    pub user_id: String,
+    pub username: String,
+    pub password: String,
+    pub token: String,
+}
+
+/// A robot and its token.
+#[derive(Debug, Clone)]
+pub struct RobotCreds {
+    pub robot_id: String,
+    pub patient_id: String,
+    pub token: String,
+}
+
+/// A patient with one active goal (advice set `pelvic_tilt`, targets `back`) and one robot.
+#[derive(Debug, Clone)]
+pub struct PatientFixture {
+    pub patient_id: String,
+    pub goal_id: String,
+    pub robot: RobotCreds,
+}
+
+/// A running in-process server and its fixtures.
+///
+/// Patient `a` is linked to `therapist` and `caregiver`; patient `b` to `other_therapist` and
+/// `other_caregiver`. `admin` is linked to nobody.
+pub struct TestApp {
+    pub base: String,
+    pub db_path: PathBuf,
+    pub pool: SqlitePool,
+    pub client: Client,
+    pub admin: StaffCreds,
+    pub therapist: StaffCreds,
+    pub caregiver: StaffCreds,
+    pub other_therapist: StaffCreds,
+    pub other_caregiver: StaffCreds,
+    pub a: PatientFixture,
+    pub b: PatientFixture,
+    _dir: TempDir,
+}
+
+/// Starts the server in-process on a free port over a fresh database file, with fixtures.
+pub async fn spawn_app() -> TestApp {
+    spawn_app_with(|_| {}).await
+}
+
+/// Like [`spawn_app`], letting the test adjust the configuration first.
+pub async fn spawn_app_with(adjust: impl FnOnce(&mut Config)) -> TestApp {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db_path = dir.path().join("robota.db");
+    let mut config = Config::for_db(&db_path);
+    adjust(&mut config);
+    let app = Application::build(config).await.expect("build app");
+    let port = app.port();
+    let pool = app.state().db.clone();
+    tokio::spawn(app.run_until(std::future::pending()));
+    let fixtures = seed(&pool).await;
+    TestApp {
+        base: format!("http://127.0.0.1:{port}"),
+        db_path,
+        pool,
+        client: client(),
+        admin: fixtures.0,
+        therapist: fixtures.1,
+        caregiver: fixtures.2,
+        other_therapist: fixtures.3,
+        other_caregiver: fixtures.4,
+        a: fixtures.5,
+        b: fixtures.6,
+        _dir: dir,
+    }
+}
+
+/// An HTTP client that keeps no cookies (API calls carry bearer tokens).
+pub fn client() -> Client {
+    Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .timeout(Duration::from_secs(30))
+        .build()
+        .expect("client")
+}
+
+type Fixtures = (
+    StaffCreds,
+    StaffCreds,
+    StaffCreds,
+    StaffCreds,
+    StaffCreds,
+    PatientFixture,
+    PatientFixture,
+);
+
+/// Creates the fixtures through the server's own library functions.
+async fn seed(pool: &SqlitePool) -> Fixtures {
+    let mut conn = pool.acquire().await.expect("conn");
+    let mut staff = Vec::new();
+    for (name, role) in [
+        ("admin", Role::Admin),
+        ("therapist", Role::Therapist),
+        ("caregiver", Role::Caregiver),
+        ("other-therapist", Role::Therapist),
+        ("other-caregiver", Role::Caregiver),
+    ] {
+        let (user, password) = accounts::create_user(&mut conn, name, None, role)
+            .await
+            .expect("create user");
+        let token = accounts::create_token(&mut conn, &user.id, "test")
+            .await
+            .expect("create token");
+        staff.push(StaffCreds {
+            user_id: user.id,
+            username: user.username,
+            password,
+            token,
+        });
+    }
+    let mut patients = Vec::new();
+    for (name, linked) in [
+        ("Patient A", [&staff[1], &staff[2]]),
+        ("Patient B", [&staff[3], &staff[4]]),
+    ] {
+        let p = db::patients::insert(
+            &mut conn,
+            &db::patients::PatientFields {
+                display_name: name.into(),
+                date_of_birth: Some("1960-01-01".into()),
+                notes: String::new(),
+                timezone: "UTC".into(),
+            },
+        )
+        .await
+        .expect("patient");
+        for s in linked {
+            db::patients::link(&mut conn, &p.id, &s.user_id)
+                .await
+                .expect("link");
+        }
+        let goal_id = db::goals::insert(
+            &mut conn,
+            &p.id,
+            "pelvic_tilt",
+            &GoalSettings {
+                advice_text: "Stretch your back".into(),
+                sessions_per_day: 2,
+                session_length_s: 600.0,
+                break_time_s: 300.0,
+                start_date: time::macros::date!(2026 - 01 - 01),
+                end_date: None,
+                priority: 0,
+            },
+            GoalStatus::Active,
+            &linked[0].user_id,
+        )
+        .await
+        .expect("goal");
+        let (robot, token) = accounts::register_robot(&mut conn, &p.id, "robot")
+            .await
+            .expect("robot");
+        patients.push(PatientFixture {
+            patient_id: p.id.clone(),
+            goal_id,
+            robot: RobotCreds {
+                robot_id: robot.id,
+                patient_id: p.id,
+                token,
+            },
+        });
+    }
+    let b = patients.pop().unwrap();
+    let a = patients.pop().unwrap();
+    let mut s = staff.into_iter();
+    (
+        s.next().unwrap(),
+        s.next().unwrap(),
+        s.next().unwrap(),
+        s.next().unwrap(),
+        s.next().unwrap(),
+        a,
+        b,
+    )
+}
+
+impl TestApp {
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{}", self.base, path)
+    }
+
+    pub async fn get(&self, path: &str, token: &str) -> Response {
+        self.client
+            .get(self.url(path))
+            .bearer_auth(token)
+            .send()
+            .await
+            .expect("request")
+    }
+
+    pub async fn post(&self, path: &str, token: &str, body: &Value) -> Response {
+        self.client
+            .post(self.url(path))
+            .bearer_auth(token)
+            .json(body)
+            .send()
+            .await
+            .expect("request")
+    }
+
+    pub async fn patch(&self, path: &str, token: &str, body: &Value) -> Response {
+        self.client
+            .patch(self.url(path))
+            .bearer_auth(token)
+            .json(body)
+            .send()
+            .await
+            .expect("request")
+    }
+
+    pub async fn delete(&self, path: &str, token: &str) -> Response {
+        self.client
+            .delete(self.url(path))
+            .bearer_auth(token)
+            .send()
+            .await
+            .expect("request")
+    }
+
+    /// Uploads a raw session-log body with a robot token.
+    pub async fn upload_raw(&self, token: &str, body: impl Into<reqwest::Body>) -> Response {
+        self.client
+            .post(self.url("/api/v1/robot/sessions"))
+            .bearer_auth(token)
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .expect("request")
+    }
+
+    /// Rows in a table.
+    pub async fn count(&self, table: &str) -> i64 {
+        count_rows(&self.pool, table).await
+    }
+}
+
+/// Rows in a table of any database.
+pub async fn count_rows(pool: &SqlitePool, table: &str) -> i64 {
+    assert!(table.chars().all(|c| c.is_ascii_lowercase() || c == '_'));
+    sqlx::query_scalar(sqlx::AssertSqlSafe(format!("SELECT COUNT(*) FROM {table}")))
+        .fetch_one(pool)
+        .await
+        .expect("count")
+}
+
+/// A valid session log for a goal: 10 minutes, two activities, a break prompt.
+pub fn session_log(goal_id: &str) -> Value {
+    json!({
+        "session_id": uuid::Uuid::new_v4(),
+        "goal_id": goal_id,
+        "goal_version": 1,
+        "plan_version": 0,
+        "started_at": "2026-03-01T10:00:00Z",
+        "ended_at": "2026-03-01T10:10:00Z",
+        "end_reason": "time_budget",
+        "activities": [
+            { "option": "back.standing", "started_at": "2026-03-01T10:00:30Z", "duration_s": 95.0 },
+            { "option": "neck.non_standing", "started_at": "2026-03-01T10:02:30Z", "duration_s": 150.0 },
+            { "option": "back.non_standing", "started_at": "2026-03-01T10:05:30Z", "duration_s": 200.0 }
+        ],
+        "events": [ { "kind": "break_prompt", "at": "2026-03-01T10:05:05Z" } ]
+    })
+}
+
+/// The `server` binary, built once per test process with the same profile and target
+/// directory as the running tests (like `escargot`, via the `CARGO` that runs the tests).
+pub fn server_binary() -> &'static Path {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let exe = std::env::current_exe().expect("current exe");
+        // target/<profile>/deps/<test-binary>
+        let profile_dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("test binary under target/<profile>/deps")
+            .to_path_buf();
+        let target_dir = profile_dir.parent().expect("target dir");
+        let profile = profile_dir
+            .file_name()
+            .and_then(|s| s.to_str())
+            .expect("profile dir name")
+            .to_string();
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let mut cmd = std::process::Command::new(cargo);
+        cmd.args(["build", "--quiet", "-p", "server", "--bin", "server"])
+            .arg("--target-dir")
+            .arg(target_dir);
+        match profile.as_str() {
+            "debug" => {}
+            "release" => {
+                cmd.arg("--release");
+            }
+            other => {
+                cmd.args(["--profile", other]);
+            }
+        }
+        let status = cmd.status().expect("run cargo build");
+        assert!(status.success(), "building the server binary failed");
+        let bin = profile_dir.join(format!("server{}", std::env::consts::EXE_SUFFIX));
+        assert!(bin.exists(), "{} missing after build", bin.display());
+        bin
+    })
+}
+
+/// The real `server` binary running as a child process on a free port.
+pub struct ServerProcess {
+    pub base: String,
+    pub port: u16,
+    child: tokio::process::Child,
+}
+
+impl ServerProcess {
+    /// Starts `server --db <db> --listen 127.0.0.1:0 <extra>` and waits until it listens.
+    pub async fn start(db: &Path, extra: &[&str]) -> ServerProcess {
+        let mut child = tokio::process::Command::new(server_binary())
+            .arg("--db")
+            .arg(db)
+            .args(["--listen", "127.0.0.1:0"])
+            .args(extra)
+            .env("ROBOTA_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .kill_on_drop(true)
+            .spawn()
+            .expect("spawn server");
+        let stdout = child.stdout.take().expect("stdout");
+        let mut lines = BufReader::new(stdout).lines();
+        let base = tokio::time::timeout(Duration::from_secs(60), async {
+            while let Some(line) = lines.next_line().await.expect("read stdout") {
+                if let Some(url) = line.strip_prefix("listening on ") {
+                    return url.trim().to_string();
+                }
+            }
+            panic!("server exited before listening");
+        })
+        .await
+        .expect("server did not start within 60 s");
+        // Keep draining stdout so the child never blocks on a full pipe.
+        tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+        let port = base.rsplit(':').next().unwrap().parse().expect("port");
+        ServerProcess { base, port, child }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{}", self.base, path)
+    }
+
+    /// Kills the process at once (SIGKILL), as a crash would.
+    pub async fn kill(mut self) {
+        self.child.kill().await.expect("kill server");
+    }
+
+    /// Asks the process to stop (SIGTERM) and waits for it.
+    pub async fn stop(mut self) {
+        #[cfg(unix)]
+        if let Some(pid) = self.child.id() {
+            let _ = std::process::Command::new("kill")
+                .arg(pid.to_string())
+                .status();
+        }
+        let _ = tokio::time::timeout(Duration::from_secs(10), self.child.wait()).await;
+        let _ = self.child.kill().await;
+    }
+}

@@ -1,0 +1,84 @@
+//! Published plan versions and what robots last fetched.
+use sqlx::SqliteConnection;
+
+/// The newest published plan of a patient: `(version, content_hash, plan_json)`.
+pub async fn latest(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Option<(i64, String, String)>> {
+    sqlx::query_as(
+        "SELECT version, content_hash, plan_json FROM plan_versions WHERE patient_id = ? \
+         ORDER BY version DESC LIMIT 1",
+    )
+    .bind(patient_id)
+    .fetch_optional(conn)
+    .await
+}
+
+/// What a new plan version records.
+pub struct NewPlan<'a> {
+    pub patient_id: &'a str,
+    pub version: i64,
+    pub content_hash: &'a str,
+    pub goal: Option<(&'a str, i64)>,
+    pub model_version: Option<i64>,
+    pub plan_json: &'a str,
+}
+
+/// Store a new version; false when another request stored this version number first.
+pub async fn insert(conn: &mut SqliteConnection, p: &NewPlan<'_>) -> sqlx::Result<bool> {
+    let done = sqlx::query(
+        "INSERT INTO plan_versions (patient_id, version, content_hash, goal_id, goal_version, \
+         model_version, plan_json, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT DO NOTHING",
+    )
+    .bind(p.patient_id)
+    .bind(p.version)
+    .bind(p.content_hash)
+    .bind(p.goal.map(|g| g.0))
+    .bind(p.goal.map(|g| g.1))
+    .bind(p.model_version)
+    .bind(p.plan_json)
+    .bind(super::now())
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected() == 1)
+}
+
+/// Sessions stored under a goal that started at or after `since` (RFC 3339, UTC).
+pub async fn sessions_since(
+    conn: &mut SqliteConnection,
+    goal_id: &str,
+    since: &str,
+) -> sqlx::Result<i64> {
+    sqlx::query_scalar("SELECT COUNT(*) FROM session_logs WHERE goal_id = ? AND started_at >= ?")
+        .bind(goal_id)
+        .bind(since)
+        .fetch_one(conn)
+        .await
+}
+
+/// Remember which plan version a robot fetched.
+pub async fn record_fetch(conn: &mut SqliteConnection, robot_id: &str, version: i64) -> sqlx::Result<()> {
+    sqlx::query("UPDATE robots SET plan_fetched_version = ?, plan_fetched_at = ? WHERE id = ?")
+        .bind(version)
+        .bind(super::now())
+        .bind(robot_id)
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
+/// The live robots of a patient with the plan version each fetched and runs:
+/// `(robot_id, name, fetched_version, fetched_at, running_version)`.
+pub async fn robot_fetches(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Vec<(String, String, Option<i64>, Option<String>, Option<i64>)>> {
+    sqlx::query_as(
+        "SELECT id, name, plan_fetched_version, plan_fetched_at, plan_version FROM robots \
+         WHERE patient_id = ? AND revoked_at IS NULL ORDER BY created_at, id",
+    )
+    .bind(patient_id)
+    .fetch_all(conn)
+    .await
+}

@@ -1,0 +1,85 @@
+//! Health, OpenAPI, and the error shape of framework answers (404, 405, 401).
+use robota_e2e::spawn_app;
+use serde_json::Value;
+
+#[tokio::test]
+async fn health_answers_ok_without_auth() {
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .get(app.url("/api/v1/health"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    assert_eq!(r.json::<Value>().await.unwrap()["status"], "ok");
+}
+
+#[tokio::test]
+async fn openapi_document_lists_the_robot_session_endpoint() {
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .get(app.url("/api/v1/openapi.json"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let doc: Value = r.json().await.unwrap();
+    assert!(doc["paths"]["/api/v1/robot/sessions"]["post"].is_object());
+    assert!(doc["paths"]["/api/v1/patients/{patient_id}/goals"]["post"].is_object());
+}
+
+#[tokio::test]
+async fn unknown_api_path_is_a_json_404() {
+    let app = spawn_app().await;
+    let r = app.get("/api/v1/nothing-here", &app.therapist.token).await;
+    assert_eq!(r.status(), 404);
+    let body: protocol::ErrorBody = r.json().await.unwrap();
+    assert_eq!(body.error, "not_found");
+}
+
+#[tokio::test]
+async fn wrong_method_is_a_json_405() {
+    let app = spawn_app().await;
+    let r = app.delete("/api/v1/health", &app.therapist.token).await;
+    assert_eq!(r.status(), 405);
+    let body: protocol::ErrorBody = r.json().await.unwrap();
+    assert_eq!(body.error, "method_not_allowed");
+}
+
+#[tokio::test]
+async fn missing_or_bad_token_is_a_json_401() {
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .get(app.url("/api/v1/patients"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 401);
+    assert_eq!(
+        r.json::<protocol::ErrorBody>().await.unwrap().error,
+        "unauthorized"
+    );
+    let r = app.get("/api/v1/patients", "stf_not-a-token").await;
+    assert_eq!(r.status(), 401);
+}
+
+#[tokio::test]
+async fn a_body_that_is_not_json_is_refused_with_415() {
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .post(app.url("/api/v1/patients"))
+        .bearer_auth(&app.therapist.token)
+        .body("display_name=x")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 415);
+    assert_eq!(
+        r.json::<protocol::ErrorBody>().await.unwrap().error,
+        "unsupported_media_type"
+    );
+}

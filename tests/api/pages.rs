@@ -1,0 +1,222 @@
+//! The browser path: login with CSRF and cookie session, patient pages, HTML errors.
+use robota_e2e::{TestApp, spawn_app};
+
+fn cookie_client() -> reqwest::Client {
+    reqwest::Client::builder()
+        .cookie_store(true)
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap()
+}
+
+fn hidden_csrf(html: &str) -> String {
+    let at =
+        html.find("name=\"csrf\" value=\"").expect("csrf field") + "name=\"csrf\" value=\"".len();
+    html[at..].split('"').next().unwrap().to_string()
+}
+
+fn set_cookie(r: &reqwest::Response, name: &str) -> Option<String> {
+    r.headers()
+        .get_all("set-cookie")
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .find(|v| v.starts_with(&format!("{name}=")))
+        .map(str::to_owned)
+}
+
+/// Signs in through the login form; returns the client and the session cookie header.
+async fn sign_in(app: &TestApp, username: &str, password: &str) -> (reqwest::Client, String) {
+    let client = cookie_client();
+    let page = client.get(app.url("/login")).send().await.unwrap();
+    assert_eq!(page.status(), 200);
+    let csrf = hidden_csrf(&page.text().await.unwrap());
+    let r = client
+        .post(app.url("/login"))
+        .form(&[
+            ("username", username),
+            ("password", password),
+            ("csrf", &csrf),
+        ])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 303);
+    assert_eq!(r.headers()["location"], "/patients");
+    let cookie = set_cookie(&r, "robota_session").expect("session cookie");
+    (client, cookie)
+}
+
+#[tokio::test]
+async fn login_sets_a_strict_http_only_session_cookie_and_shows_patients() {
+    let app = spawn_app().await;
+    let (client, cookie) = sign_in(&app, "therapist", &app.therapist.password).await;
+    assert!(cookie.contains("HttpOnly"), "{cookie}");
+    assert!(cookie.contains("SameSite=Strict"), "{cookie}");
+    assert!(
+        !cookie.contains("Secure"),
+        "plain http on 127.0.0.1: {cookie}"
+    );
+    let page = client.get(app.url("/patients")).send().await.unwrap();
+    assert_eq!(page.status(), 200);
+    let html = page.text().await.unwrap();
+    assert!(html.contains("Patient A"));
+    assert!(!html.contains("Patient B"));
+    let page = client
+        .get(app.url(&format!("/patients/{}", app.a.patient_id)))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(page.status(), 200);
+    let html = page.text().await.unwrap();
+    assert!(html.contains("pelvic_tilt") && html.contains("Sessions") && html.contains("Robots"));
+}
+
+#[tokio::test]
+async fn another_patients_page_is_an_html_404() {
+    let app = spawn_app().await;
+    let (client, _) = sign_in(&app, "caregiver", &app.caregiver.password).await;
+    let page = client
+        .get(app.url(&format!("/patients/{}", app.b.patient_id)))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(page.status(), 404);
+    assert!(
+        page.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/html")
+    );
+    let page = client.get(app.url("/no/such/page")).send().await.unwrap();
+    assert_eq!(page.status(), 404);
+    assert!(page.text().await.unwrap().contains("<!doctype html>"));
+}
+
+#[tokio::test]
+async fn pages_without_a_session_redirect_to_login() {
+    let app = spawn_app().await;
+    let r = cookie_client()
+        .get(app.url("/patients"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 303);
+    assert_eq!(r.headers()["location"], "/login");
+}
+
+#[tokio::test]
+async fn login_without_the_csrf_token_is_refused() {
+    let app = spawn_app().await;
+    let client = cookie_client();
+    client.get(app.url("/login")).send().await.unwrap();
+    let r = client
+        .post(app.url("/login"))
+        .form(&[
+            ("username", "therapist"),
+            ("password", app.therapist.password.as_str()),
+            ("csrf", "forged"),
+        ])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 403);
+    assert!(set_cookie(&r, "robota_session").is_none());
+}
+
+#[tokio::test]
+async fn each_login_gets_a_new_session_id() {
+    let app = spawn_app().await;
+    let (_, first) = sign_in(&app, "therapist", &app.therapist.password).await;
+    let (_, second) = sign_in(&app, "therapist", &app.therapist.password).await;
+    assert_ne!(first.split(';').next(), second.split(';').next());
+}
+
+#[tokio::test]
+async fn wrong_password_on_the_form_is_401_then_429() {
+    let app = spawn_app().await;
+    let client = cookie_client();
+    let mut last = 0;
+    for _ in 0..6 {
+        let page = client.get(app.url("/login")).send().await.unwrap();
+        let csrf = hidden_csrf(&page.text().await.unwrap());
+        let r = client
+            .post(app.url("/login"))
+            .form(&[
+                ("username", "therapist"),
+                ("password", "nope"),
+                ("csrf", &csrf),
+            ])
+            .send()
+            .await
+            .unwrap();
+        last = r.status().as_u16();
+        assert!(r.text().await.unwrap().contains("<form"));
+    }
+    assert_eq!(last, 429);
+}
+
+#[tokio::test]
+async fn logout_needs_the_csrf_token_and_ends_the_session() {
+    let app = spawn_app().await;
+    let (client, _) = sign_in(&app, "therapist", &app.therapist.password).await;
+    let html = client
+        .get(app.url("/patients"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let csrf = hidden_csrf(&html);
+    let r = client
+        .post(app.url("/logout"))
+        .form(&[("csrf", "forged")])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 403);
+    assert_eq!(
+        client
+            .get(app.url("/patients"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
+    let r = client
+        .post(app.url("/logout"))
+        .form(&[("csrf", csrf.as_str())])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 303);
+    assert_eq!(
+        client
+            .get(app.url("/patients"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        303
+    );
+    assert_eq!(app.count("web_sessions").await, 0);
+}
+
+#[tokio::test]
+async fn the_stylesheet_is_served_locally() {
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .get(app.url("/static/style.css"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    assert!(
+        r.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/css")
+    );
+}

@@ -1,0 +1,151 @@
+//! The real `server` binary: demo seeding, data surviving kill -9 and restart, admin commands.
+use std::path::Path;
+
+use robota_e2e::{ServerProcess, client, count_rows, server_binary, session_log};
+use serde_json::{Value, json};
+
+fn demo_credentials(db: &Path) -> Value {
+    let text = std::fs::read_to_string(db.parent().unwrap().join("demo-credentials.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+#[tokio::test]
+async fn data_written_before_a_crash_is_all_there_after_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("nested").join("robota.db");
+    let server = ServerProcess::start(&db, &["--demo"]).await;
+    let creds = demo_credentials(&db);
+    assert_eq!(creds["base_url"], server.base.as_str());
+    let therapist = creds["staff"][1]["api_token"].as_str().unwrap().to_string();
+    assert_eq!(creds["staff"][1]["role"], "therapist");
+    let robot = creds["robots"][0]["token"].as_str().unwrap().to_string();
+    let patient = creds["robots"][0]["patient_id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let goal = creds["patients"][0]["goal_ids"][0]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert_eq!(creds["patients"][0]["patient_id"], patient.as_str());
+    assert_eq!(creds["robots"].as_array().unwrap().len(), 4);
+
+    let http = client();
+    let r = http
+        .post(server.url(&format!("/api/v1/patients/{patient}/goals")))
+        .bearer_auth(&therapist)
+        .json(&json!({ "advice_set": "wrist_tension" }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let mut sessions = Vec::new();
+    for _ in 0..3 {
+        let log = session_log(&goal);
+        let r = http
+            .post(server.url("/api/v1/robot/sessions"))
+            .bearer_auth(&robot)
+            .json(&log)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 201);
+        sessions.push(log["session_id"].as_str().unwrap().to_string());
+    }
+    let before: Vec<Value> = http
+        .get(server.url(&format!("/api/v1/patients/{patient}/goals")))
+        .bearer_auth(&therapist)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    server.kill().await;
+
+    // A second --demo start must not seed again: the same tokens keep working.
+    let server = ServerProcess::start(&db, &["--demo"]).await;
+    let after: Vec<Value> = http
+        .get(server.url(&format!("/api/v1/patients/{patient}/goals")))
+        .bearer_auth(&therapist)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(after, before);
+    let listed: Vec<Value> = http
+        .get(server.url(&format!("/api/v1/patients/{patient}/sessions")))
+        .bearer_auth(&therapist)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let mut ids: Vec<String> = listed
+        .iter()
+        .map(|s| s["session_id"].as_str().unwrap().to_string())
+        .collect();
+    ids.reverse();
+    assert_eq!(ids, sessions);
+    // Re-uploading after the restart is still idempotent.
+    let mut again = session_log(&goal);
+    again["session_id"] = json!(sessions[0]);
+    let r = http
+        .post(server.url("/api/v1/robot/sessions"))
+        .bearer_auth(&robot)
+        .json(&again)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn admin_commands_create_users_tokens_and_backups() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("robota.db");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(server_binary())
+            .arg("--db")
+            .arg(&db)
+            .args(args)
+            .env("ROBOTA_LOG", "warn")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let out = run(&["create-user", "--username", "root", "--role", "admin"]);
+    assert!(out.contains("one-time password: "), "{out}");
+    let token = run(&["create-token", "--username", "root", "--name", "ops"])
+        .trim()
+        .to_string();
+    assert!(token.starts_with("stf_"));
+
+    let server = ServerProcess::start(&db, &[]).await;
+    let r = client()
+        .get(server.url("/api/v1/me"))
+        .bearer_auth(&token)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    // Backup while the server runs: a consistent copy.
+    let copy = dir.path().join("copy.db");
+    let out = run(&["backup", copy.to_str().unwrap()]);
+    assert!(out.contains("backup written"));
+    server.stop().await;
+    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", copy.display()))
+        .await
+        .unwrap();
+    assert_eq!(count_rows(&pool, "users").await, 1);
+    assert_eq!(count_rows(&pool, "catalogue_options").await, 16);
+}

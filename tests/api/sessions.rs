@@ -1,0 +1,401 @@
+//! `POST /api/v1/robot/sessions`: storage, idempotency, and every kind of bad input answered
+//! 4xx naming the field with nothing stored.
+use robota_e2e::{TestApp, session_log, spawn_app, spawn_app_with};
+use serde_json::{Value, json};
+
+async fn row_counts(app: &TestApp) -> (i64, i64, i64) {
+    (
+        app.count("session_logs").await,
+        app.count("session_activities").await,
+        app.count("session_events").await,
+    )
+}
+
+#[tokio::test]
+async fn a_session_log_is_stored_with_its_activities_and_events() {
+    let app = spawn_app().await;
+    let log = session_log(&app.a.goal_id);
+    let r = app
+        .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
+        .await;
+    assert_eq!(r.status(), 201);
+    let receipt: protocol::SessionReceipt = r.json().await.unwrap();
+    assert!(receipt.created);
+    assert_eq!(
+        receipt.session_id.to_string(),
+        log["session_id"].as_str().unwrap()
+    );
+    assert_eq!(row_counts(&app).await, (1, 3, 1));
+
+    // Staff read it back exactly as uploaded.
+    let list: Vec<Value> = app
+        .get(
+            &format!("/api/v1/patients/{}/sessions", app.a.patient_id),
+            &app.caregiver.token,
+        )
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list.len(), 1);
+    assert_eq!(list[0]["advice_set"], "pelvic_tilt");
+    assert_eq!(list[0]["activity_count"], 3);
+    assert_eq!(list[0]["active_seconds"], 445.0);
+    let one: Value = app
+        .get(
+            &format!(
+                "/api/v1/patients/{}/sessions/{}",
+                app.a.patient_id, receipt.session_id
+            ),
+            &app.therapist.token,
+        )
+        .await
+        .json()
+        .await
+        .unwrap();
+    let expected: protocol::SessionLog = serde_json::from_value(log).unwrap();
+    let got: protocol::SessionLog = serde_json::from_value(one["log"].clone()).unwrap();
+    assert_eq!(got, expected);
+}
+
+#[tokio::test]
+async fn re_uploading_the_same_session_id_succeeds_and_stores_nothing_new() {
+    let app = spawn_app().await;
+    let log = session_log(&app.a.goal_id);
+    assert_eq!(
+        app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
+            .await
+            .status(),
+        201
+    );
+    let counts = row_counts(&app).await;
+    let mut changed = log.clone();
+    changed["activities"] = json!([]);
+    for body in [&log, &changed] {
+        let r = app
+            .post("/api/v1/robot/sessions", &app.a.robot.token, body)
+            .await;
+        assert_eq!(r.status(), 200);
+        assert!(!r.json::<protocol::SessionReceipt>().await.unwrap().created);
+    }
+    assert_eq!(row_counts(&app).await, counts);
+}
+
+#[tokio::test]
+async fn concurrent_uploads_of_one_session_store_it_once() {
+    let app = spawn_app().await;
+    let log = session_log(&app.a.goal_id);
+    let tasks: Vec<_> = (0..8)
+        .map(|_| {
+            let (client, url, token, log) = (
+                app.client.clone(),
+                app.url("/api/v1/robot/sessions"),
+                app.a.robot.token.clone(),
+                log.clone(),
+            );
+            tokio::spawn(async move {
+                client
+                    .post(url)
+                    .bearer_auth(token)
+                    .json(&log)
+                    .send()
+                    .await
+                    .unwrap()
+                    .status()
+                    .as_u16()
+            })
+        })
+        .collect();
+    let mut statuses = Vec::new();
+    for t in tasks {
+        statuses.push(t.await.unwrap());
+    }
+    assert_eq!(
+        statuses.iter().filter(|s| **s == 201).count(),
+        1,
+        "{statuses:?}"
+    );
+    assert!(
+        statuses.iter().all(|s| *s == 201 || *s == 200),
+        "{statuses:?}"
+    );
+    assert_eq!(row_counts(&app).await, (1, 3, 1));
+}
+
+/// Applies `edit` to a valid log, uploads it, and checks the answer names `field`.
+async fn refused(app: &TestApp, edit: impl FnOnce(&mut Value), status: u16, field: Option<&str>) {
+    let mut log = session_log(&app.a.goal_id);
+    edit(&mut log);
+    let before = row_counts(app).await;
+    let r = app
+        .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
+        .await;
+    assert_eq!(r.status().as_u16(), status, "{log}");
+    let e: protocol::ErrorBody = r.json().await.unwrap();
+    assert_eq!(e.field.as_deref(), field, "{e:?}");
+    assert!(!e.message.is_empty());
+    assert_eq!(row_counts(app).await, before, "nothing stored for {log}");
+}
+
+#[tokio::test]
+async fn malformed_json_is_refused() {
+    let app = spawn_app().await;
+    for body in ["{\"session_id\": ", "not json", "[]", ""] {
+        let r = app.upload_raw(&app.a.robot.token, body).await;
+        assert_eq!(r.status(), 400, "{body:?}");
+        assert_eq!(
+            r.json::<protocol::ErrorBody>().await.unwrap().error,
+            "bad_request"
+        );
+    }
+    assert_eq!(row_counts(&app).await, (0, 0, 0));
+}
+
+#[tokio::test]
+async fn type_errors_and_missing_fields_name_the_json_path() {
+    let app = spawn_app().await;
+    refused(
+        &app,
+        |l| l["activities"][2]["duration_s"] = json!("long"),
+        400,
+        Some("activities[2].duration_s"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["session_id"] = json!("not-a-uuid"),
+        400,
+        Some("session_id"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["started_at"] = json!("yesterday"),
+        400,
+        Some("started_at"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["end_reason"] = json!("bored"),
+        400,
+        Some("end_reason"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["events"][0]["kind"] = json!("dance"),
+        400,
+        Some("events[0].kind"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["activities"][1]["colour"] = json!("red"),
+        400,
+        Some("activities[1].colour"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| {
+            l.as_object_mut().unwrap().remove("goal_id");
+        },
+        400,
+        None,
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn an_unknown_option_is_refused() {
+    let app = spawn_app().await;
+    refused(
+        &app,
+        |l| l["activities"][1]["option"] = json!("elbows.standing"),
+        422,
+        Some("activities[1].option"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["activities"][0]["option"] = json!("back"),
+        422,
+        Some("activities[0].option"),
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn negative_or_absurd_durations_are_refused() {
+    let app = spawn_app().await;
+    refused(
+        &app,
+        |l| l["activities"][0]["duration_s"] = json!(-1.0),
+        422,
+        Some("activities[0].duration_s"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["activities"][2]["duration_s"] = json!(4000.0),
+        422,
+        Some("activities[2].duration_s"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["activities"][2]["duration_s"] = json!(1e300),
+        422,
+        Some("activities[2].duration_s"),
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn a_session_that_ended_before_it_started_is_refused() {
+    let app = spawn_app().await;
+    refused(
+        &app,
+        |l| l["ended_at"] = json!("2026-03-01T09:00:00Z"),
+        422,
+        Some("ended_at"),
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn an_activity_or_event_outside_the_session_is_refused() {
+    let app = spawn_app().await;
+    refused(
+        &app,
+        |l| l["activities"][0]["started_at"] = json!("2026-03-01T09:59:00Z"),
+        422,
+        Some("activities[0].started_at"),
+    )
+    .await;
+    // Starts inside but runs past the end.
+    refused(
+        &app,
+        |l| l["activities"][2]["started_at"] = json!("2026-03-01T10:08:00Z"),
+        422,
+        Some("activities[2].started_at"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["events"][0]["at"] = json!("2026-03-01T11:00:00Z"),
+        422,
+        Some("events[0].at"),
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn a_goal_of_another_patient_or_an_unknown_version_is_refused() {
+    let app = spawn_app().await;
+    let other = app.b.goal_id.clone();
+    refused(&app, |l| l["goal_id"] = json!(other), 422, Some("goal_id")).await;
+    refused(
+        &app,
+        |l| l["goal_id"] = json!(uuid::Uuid::new_v4()),
+        422,
+        Some("goal_id"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["goal_version"] = json!(2),
+        422,
+        Some("goal_version"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| l["plan_version"] = json!(-1),
+        422,
+        Some("plan_version"),
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn a_session_id_stored_for_another_patient_is_a_conflict() {
+    let app = spawn_app().await;
+    let log_b = session_log(&app.b.goal_id);
+    assert_eq!(
+        app.post("/api/v1/robot/sessions", &app.b.robot.token, &log_b)
+            .await
+            .status(),
+        201
+    );
+    let id = log_b["session_id"].clone();
+    refused(&app, |l| l["session_id"] = id, 409, Some("session_id")).await;
+}
+
+#[tokio::test]
+async fn an_oversize_body_is_refused_with_413() {
+    let app = spawn_app_with(|c| c.max_body_bytes = 64 * 1024).await;
+    let mut log = session_log(&app.a.goal_id);
+    let acts: Vec<Value> = (0..2000)
+        .map(|_| json!({ "option": "back.standing", "started_at": "2026-03-01T10:00:30Z", "duration_s": 0.1 }))
+        .collect();
+    log["activities"] = json!(acts);
+    let r = app
+        .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
+        .await;
+    assert_eq!(r.status(), 413);
+    assert_eq!(
+        r.json::<protocol::ErrorBody>().await.unwrap().error,
+        "payload_too_large"
+    );
+    assert_eq!(row_counts(&app).await, (0, 0, 0));
+}
+
+#[tokio::test]
+async fn an_empty_session_is_stored() {
+    let app = spawn_app().await;
+    let mut log = session_log(&app.a.goal_id);
+    log["activities"] = json!([]);
+    log["end_reason"] = json!("patient_stopped");
+    log.as_object_mut().unwrap().remove("events");
+    assert_eq!(
+        app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
+            .await
+            .status(),
+        201
+    );
+    assert_eq!(row_counts(&app).await, (1, 0, 0));
+}
+
+#[tokio::test]
+async fn logs_load_back_per_patient_in_upload_order() {
+    let app = spawn_app().await;
+    let mut ids = Vec::new();
+    for _ in 0..3 {
+        let log = session_log(&app.a.goal_id);
+        ids.push(log["session_id"].as_str().unwrap().to_string());
+        app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
+            .await;
+        app.post(
+            "/api/v1/robot/sessions",
+            &app.b.robot.token,
+            &session_log(&app.b.goal_id),
+        )
+        .await;
+    }
+    let mut conn = app.pool.acquire().await.unwrap();
+    let logs = server::db::sessions::list_logs_for_patient(&mut conn, &app.a.patient_id)
+        .await
+        .unwrap();
+    let got: Vec<String> = logs.iter().map(|l| l.session_id.to_string()).collect();
+    assert_eq!(got, ids);
+    let stored = server::db::sessions::list_stored_for_patient(&mut conn, &app.a.patient_id)
+        .await
+        .unwrap();
+    assert!(
+        stored
+            .iter()
+            .all(|s| s.advice_set == "pelvic_tilt" && s.log.activities.len() == 3)
+    );
+}

@@ -1,0 +1,180 @@
+//! Staff accounts and tokens: /auth/login, /me, /tokens, /users.
+use robota_e2e::spawn_app;
+use serde_json::{Value, json};
+
+#[tokio::test]
+async fn login_with_password_gives_a_working_token() {
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .post(app.url("/api/v1/auth/login"))
+        .json(&json!({ "username": "therapist", "password": app.therapist.password, "token_name": "laptop" }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let body: Value = r.json().await.unwrap();
+    let token = body["token"].as_str().unwrap();
+    assert!(token.starts_with("stf_"));
+    let me: Value = app.get("/api/v1/me", token).await.json().await.unwrap();
+    assert_eq!(me["username"], "therapist");
+    assert_eq!(me["role"], "therapist");
+}
+
+#[tokio::test]
+async fn wrong_password_is_401_and_repeated_failures_are_429() {
+    let app = spawn_app().await;
+    let attempt = |pw: &'static str| {
+        app.client
+            .post(app.url("/api/v1/auth/login"))
+            .json(&json!({ "username": "caregiver", "password": pw }))
+            .send()
+    };
+    for _ in 0..5 {
+        assert_eq!(attempt("wrong").await.unwrap().status(), 401);
+    }
+    let r = attempt("wrong").await.unwrap();
+    assert_eq!(r.status(), 429);
+    assert_eq!(
+        r.json::<protocol::ErrorBody>().await.unwrap().error,
+        "too_many_requests"
+    );
+    // Even the right password waits out the window.
+    let r = app
+        .client
+        .post(app.url("/api/v1/auth/login"))
+        .json(&json!({ "username": "caregiver", "password": app.caregiver.password }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 429);
+    // Another username from the same address is not blocked.
+    let r = app
+        .client
+        .post(app.url("/api/v1/auth/login"))
+        .json(&json!({ "username": "therapist", "password": app.therapist.password }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+}
+
+#[tokio::test]
+async fn tokens_can_be_created_listed_and_revoked() {
+    let app = spawn_app().await;
+    let r = app
+        .post(
+            "/api/v1/tokens",
+            &app.caregiver.token,
+            &json!({ "name": "script" }),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let new: Value = r.json().await.unwrap();
+    let token = new["token"].as_str().unwrap().to_string();
+    let id = new["id"].as_str().unwrap().to_string();
+    let list: Vec<Value> = app
+        .get("/api/v1/tokens", &token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(list.len(), 2);
+    assert!(
+        list.iter()
+            .all(|t| t.get("token").is_none() && t.get("token_hash").is_none())
+    );
+    let r = app.delete(&format!("/api/v1/tokens/{id}"), &token).await;
+    assert_eq!(r.status(), 204);
+    assert_eq!(app.get("/api/v1/me", &token).await.status(), 401);
+    assert_eq!(
+        app.get("/api/v1/me", &app.caregiver.token).await.status(),
+        200
+    );
+}
+
+#[tokio::test]
+async fn admin_creates_lists_and_disables_users() {
+    let app = spawn_app().await;
+    let r = app
+        .post(
+            "/api/v1/users",
+            &app.admin.token,
+            &json!({ "username": "New.Therapist", "role": "therapist", "display_name": "Nina" }),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let created: Value = r.json().await.unwrap();
+    assert_eq!(created["user"]["username"], "new.therapist");
+    let password = created["password"].as_str().unwrap();
+    assert!(password.len() >= 16);
+    let users: Vec<Value> = app
+        .get("/api/v1/users", &app.admin.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(users.len(), 6);
+    assert!(users.iter().all(|u| u.get("password_hash").is_none()));
+
+    // The one-time password works, then the user is disabled and can no longer use a token.
+    let r = app
+        .client
+        .post(app.url("/api/v1/auth/login"))
+        .json(&json!({ "username": "new.therapist", "password": password }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let token = r.json::<Value>().await.unwrap()["token"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let id = created["user"]["id"].as_str().unwrap();
+    let r = app
+        .patch(
+            &format!("/api/v1/users/{id}"),
+            &app.admin.token,
+            &json!({ "disabled": true }),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    assert_eq!(app.get("/api/v1/me", &token).await.status(), 401);
+}
+
+#[tokio::test]
+async fn duplicate_username_and_bad_role_are_refused() {
+    let app = spawn_app().await;
+    let r = app
+        .post(
+            "/api/v1/users",
+            &app.admin.token,
+            &json!({ "username": "therapist", "role": "therapist" }),
+        )
+        .await;
+    assert_eq!(r.status(), 409);
+    assert_eq!(
+        r.json::<protocol::ErrorBody>()
+            .await
+            .unwrap()
+            .field
+            .as_deref(),
+        Some("username")
+    );
+    let r = app
+        .post(
+            "/api/v1/users",
+            &app.admin.token,
+            &json!({ "username": "x-doc", "role": "doctor" }),
+        )
+        .await;
+    assert_eq!(r.status(), 400);
+    assert_eq!(
+        r.json::<protocol::ErrorBody>()
+            .await
+            .unwrap()
+            .field
+            .as_deref(),
+        Some("role")
+    );
+}
