@@ -25,12 +25,13 @@ pub fn app(state: AppState) -> Router {
         .merge(pages::router())
         .nest_service("/static", ServeDir::new(static_dir))
         .fallback(fallback)
-        .layer(middleware::from_fn(shape_errors))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
             timeout,
         ))
         .layer(DefaultBodyLimit::max(body_cap))
+        // Outside the timeout so that its bare 408 gets the error shape too.
+        .layer(middleware::from_fn(shape_errors))
         .layer(TraceLayer::new_for_http())
         .with_state(state)
 }

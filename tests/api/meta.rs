@@ -83,3 +83,14 @@ async fn a_body_that_is_not_json_is_refused_with_415() {
         "unsupported_media_type"
     );
 }
+
+#[tokio::test]
+async fn a_request_over_the_time_limit_is_a_json_408() {
+    let app = robota_e2e::spawn_app_with(|c| c.request_timeout_s = 0).await;
+    let r = app.get("/api/v1/patients", &app.therapist.token).await;
+    assert_eq!(r.status(), 408);
+    assert_eq!(
+        r.json::<protocol::ErrorBody>().await.unwrap().error,
+        "timeout"
+    );
+}
