@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
-use crate::features::{CentredTheta, FEATURE_NAMES, N_FEATURES, centre};
+use crate::features::{CentredTheta, FEATURE_NAMES, N_FEATURES, add_phi, centre};
 use crate::likelihood::{
     ChoiceQ, MnlChoice, NllReport, choice_qs, fit_alpha, kind_index, kinds, mnl_objective, report,
 };
@@ -88,10 +88,11 @@ pub struct Settings {
     /// Planner options (exactness cap, beam width).
     pub planner: PlannerOptions,
     /// Iteration cap of the numerical solver: Clarabel for the max-margin QP, L-BFGS for the
-    /// likelihood fit [200]. A solver that stops at the cap fails the job with
-    /// [`Error::Solver`] `{ status: "MaxIterations", .. }`; so `solver_max_iter(1)` (or 0)
-    /// deterministically makes any inference fail, whichever the estimator: the documented way
-    /// to force a failed job in tests.
+    /// likelihood fit (which gets 5× this many of its cheaper steps) [200]. A QP that stops
+    /// at the cap fails the job with [`Error::Solver`] `{ status: "MaxIterations", .. }`; an
+    /// L-BFGS fit that stops at it keeps its (improved) point and says so in `solver_status`,
+    /// except that a cap of 0 or 1 always fails. So `solver_max_iter(1)` deterministically
+    /// makes any inference fail, whichever the estimator: the way to force a failed job.
     pub solver_max_iter: u32,
 }
 
@@ -587,9 +588,15 @@ pub fn infer(
                 .collect();
             let kk = z[N_FEATURES..].to_vec();
             let mut planners = job.planners(&th, &kk)?;
+            let mut settled = false;
             if round > 0 || first == 0 {
                 let (_, rep) = job.diagnostics(&mut planners);
                 let total = rep.total.sum;
+                // Settled: the training NLL no longer improves by 0.001 per action.
+                settled = best
+                    .as_ref()
+                    .is_some_and(|b| b.0 - total < 1e-3 * rep.total.actions.max(1) as f64)
+                    && round > 1;
                 if best.as_ref().is_none_or(|b| total < b.0) {
                     best = Some((total, th.clone(), kk.clone(), rep.alpha));
                 }
@@ -603,12 +610,16 @@ pub fn infer(
                     constraints: 0,
                 });
             }
-            if round == settings.likelihood_iterations {
+            if round == settings.likelihood_iterations || settled {
                 break;
             }
             // ψ of every action kind at every observed choice, under the current continuations:
             // with them fixed, Q* = ω·ψ is linear and the choice likelihood is concave.
             let tp = Instant::now();
+            // From θ = 0 the first continuations (plans under ω = R alone) say little about the
+            // patient, so the first round fits the myopic model Q ≈ ω·φ(s′) to get a sensible
+            // start; every later round uses the optimal continuations.
+            let myopic = round == 0 && !settings.likelihood_warm_start;
             let mut data = Vec::new();
             for &(ti, o) in &job.obs {
                 let Some(p) = planners[ti].as_mut() else {
@@ -616,7 +627,16 @@ pub fn infer(
                 };
                 let r = tasks[ti].reward();
                 for c in o.trajectory.choices() {
-                    let af = p.action_features(&c.state);
+                    let mut af = p.action_features(&c.state);
+                    if myopic {
+                        for a in &mut af {
+                            a.psi = [0.0; N_FEATURES];
+                            let secs = a.bucket.representative_seconds();
+                            add_phi(
+                                &c.state, a.group, a.variant, a.bucket, secs, 1.0, &mut a.psi,
+                            );
+                        }
+                    }
                     let mut psi: Vec<[f64; N_FEATURES]> = af
                         .iter()
                         .map(|a| {
@@ -641,19 +661,29 @@ pub fn infer(
             }
             job.timings.planning_ms += tp.elapsed().as_secs_f64() * 1e3;
             let ridge = settings.ridge;
+            // L-BFGS steps are far cheaper than interior-point ones: it gets 5× the cap, except
+            // that a cap of 0 or 1 is kept as is so that it deterministically forces a failure.
+            let cap = settings.solver_max_iter as usize;
+            let lbfgs_cap = if cap <= 1 { cap } else { 5 * cap };
             let before = z.clone();
             let (znew, ok) = lbfgs(
                 |x, g| mnl_objective(&data, nt, ridge, x, g),
                 z,
-                settings.solver_max_iter as usize,
+                lbfgs_cap,
                 1e-5,
             );
-            if !ok {
+            if !ok && cap <= 1 {
                 return Err(Error::Solver {
                     status: "MaxIterations".into(),
                     iteration: records.len(),
                 });
             }
+            // Beyond a forced cap, an unconverged fit still improved the likelihood; keep it and say so.
+            status = if ok {
+                "Solved".into()
+            } else {
+                "MaxIterations (likelihood fit stopped at its cap)".into()
+            };
             z = znew;
             let change = z
                 .iter()
