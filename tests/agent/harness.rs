@@ -70,7 +70,6 @@ pub fn free_port() -> u16 {
 pub struct Server {
     child: Option<Child>,
     pub port: u16,
-    pub dir: PathBuf,
     pub creds: Value,
     http: reqwest::Client,
 }
@@ -125,7 +124,6 @@ impl Server {
         Server {
             child: Some(child),
             port,
-            dir: dir.to_path_buf(),
             creds,
             http,
         }
@@ -298,6 +296,7 @@ pub fn reported_sessions(stderr: &str) -> Vec<String> {
 }
 
 /// VmRSS of a process in kB.
+#[allow(dead_code)] // used by the footprint measurement
 pub fn rss_kb(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     s.lines()

@@ -524,3 +524,81 @@ async fn a_log_the_server_refuses_is_moved_aside_and_does_not_block_the_queue() 
     assert_eq!(why["error"]["field"], "activities[0].option", "{why}");
     assert_eq!(robot.status().await["rejected_sessions"], 1);
 }
+
+#[tokio::test]
+#[ignore = "needs GET /api/v1/robot/plan (issue 4)"]
+async fn a_goal_edit_reaches_the_next_session_and_unchanged_plans_travel_as_304s() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    let cached = || -> Value {
+        serde_json::from_slice(&std::fs::read(robot.data.join("plan.json")).unwrap()).unwrap()
+    };
+    let first = cached();
+    let etag = first["etag"]
+        .as_str()
+        .expect("the server sent an ETag")
+        .to_string();
+    let v1 = first["plan"]["plan_version"].as_i64().unwrap();
+    let goal = first["plan"]["goal"].clone();
+
+    // Nothing changed: the next poll is a 304, so the cached plan is not even rewritten.
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        cached()["fetched_at"],
+        first["fetched_at"],
+        "an unchanged plan came back as a 200"
+    );
+    let (token, _) = server.robot(0);
+    let r = reqwest::Client::new()
+        .get(format!("{}/api/v1/robot/plan", server.url()))
+        .bearer_auth(&token)
+        .header("If-None-Match", &etag)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), reqwest::StatusCode::NOT_MODIFIED);
+
+    // The therapist edits the goal: the next session runs under the new goal version.
+    let goal_id = goal["goal_id"].as_str().unwrap();
+    let edited = server
+        .patch(
+            &format!("/patients/{}/goals/{goal_id}", robot.patient),
+            &json!({"advice_text": "Keep your back straight while you stretch."}),
+        )
+        .await;
+    let new_version = edited["current_version"].as_i64().unwrap();
+    assert!(new_version > goal["goal_version"].as_i64().unwrap());
+
+    let (code, _, err) = robot
+        .run(
+            &[
+                "run",
+                "--simulate",
+                "average",
+                "--seed",
+                "4",
+                "--speed",
+                "1000",
+                "--sessions",
+                "1",
+            ],
+            MINUTE,
+        )
+        .await;
+    assert_eq!(code, 0, "{err}");
+    let now = cached();
+    assert!(now["plan"]["plan_version"].as_i64().unwrap() > v1, "{now}");
+    assert_eq!(
+        now["plan"]["goal"]["advice_text"],
+        "Keep your back straight while you stretch."
+    );
+    let ids = reported_sessions(&err);
+    let log = server.session(&robot.patient, &ids[0]).await;
+    assert_eq!(log["goal_version"].as_i64(), Some(new_version));
+    assert_eq!(log["plan_version"], now["plan"]["plan_version"]);
+}
