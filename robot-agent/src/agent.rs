@@ -129,29 +129,52 @@ pub fn run_with_io<R: BufRead, W: Write>(
             nap(sync.until_next());
             continue;
         }
+        match sync.plan() {
+            None => {
+                say_once("waiting for a first plan from the server".into());
+                nap(sync.until_next());
+                continue;
+            }
+            Some(c) => {
+                if let Err(why) = interpreter::runnable(&c.plan) {
+                    say_once(format!(
+                        "plan version {}: {why}; idling",
+                        c.plan.plan_version
+                    ));
+                    nap(sync.until_next());
+                    continue;
+                }
+            }
+        }
+        if let Front::Terminal(t) = &mut front {
+            let advice = sync
+                .plan()
+                .and_then(|c| c.plan.goal.as_ref())
+                .map_or("", |g| g.advice_text.as_str());
+            if !t
+                .ask_start(advice)
+                .map_err(|e| AgentError::Internal(format!("terminal: {e}")))?
+            {
+                break;
+            }
+            // The person may have left the prompt waiting for hours: pick up a newer plan first.
+            sync.tick()?;
+        }
         // Take the plan now and keep this copy for the whole session: a plan changes only between
         // sessions.
         let Some(plan) = sync.plan().map(|c| c.plan.clone()) else {
-            say_once("waiting for a first plan from the server".into());
-            nap(sync.until_next());
             continue;
         };
         if let Err(why) = interpreter::runnable(&plan) {
+            if let Front::Terminal(t) = &mut front {
+                let _ = t.say(&format!("There is no session planned for today ({why})."));
+            }
             say_once(format!("plan version {}: {why}; idling", plan.plan_version));
             nap(sync.until_next());
             continue;
         }
         let patient: &mut dyn Patient = match &mut front {
-            Front::Terminal(t) => {
-                let advice = plan.goal.as_ref().map_or("", |g| g.advice_text.as_str());
-                let go = t
-                    .ask_start(advice)
-                    .map_err(|e| AgentError::Internal(format!("terminal: {e}")))?;
-                if !go {
-                    break;
-                }
-                t
-            }
+            Front::Terminal(t) => t,
             Front::Simulated(s) => s.as_mut(),
             Front::Idle => unreachable!("handled above"),
         };
