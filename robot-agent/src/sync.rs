@@ -348,3 +348,216 @@ impl Syncer {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The real server cannot be made to serve an invalid graph, a 503 with `Retry-After` or a
+    //! 304 before its plan endpoint exists, so these paths are driven by a canned HTTP/1.1
+    //! responder on 127.0.0.1. The end-to-end tests run the real server.
+    use super::*;
+    use crate::client::parse_server_url;
+    use crate::outbox::tests::log;
+    use crate::plan_cache::tests::plan;
+    use std::io::{BufRead, BufReader, Read, Write};
+    use std::net::TcpListener;
+    use std::sync::{Arc, Mutex};
+
+    type Seen = Arc<Mutex<Vec<String>>>;
+    /// A canned answer: status line, extra headers, body.
+    type Answer = (&'static str, Vec<(&'static str, String)>, String);
+
+    /// Answers each request with the next canned `(status line, extra headers, body)`; records
+    /// the request line and headers of each.
+    fn responder(answers: Vec<Answer>) -> (String, Seen) {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let url = format!("http://{}", listener.local_addr().unwrap());
+        let seen: Seen = Arc::default();
+        let log = seen.clone();
+        std::thread::spawn(move || {
+            for (status, headers, body) in answers {
+                let Ok((stream, _)) = listener.accept() else {
+                    return;
+                };
+                let mut r = BufReader::new(stream.try_clone().unwrap());
+                let mut head = String::new();
+                let mut len = 0usize;
+                loop {
+                    let mut line = String::new();
+                    r.read_line(&mut line).unwrap();
+                    if line == "\r\n" || line.is_empty() {
+                        break;
+                    }
+                    if let Some(v) = line.to_ascii_lowercase().strip_prefix("content-length:") {
+                        len = v.trim().parse().unwrap();
+                    }
+                    head.push_str(&line);
+                }
+                let mut body_in = vec![0; len];
+                r.read_exact(&mut body_in).unwrap();
+                log.lock().unwrap().push(head);
+                let mut w = stream;
+                let mut resp = format!(
+                    "HTTP/1.1 {status}\r\nconnection: close\r\ncontent-length: {}\r\n",
+                    body.len()
+                );
+                for (k, v) in headers {
+                    resp.push_str(&format!("{k}: {v}\r\n"));
+                }
+                resp.push_str("content-type: application/json\r\n\r\n");
+                resp.push_str(&body);
+                w.write_all(resp.as_bytes()).unwrap();
+            }
+        });
+        (url, seen)
+    }
+
+    fn syncer(url: &str) -> (tempfile::TempDir, DataDir, Syncer) {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = DataDir::open(tmp.path()).unwrap();
+        let client = Client::new(
+            parse_server_url(url).unwrap(),
+            "rbt_test",
+            Duration::from_secs(5),
+        )
+        .unwrap();
+        let s = Syncer::new(client, &dir, SyncSettings::default());
+        (tmp, dir, s)
+    }
+
+    #[test]
+    fn a_fetched_plan_is_cached_and_then_polled_with_its_etag() {
+        let body = serde_json::to_string(&plan(5)).unwrap();
+        let (url, seen) = responder(vec![
+            ("200 OK", vec![("etag", "\"p5\"".into())], body),
+            ("304 Not Modified", vec![], String::new()),
+        ]);
+        let (_t, dir, mut s) = syncer(&url);
+        s.poll_plan().unwrap();
+        assert_eq!(s.plan().unwrap().plan.plan_version, 5);
+        let on_disk = plan_cache::load(&dir).unwrap().unwrap();
+        assert_eq!(on_disk.etag.as_deref(), Some("\"p5\""));
+        s.poll_plan().unwrap();
+        assert_eq!(
+            plan_cache::load(&dir).unwrap().unwrap(),
+            on_disk,
+            "a 304 leaves the cache alone"
+        );
+        let second = seen.lock().unwrap()[1].to_ascii_lowercase();
+        assert!(second.contains("if-none-match: \"p5\""), "{second}");
+        assert!(
+            second.contains("authorization: bearer rbt_test"),
+            "{second}"
+        );
+    }
+
+    #[test]
+    fn a_plan_with_an_invalid_graph_is_refused_and_the_previous_one_kept() {
+        let mut bad = plan(6);
+        bad.graph
+            .as_mut()
+            .unwrap()
+            .edges
+            .retain(|e| e.from != "bye"); // farewell can get stuck
+        let (url, _) = responder(vec![
+            (
+                "200 OK",
+                vec![("etag", "\"p5\"".into())],
+                serde_json::to_string(&plan(5)).unwrap(),
+            ),
+            (
+                "200 OK",
+                vec![("etag", "\"p6\"".into())],
+                serde_json::to_string(&bad).unwrap(),
+            ),
+        ]);
+        let (_t, dir, mut s) = syncer(&url);
+        s.poll_plan().unwrap();
+        s.poll_plan().unwrap();
+        assert_eq!(s.plan().unwrap().plan.plan_version, 5);
+        assert_eq!(
+            plan_cache::load(&dir).unwrap().unwrap().plan.plan_version,
+            5
+        );
+        s.save_state();
+        let st = state::load(&dir);
+        assert!(
+            st.refused_plan
+                .as_deref()
+                .is_some_and(|m| m.contains("version 6")),
+            "{st:?}"
+        );
+    }
+
+    #[test]
+    fn a_busy_server_keeps_the_log_queued_and_its_retry_after_is_honoured() {
+        let (url, _) = responder(vec![(
+            "503 Service Unavailable",
+            vec![("retry-after", "7".into())],
+            "{}".into(),
+        )]);
+        let (_t, _dir, mut s) = syncer(&url);
+        s.outbox()
+            .enqueue(&log(OffsetDateTime::now_utc() - time::Duration::hours(1)))
+            .unwrap();
+        let r = s.flush().unwrap();
+        assert_eq!(
+            r,
+            FlushReport {
+                sent: 0,
+                rejected: 0,
+                remaining: 1
+            }
+        );
+        assert!(
+            s.upload_backoff.remaining() > Duration::from_secs(6),
+            "{:?}",
+            s.upload_backoff.remaining()
+        );
+    }
+
+    #[test]
+    fn a_refused_log_moves_aside_and_the_next_one_still_goes() {
+        let refusal =
+            r#"{"error":"validation","message":"unknown option","field":"activities[0].option"}"#;
+        let receipt = |id: uuid::Uuid| format!(r#"{{"session_id":"{id}","created":true}}"#);
+        let (first, second) = (
+            log(OffsetDateTime::now_utc() - time::Duration::hours(2)),
+            log(OffsetDateTime::now_utc() - time::Duration::hours(1)),
+        );
+        let (url, _) = responder(vec![
+            ("422 Unprocessable Entity", vec![], refusal.into()),
+            ("201 Created", vec![], receipt(second.session_id)),
+        ]);
+        let (_t, _dir, mut s) = syncer(&url);
+        s.outbox().enqueue(&first).unwrap();
+        std::thread::sleep(Duration::from_millis(20)); // distinct mtimes: oldest first
+        s.outbox().enqueue(&second).unwrap();
+        let r = s.flush().unwrap();
+        assert_eq!(
+            r,
+            FlushReport {
+                sent: 1,
+                rejected: 1,
+                remaining: 0
+            }
+        );
+        assert_eq!(s.outbox().rejected_count().unwrap(), 1);
+    }
+
+    #[test]
+    fn a_refused_token_stops_the_agent_and_keeps_the_log() {
+        let (url, _) = responder(vec![(
+            "401 Unauthorized",
+            vec![],
+            r#"{"error":"unauthorized","message":"bad token"}"#.into(),
+        )]);
+        let (_t, _dir, mut s) = syncer(&url);
+        s.outbox()
+            .enqueue(&log(OffsetDateTime::now_utc() - time::Duration::hours(1)))
+            .unwrap();
+        let e = s.flush().unwrap_err();
+        assert_eq!(e.exit(), crate::error::Exit::TokenRefused);
+        assert!(e.to_string().contains("bad token"), "{e}");
+        assert_eq!(s.outbox().len().unwrap(), 1);
+    }
+}
