@@ -78,6 +78,12 @@ pub struct Config {
     /// Directory of static assets served at /static.
     #[arg(long, env = "ROBOTA_STATIC_DIR", default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../web/static"))]
     pub static_dir: PathBuf,
+    /// Inference workers (blocking threads); default: one per core.
+    #[arg(long, env = "ROBOTA_WORKERS")]
+    pub workers: Option<usize>,
+    /// Diagnostics: cap the QP solver's iterations (1 makes every inference fail).
+    #[arg(long, env = "ROBOTA_SOLVER_MAX_ITER", hide = true)]
+    pub solver_max_iter: Option<u32>,
 }
 
 impl Config {

@@ -23,7 +23,15 @@ impl Application {
             .await
             .with_context(|| format!("binding {}", config.listen))?;
         let port = listener.local_addr()?.port();
+        let workers = config
+            .workers
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let job_settings = crate::inference::JobSettings {
+            solver_max_iter: config.solver_max_iter,
+        };
         let state = AppState::new(config, pool);
+        crate::inference::start(state.db.clone(), state.jobs.clone(), job_settings, workers)
+            .await?;
         Ok(Application {
             listener,
             port,

@@ -13,6 +13,8 @@ pub struct AppState {
     pub db: SqlitePool,
     pub config: Arc<Config>,
     pub login_limiter: Arc<LoginLimiter>,
+    /// Wakes the inference workers when a job is queued.
+    pub jobs: crate::inference::JobQueue,
 }
 
 impl AppState {
@@ -25,6 +27,7 @@ impl AppState {
             db,
             config: Arc::new(config),
             login_limiter,
+            jobs: crate::inference::JobQueue::default(),
         }
     }
 }

@@ -22,7 +22,10 @@ pub fn router() -> Router<AppState> {
         .route("/patients/{patient_id}/jobs", get(list_jobs))
         .route("/jobs/{job_id}", get(get_job))
         .route("/patients/{patient_id}/models", get(list_models))
-        .route("/patients/{patient_id}/models/current", get(get_current_model))
+        .route(
+            "/patients/{patient_id}/models/current",
+            get(get_current_model),
+        )
         .route("/patients/{patient_id}/models/{version}", get(get_model))
 }
 
@@ -37,7 +40,15 @@ pub async fn request_inference(
     let mut tx = state.db.begin().await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
     let job = db::jobs::enqueue(&mut tx, &patient_id, "on_demand", Some(&user.id)).await?;
-    db::audit::record(&mut tx, Actor::User(&user.id), "create", Some(&patient_id), "inference_job", Some(&job.id)).await?;
+    db::audit::record(
+        &mut tx,
+        Actor::User(&user.id),
+        "create",
+        Some(&patient_id),
+        "inference_job",
+        Some(&job.id),
+    )
+    .await?;
     tx.commit().await?;
     state.jobs.wake();
     Ok((StatusCode::ACCEPTED, ApiJson(job)))
@@ -52,9 +63,25 @@ pub async fn get_job(
     Path(job_id): Path<String>,
 ) -> Result<ApiJson<Job>> {
     let mut conn = state.db.acquire().await?;
-    let job = db::jobs::get(&mut conn, &job_id).await?.ok_or(ApiError::NotFound)?;
-    authorize_patient(&mut conn, &user, &job.patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(&mut conn, Actor::User(&user.id), "read", Some(&job.patient_id), "inference_job", Some(&job.id)).await?;
+    let job = db::jobs::get(&mut conn, &job_id)
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    authorize_patient(
+        &mut conn,
+        &user,
+        &job.patient_id,
+        PatientAction::ReadClinical,
+    )
+    .await?;
+    db::audit::record(
+        &mut conn,
+        Actor::User(&user.id),
+        "read",
+        Some(&job.patient_id),
+        "inference_job",
+        Some(&job.id),
+    )
+    .await?;
     Ok(ApiJson(job))
 }
 
@@ -68,8 +95,18 @@ pub async fn list_jobs(
 ) -> Result<ApiJson<Vec<Job>>> {
     let mut conn = state.db.acquire().await?;
     authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(&mut conn, Actor::User(&user.id), "list", Some(&patient_id), "inference_job", None).await?;
-    Ok(ApiJson(db::jobs::list_for_patient(&mut conn, &patient_id, 50).await?))
+    db::audit::record(
+        &mut conn,
+        Actor::User(&user.id),
+        "list",
+        Some(&patient_id),
+        "inference_job",
+        None,
+    )
+    .await?;
+    Ok(ApiJson(
+        db::jobs::list_for_patient(&mut conn, &patient_id, 50).await?,
+    ))
 }
 
 /// A model version as listed.
@@ -128,8 +165,13 @@ pub fn model_view(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelV
     })
 }
 
-async fn current_version(conn: &mut sqlx::SqliteConnection, patient_id: &str) -> sqlx::Result<Option<i64>> {
-    Ok(db::models::current(conn, patient_id).await?.map(|m| m.version))
+async fn current_version(
+    conn: &mut sqlx::SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Option<i64>> {
+    Ok(db::models::current(conn, patient_id)
+        .await?
+        .map(|m| m.version))
 }
 
 /// Every model version of the patient, newest first.
@@ -142,10 +184,22 @@ pub async fn list_models(
 ) -> Result<ApiJson<Vec<ModelSummary>>> {
     let mut conn = state.db.acquire().await?;
     authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(&mut conn, Actor::User(&user.id), "list", Some(&patient_id), "model", None).await?;
+    db::audit::record(
+        &mut conn,
+        Actor::User(&user.id),
+        "list",
+        Some(&patient_id),
+        "model",
+        None,
+    )
+    .await?;
     let current = current_version(&mut conn, &patient_id).await?;
     let rows = db::models::list_for_patient(&mut conn, &patient_id).await?;
-    Ok(ApiJson(rows.iter().map(|r| summary(r, current)).collect::<anyhow::Result<_>>()?))
+    Ok(ApiJson(
+        rows.iter()
+            .map(|r| summary(r, current))
+            .collect::<anyhow::Result<_>>()?,
+    ))
 }
 
 /// The model rankings and reports use now; 404 before the first.
@@ -158,8 +212,18 @@ pub async fn get_current_model(
 ) -> Result<ApiJson<ModelView>> {
     let mut conn = state.db.acquire().await?;
     authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    let row = db::models::current(&mut conn, &patient_id).await?.ok_or(ApiError::NotFound)?;
-    db::audit::record(&mut conn, Actor::User(&user.id), "read", Some(&patient_id), "model", Some(&row.version.to_string())).await?;
+    let row = db::models::current(&mut conn, &patient_id)
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    db::audit::record(
+        &mut conn,
+        Actor::User(&user.id),
+        "read",
+        Some(&patient_id),
+        "model",
+        Some(&row.version.to_string()),
+    )
+    .await?;
     Ok(ApiJson(model_view(&row, Some(row.version))?))
 }
 
@@ -176,8 +240,18 @@ pub async fn get_model(
         .map_err(|_| ApiError::invalid("version", "a model version is a positive whole number"))?;
     let mut conn = state.db.acquire().await?;
     authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    let row = db::models::get(&mut conn, &patient_id, version).await?.ok_or(ApiError::NotFound)?;
-    db::audit::record(&mut conn, Actor::User(&user.id), "read", Some(&patient_id), "model", Some(&version.to_string())).await?;
+    let row = db::models::get(&mut conn, &patient_id, version)
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    db::audit::record(
+        &mut conn,
+        Actor::User(&user.id),
+        "read",
+        Some(&patient_id),
+        "model",
+        Some(&version.to_string()),
+    )
+    .await?;
     let current = current_version(&mut conn, &patient_id).await?;
     Ok(ApiJson(model_view(&row, current)?))
 }

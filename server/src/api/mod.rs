@@ -4,8 +4,11 @@ pub mod audit;
 pub mod auth;
 pub mod catalogue;
 pub mod goals;
+pub mod inference;
 pub mod openapi;
 pub mod patients;
+pub mod plans;
+pub mod reports;
 pub mod robot;
 pub mod robots;
 pub mod sessions;
@@ -30,6 +33,9 @@ pub fn router() -> Router<AppState> {
         .merge(goals::router())
         .merge(robots::router())
         .merge(sessions::router())
+        .merge(inference::router())
+        .merge(plans::router())
+        .merge(reports::router())
         .merge(audit::router())
         .nest("/robot", robot::router())
 }

@@ -50,20 +50,34 @@ pub async fn get_patient_plan(
 ) -> Result<ApiJson<PatientPlan>> {
     let mut conn = state.db.acquire().await?;
     authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(&mut conn, Actor::User(&user.id), "read", Some(&patient_id), "plan", None).await?;
+    db::audit::record(
+        &mut conn,
+        Actor::User(&user.id),
+        "read",
+        Some(&patient_id),
+        "plan",
+        None,
+    )
+    .await?;
     let published = plan::current_plan(&mut conn, &patient_id).await?;
     let version = published.plan.plan_version;
     let robots = db::plans::robot_fetches(&mut conn, &patient_id)
         .await?
         .into_iter()
-        .map(|(robot_id, name, fetched_version, fetched_at, running_version)| RobotPlanStatus {
-            up_to_date: fetched_version == Some(version),
-            robot_id,
-            name,
-            fetched_version,
-            fetched_at,
-            running_version,
-        })
+        .map(
+            |(robot_id, name, fetched_version, fetched_at, running_version)| RobotPlanStatus {
+                up_to_date: fetched_version == Some(version),
+                robot_id,
+                name,
+                fetched_version,
+                fetched_at,
+                running_version,
+            },
+        )
         .collect();
-    Ok(ApiJson(PatientPlan { plan: published.plan, etag: published.etag, robots }))
+    Ok(ApiJson(PatientPlan {
+        plan: published.plan,
+        etag: published.etag,
+        robots,
+    }))
 }

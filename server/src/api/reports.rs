@@ -16,24 +16,48 @@ use crate::db::users::User;
 use crate::error::Result;
 use crate::extract::ApiJson;
 use crate::inference::engine::{CATALOGUE, stored_result};
-use crate::reports::capability::{ActivityFacts, CapabilityReport, SessionFacts, capability_report};
+use crate::reports::capability::{
+    ActivityFacts, CapabilityReport, SessionFacts, capability_report,
+};
 use crate::reports::preference::{PreferenceReport, preference_report};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/patients/{patient_id}/reports/preferences", get(get_preferences))
-        .route("/patients/{patient_id}/reports/motivation", get(get_motivation))
-        .route("/patients/{patient_id}/reports/capability", get(get_capability))
+        .route(
+            "/patients/{patient_id}/reports/preferences",
+            get(get_preferences),
+        )
+        .route(
+            "/patients/{patient_id}/reports/motivation",
+            get(get_motivation),
+        )
+        .route(
+            "/patients/{patient_id}/reports/capability",
+            get(get_capability),
+        )
         .route("/patients/{patient_id}/reports/quality", get(get_quality))
 }
 
 /// How many likes and dislikes the preference report names.
 const STRONGEST: usize = 4;
 
-async fn authorize(conn: &mut SqliteConnection, user: &User, patient_id: &str, report: &str) -> Result<()> {
+async fn authorize(
+    conn: &mut SqliteConnection,
+    user: &User,
+    patient_id: &str,
+    report: &str,
+) -> Result<()> {
     authorize_patient(conn, user, patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(conn, Actor::User(&user.id), "read", Some(patient_id), "report", Some(report)).await?;
+    db::audit::record(
+        conn,
+        Actor::User(&user.id),
+        "read",
+        Some(patient_id),
+        "report",
+        Some(report),
+    )
+    .await?;
     Ok(())
 }
 
@@ -56,10 +80,19 @@ pub async fn get_preferences(
     let mut conn = state.db.acquire().await?;
     authorize(&mut conn, &user, &patient_id, "preferences").await?;
     let Some(row) = db::models::current(&mut conn, &patient_id).await? else {
-        return Ok(ApiJson(PreferencesView { model_version: None, estimator: None, report: None }));
+        return Ok(ApiJson(PreferencesView {
+            model_version: None,
+            estimator: None,
+            report: None,
+        }));
     };
     let result = stored_result(&row)?;
-    let theta: Vec<(String, f64)> = result.feature_names.iter().cloned().zip(result.theta.iter().copied()).collect();
+    let theta: Vec<(String, f64)> = result
+        .feature_names
+        .iter()
+        .cloned()
+        .zip(result.theta.iter().copied())
+        .collect();
     Ok(ApiJson(PreferencesView {
         model_version: Some(row.version),
         estimator: Some(row.estimator.clone()),
@@ -113,7 +146,9 @@ pub async fn get_motivation(
     };
     let mut goals = vec![];
     for g in db::goals::list_for_patient(&mut conn, &patient_id).await? {
-        let title = db::advice_sets::get(&mut conn, &g.advice_set).await?.map_or_else(|| g.advice_set.clone(), |a| a.title);
+        let title = db::advice_sets::get(&mut conn, &g.advice_set)
+            .await?
+            .map_or_else(|| g.advice_set.clone(), |a| a.title);
         let kk = k.get(&g.advice_set).copied();
         goals.push(GoalMotivation {
             goal_id: g.id,
@@ -124,7 +159,10 @@ pub async fn get_motivation(
             summary: motivation_words(kk),
         });
     }
-    Ok(ApiJson(MotivationView { model_version: row.map(|r| r.version), goals }))
+    Ok(ApiJson(MotivationView {
+        model_version: row.map(|r| r.version),
+        goals,
+    }))
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/capability", tag = "reports",
@@ -140,7 +178,10 @@ pub async fn get_capability(
 }
 
 /// The capability report of a patient (also used by the pages).
-pub async fn capability(conn: &mut SqliteConnection, patient_id: &str) -> anyhow::Result<CapabilityReport> {
+pub async fn capability(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> anyhow::Result<CapabilityReport> {
     let options = db::catalogue::list_options(conn, CATALOGUE).await?;
     let mut groups: Vec<String> = vec![];
     for o in &options {
@@ -152,7 +193,10 @@ pub async fn capability(conn: &mut SqliteConnection, patient_id: &str) -> anyhow
     let mut facts = vec![];
     for s in db::sessions::list_stored_for_patient(conn, patient_id).await? {
         if !targets.contains_key(&s.advice_set) {
-            let t = db::advice_sets::get(conn, &s.advice_set).await?.map(|a| a.target_groups).unwrap_or_default();
+            let t = db::advice_sets::get(conn, &s.advice_set)
+                .await?
+                .map(|a| a.target_groups)
+                .unwrap_or_default();
             targets.insert(s.advice_set.clone(), t);
         }
         facts.push(SessionFacts {
@@ -164,7 +208,11 @@ pub async fn capability(conn: &mut SqliteConnection, patient_id: &str) -> anyhow
                 .iter()
                 .filter_map(|a| {
                     let o = options.iter().find(|o| o.id == a.option)?;
-                    Some(ActivityFacts { group: o.group.clone(), standing: o.variant == "standing", duration_s: a.duration_s })
+                    Some(ActivityFacts {
+                        group: o.group.clone(),
+                        standing: o.variant == "standing",
+                        duration_s: a.duration_s,
+                    })
                 })
                 .collect(),
         });
@@ -200,19 +248,31 @@ pub async fn get_quality(
 /// The quality series of a patient's current model (also used by the pages).
 pub async fn quality(conn: &mut SqliteConnection, patient_id: &str) -> anyhow::Result<QualityView> {
     let Some(row) = db::models::current(conn, patient_id).await? else {
-        return Ok(QualityView { model_version: None, prediction: vec![], theta_convergence: vec![], nll_by_task: BTreeMap::new() });
+        return Ok(QualityView {
+            model_version: None,
+            prediction: vec![],
+            theta_convergence: vec![],
+            nll_by_task: BTreeMap::new(),
+        });
     };
     let result = stored_result(&row)?;
     let mut nll_by_task: BTreeMap<String, Vec<(usize, f64)>> = BTreeMap::new();
     for it in &result.iterations {
         for (task, nll) in &it.nll.per_task {
-            nll_by_task.entry(task.clone()).or_default().push((it.iteration, nll.mean_per_action));
+            nll_by_task
+                .entry(task.clone())
+                .or_default()
+                .push((it.iteration, nll.mean_per_action));
         }
     }
     Ok(QualityView {
         model_version: Some(row.version),
         prediction: serde_json::from_str(&row.prediction_json)?,
-        theta_convergence: result.iterations.iter().map(|it| (it.iteration, it.mse_to_final)).collect(),
+        theta_convergence: result
+            .iterations
+            .iter()
+            .map(|it| (it.iteration, it.mse_to_final))
+            .collect(),
         nll_by_task,
     })
 }

@@ -86,9 +86,10 @@ pub async fn requeue_interrupted(conn: &mut SqliteConnection) -> sqlx::Result<u6
     .bind(super::now())
     .execute(&mut *conn)
     .await?;
-    let requeued = sqlx::query("UPDATE inference_jobs SET state = 'queued' WHERE state = 'running'")
-        .execute(conn)
-        .await?;
+    let requeued =
+        sqlx::query("UPDATE inference_jobs SET state = 'queued' WHERE state = 'running'")
+            .execute(conn)
+            .await?;
     Ok(covered.rows_affected() + requeued.rows_affected())
 }
 
@@ -128,20 +129,24 @@ pub async fn succeed(
 }
 
 pub async fn fail(conn: &mut SqliteConnection, id: &str, error: &str) -> sqlx::Result<()> {
-    sqlx::query("UPDATE inference_jobs SET state = 'failed', error = ?, finished_at = ? WHERE id = ?")
-        .bind(error)
-        .bind(super::now())
-        .bind(id)
-        .execute(conn)
-        .await?;
+    sqlx::query(
+        "UPDATE inference_jobs SET state = 'failed', error = ?, finished_at = ? WHERE id = ?",
+    )
+    .bind(error)
+    .bind(super::now())
+    .bind(id)
+    .execute(conn)
+    .await?;
     Ok(())
 }
 
 pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<Job>> {
-    sqlx::query_as(sqlx::AssertSqlSafe(format!("SELECT {COLUMNS} FROM inference_jobs WHERE id = ?")))
-        .bind(id)
-        .fetch_optional(conn)
-        .await
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM inference_jobs WHERE id = ?"
+    )))
+    .bind(id)
+    .fetch_optional(conn)
+    .await
 }
 
 /// A patient's jobs, newest first.

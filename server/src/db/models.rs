@@ -79,7 +79,10 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
 }
 
 /// A patient's versions, newest first.
-pub async fn list_for_patient(conn: &mut SqliteConnection, patient_id: &str) -> sqlx::Result<Vec<ModelRow>> {
+pub async fn list_for_patient(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Vec<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? ORDER BY version DESC"
     )))
@@ -88,7 +91,11 @@ pub async fn list_for_patient(conn: &mut SqliteConnection, patient_id: &str) -> 
     .await
 }
 
-pub async fn get(conn: &mut SqliteConnection, patient_id: &str, version: i64) -> sqlx::Result<Option<ModelRow>> {
+pub async fn get(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+    version: i64,
+) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? AND version = ?"
     )))
@@ -99,11 +106,18 @@ pub async fn get(conn: &mut SqliteConnection, patient_id: &str, version: i64) ->
 }
 
 /// The current model, if the patient has one.
-pub async fn current(conn: &mut SqliteConnection, patient_id: &str) -> sqlx::Result<Option<ModelRow>> {
+pub async fn current(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {} FROM model_versions m JOIN current_models c \
          ON c.patient_id = m.patient_id AND c.version = m.version WHERE m.patient_id = ?",
-        COLUMNS.split(", ").map(|c| format!("m.{c}")).collect::<Vec<_>>().join(", ")
+        COLUMNS
+            .split(", ")
+            .map(|c| format!("m.{c}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     )))
     .bind(patient_id)
     .fetch_optional(conn)

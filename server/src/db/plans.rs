@@ -58,7 +58,11 @@ pub async fn sessions_since(
 }
 
 /// Remember which plan version a robot fetched.
-pub async fn record_fetch(conn: &mut SqliteConnection, robot_id: &str, version: i64) -> sqlx::Result<()> {
+pub async fn record_fetch(
+    conn: &mut SqliteConnection,
+    robot_id: &str,
+    version: i64,
+) -> sqlx::Result<()> {
     sqlx::query("UPDATE robots SET plan_fetched_version = ?, plan_fetched_at = ? WHERE id = ?")
         .bind(version)
         .bind(super::now())

@@ -38,8 +38,23 @@ pub async fn get_plan(
     if matches(&headers, &published.etag) {
         return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response());
     }
-    db::audit::record(&mut conn, Actor::Robot(&robot.id), "read", Some(&robot.patient_id), "plan", Some(&published.plan.plan_version.to_string())).await?;
-    Ok(([(header::ETAG, etag), (header::CACHE_CONTROL, HeaderValue::from_static("no-cache"))], ApiJson::<Plan>(published.plan)).into_response())
+    db::audit::record(
+        &mut conn,
+        Actor::Robot(&robot.id),
+        "read",
+        Some(&robot.patient_id),
+        "plan",
+        Some(&published.plan.plan_version.to_string()),
+    )
+    .await?;
+    Ok((
+        [
+            (header::ETAG, etag),
+            (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
+        ],
+        ApiJson::<Plan>(published.plan),
+    )
+        .into_response())
 }
 
 /// The ranking for a session state under the current plan's goal and model.
@@ -67,7 +82,10 @@ pub async fn post_rank(
     })?;
     let known = |id: &str| p.catalogue.iter().any(|c| c.id == id);
     if let Some(i) = req.state.activities.iter().position(|a| !known(&a.option)) {
-        return Err(ApiError::invalid(format!("state.activities[{i}].option"), "unknown option"));
+        return Err(ApiError::invalid(
+            format!("state.activities[{i}].option"),
+            "unknown option",
+        ));
     }
     let ranking = plan::rank::rank(
         &p.catalogue,
@@ -77,5 +95,8 @@ pub async fn post_rank(
         p.model.as_ref().map_or(1.0, |m| m.k),
         &req.state,
     )?;
-    Ok(ApiJson(RankResponse { plan_version: p.plan_version, ranking }))
+    Ok(ApiJson(RankResponse {
+        plan_version: p.plan_version,
+        ranking,
+    }))
 }

@@ -100,7 +100,10 @@ pub async fn upload_session(
         Some(&session_id),
     )
     .await?;
+    // A new session is new evidence: queue (or join) the patient's inference job atomically.
+    db::jobs::enqueue(&mut tx, &robot.patient_id, "sessions", None).await?;
     tx.commit().await?;
+    state.jobs.wake();
     Ok((
         StatusCode::CREATED,
         ApiJson(SessionReceipt {

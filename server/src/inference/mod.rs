@@ -1,0 +1,174 @@
+//! Background inference: a pool of workers draining the durable job queue (`db::jobs`).
+//!
+//! Uploads and staff requests only insert a job row and wake the pool; the CPU work runs on
+//! blocking threads (one worker per core by default), never on the async request path. A job
+//! stores its model, its outcome and its `succeeded` state in one transaction, so a stop at any
+//! moment leaves either no trace of the model or the whole of it; a job cut off by a stop is
+//! queued again at start-up and runs once more.
+pub mod engine;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use sqlx::SqlitePool;
+use tokio::sync::Notify;
+
+use crate::db;
+use crate::db::jobs::Job;
+
+/// Handle to wake the workers when a job is queued. Cheap to clone.
+#[derive(Clone, Default)]
+pub struct JobQueue {
+    wake: Arc<Notify>,
+}
+
+impl JobQueue {
+    /// Tell an idle worker there may be work.
+    pub fn wake(&self) {
+        self.wake.notify_waiters();
+        self.wake.notify_one();
+    }
+}
+
+/// Engine settings the server applies to every job (from the configuration).
+#[derive(Debug, Clone, Default)]
+pub struct JobSettings {
+    /// Overrides the QP solver's iteration cap (a tiny cap forces solver failures in tests).
+    pub solver_max_iter: Option<u32>,
+}
+
+/// Re-queue jobs a stop cut off, then start `workers` workers. With 0 workers the server only
+/// queues jobs (an API-only process beside one that runs them) and leaves running ones alone.
+pub async fn start(
+    pool: SqlitePool,
+    queue: JobQueue,
+    settings: JobSettings,
+    workers: usize,
+) -> anyhow::Result<()> {
+    if workers == 0 {
+        return Ok(());
+    }
+    let mut conn = pool.acquire().await?;
+    let requeued = db::jobs::requeue_interrupted(&mut conn).await?;
+    if requeued > 0 {
+        tracing::info!(requeued, "re-queued inference jobs cut off by a stop");
+    }
+    drop(conn);
+    for worker in 0..workers {
+        tokio::spawn(work(pool.clone(), queue.clone(), settings.clone(), worker));
+    }
+    queue.wake();
+    Ok(())
+}
+
+async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: usize) {
+    loop {
+        let claimed = async {
+            let mut conn = pool.acquire().await?;
+            db::jobs::claim_next(&mut conn).await
+        }
+        .await;
+        match claimed {
+            Ok(Some(job)) => {
+                let started = std::time::Instant::now();
+                let id = job.id.clone();
+                match run_job(&pool, &settings, job).await {
+                    Ok(outcome) => tracing::info!(
+                        worker, job = %id, outcome, ms = started.elapsed().as_millis() as u64,
+                        "inference job finished"
+                    ),
+                    Err(e) => {
+                        tracing::warn!(worker, job = %id, error = %format!("{e:#}"), "inference job failed");
+                        if let Err(e) = mark_failed(&pool, &id, &format!("{e:#}")).await {
+                            tracing::error!(job = %id, error = %e, "could not record job failure");
+                        }
+                    }
+                }
+            }
+            Ok(None) => {
+                // Idle: wait for a wake-up, polling now and then in case one was missed.
+                let _ = tokio::time::timeout(Duration::from_secs(2), queue.wake.notified()).await;
+            }
+            Err(e) => {
+                if pool.is_closed() {
+                    return;
+                }
+                tracing::error!(worker, error = %e, "claiming an inference job");
+                tokio::time::sleep(Duration::from_secs(1)).await;
+            }
+        }
+        if pool.is_closed() {
+            return;
+        }
+    }
+}
+
+async fn mark_failed(pool: &SqlitePool, id: &str, error: &str) -> sqlx::Result<()> {
+    let mut conn = pool.acquire().await?;
+    db::jobs::fail(&mut conn, id, error).await
+}
+
+/// Load the patient's data, run the engine off the runtime, store the result atomically.
+async fn run_job(
+    pool: &SqlitePool,
+    settings: &JobSettings,
+    job: Job,
+) -> anyhow::Result<&'static str> {
+    let mut conn = pool.acquire().await?;
+    let input = engine::load_input(&mut conn, &job.patient_id).await?;
+    let previous = db::models::current(&mut conn, &job.patient_id).await?;
+    drop(conn);
+
+    let handle = tokio::runtime::Handle::current();
+    let progress_pool = pool.clone();
+    let job_id = job.id.clone();
+    let settings = settings.clone();
+    let output = tokio::task::spawn_blocking(move || {
+        let mut last_written = std::time::Instant::now() - Duration::from_secs(1);
+        engine::run(
+            &input,
+            previous.as_ref(),
+            &settings,
+            &mut |iteration, max| {
+                // Progress is advisory: write at most a few times a second, ignore failures.
+                if last_written.elapsed() >= Duration::from_millis(200) || iteration == max {
+                    last_written = std::time::Instant::now();
+                    let pool = progress_pool.clone();
+                    let id = job_id.clone();
+                    let _ = handle.block_on(async move {
+                        let mut conn = pool.acquire().await?;
+                        db::jobs::set_progress(&mut conn, &id, iteration as i64, max as i64).await
+                    });
+                }
+            },
+        )
+    })
+    .await
+    .context("inference worker panicked")??;
+
+    let mut tx = pool.begin().await?;
+    let version = db::models::insert(
+        &mut tx,
+        &db::models::NewModel {
+            patient_id: &job.patient_id,
+            job_id: &job.id,
+            estimator: &output.estimator,
+            solver_status: &output.solver_status,
+            session_ids: &output.session_ids,
+            result_json: &output.result_json,
+            prediction_json: &output.prediction_json,
+            shadow_json: &output.shadow_json,
+            accepted: output.accepted,
+        },
+    )
+    .await?;
+    let outcome = if output.accepted {
+        "current"
+    } else {
+        "kept_previous"
+    };
+    db::jobs::succeed(&mut tx, &job.id, version, outcome).await?;
+    tx.commit().await?;
+    Ok(outcome)
+}

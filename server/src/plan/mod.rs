@@ -1,0 +1,164 @@
+//! The robot plan: today's goal, its compiled execution graph, the ranked options for the start
+//! state and the model the robot needs to re-rank offline (SPEC §5).
+//!
+//! A plan is computed from the database on request and published as a new version only when its
+//! content changed (a goal edit, a new current model, today's goal moving on), so an unchanged
+//! plan keeps its version and ETag and robots get 304s. The content hash, not a change counter,
+//! decides: whatever changes what a robot would receive changes the version, nothing else does.
+pub mod compile;
+pub mod rank;
+pub mod today;
+
+use anyhow::Context;
+use protocol::{Plan, PlanGoal, PlanModel, SessionState};
+use sha2::{Digest, Sha256};
+use sqlx::SqliteConnection;
+use time::OffsetDateTime;
+
+use crate::db;
+use crate::inference::engine::{CATALOGUE, stored_result};
+
+/// A published plan with its strong ETag.
+pub struct PublishedPlan {
+    pub plan: Plan,
+    pub etag: String,
+}
+
+/// The current plan of a patient, publishing a new version when its content changed.
+pub async fn current_plan(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> anyhow::Result<PublishedPlan> {
+    let mut plan = compute(conn, patient_id, OffsetDateTime::now_utc()).await?;
+    let content = serde_json::to_vec(&plan)?;
+    let hash = hex::encode(Sha256::digest(&content));
+    let goal_key = plan
+        .goal
+        .as_ref()
+        .map(|g| (g.goal_id.to_string(), g.goal_version));
+    for _ in 0..3 {
+        let latest = db::plans::latest(conn, patient_id).await?;
+        let version = match &latest {
+            Some((v, h, _)) if *h == hash => *v,
+            _ => {
+                let next = latest.as_ref().map_or(1, |(v, _, _)| v + 1);
+                let stored = db::plans::insert(
+                    conn,
+                    &db::plans::NewPlan {
+                        patient_id,
+                        version: next,
+                        content_hash: &hash,
+                        goal: goal_key.as_ref().map(|(id, v)| (id.as_str(), *v)),
+                        model_version: plan.model.as_ref().map(|m| m.model_version),
+                        plan_json: std::str::from_utf8(&content)?,
+                    },
+                )
+                .await?;
+                if !stored {
+                    continue; // another request published this number first: look again
+                }
+                next
+            }
+        };
+        plan.plan_version = version;
+        if let Some(g) = plan.graph.as_mut() {
+            g.version = version;
+        }
+        let etag = format!("\"p{version}-{}\"", &hash[..16]);
+        return Ok(PublishedPlan { plan, etag });
+    }
+    anyhow::bail!("could not publish a plan version for patient {patient_id}")
+}
+
+/// The plan's content at `now` (version 0: `current_plan` numbers it).
+async fn compute(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+    now: OffsetDateTime,
+) -> anyhow::Result<Plan> {
+    let patient = db::patients::get(conn, patient_id)
+        .await?
+        .context("patient missing")?;
+    let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
+    let today = now.date();
+    let midnight = db::timestamp(now.replace_time(time::Time::MIDNIGHT));
+    let mut candidates = vec![];
+    let goals = if patient.archived_at.is_some() {
+        vec![]
+    } else {
+        db::goals::list_for_patient(conn, patient_id).await?
+    };
+    for g in goals.iter().filter(|g| g.status == "active") {
+        let s = g.current.settings()?;
+        candidates.push(today::GoalForToday {
+            id: g.id.clone(),
+            priority: s.priority,
+            sessions_per_day: s.sessions_per_day,
+            done_today: db::plans::sessions_since(conn, &g.id, &midnight).await?,
+            starts_on: s.start_date,
+            ends_on: s.end_date,
+        });
+    }
+    let chosen = today::todays_goal(&candidates, today).cloned();
+    let model_row = db::models::current(conn, patient_id).await?;
+    let model = model_row.as_ref().map(stored_result).transpose()?;
+    let (mut goal, mut graph, mut ranking, mut plan_model) = (None, None, vec![], None);
+    if let Some(choice) = chosen {
+        let g = goals
+            .iter()
+            .find(|g| g.id == choice.id)
+            .context("chosen goal")?;
+        let set = db::advice_sets::get(conn, &g.advice_set)
+            .await?
+            .context("advice set missing")?;
+        let s = g.current.settings()?;
+        graph = Some(compile::compile(
+            &compile::GoalTemplate {
+                patient_name: patient.display_name.clone(),
+                advice_text: s.advice_text.clone(),
+                session_length_s: s.session_length_s,
+                break_time_s: s.break_time_s,
+            },
+            0,
+        )?);
+        let k = model.as_ref().map_or(1.0, |m| m.k_of(&g.advice_set));
+        let theta = model.as_ref().map(|m| m.theta.clone());
+        ranking = rank::rank(
+            &entries,
+            &set.target_groups,
+            s.session_length_s,
+            theta.as_deref(),
+            k,
+            &SessionState::default(),
+        )?;
+        if let (Some(m), Some(row)) = (&model, &model_row) {
+            plan_model = Some(PlanModel {
+                model_version: row.version,
+                estimator: m.estimator.as_str().to_string(),
+                feature_names: m.feature_names.clone(),
+                theta: m.theta.clone(),
+                k,
+            });
+        }
+        goal = Some(PlanGoal {
+            goal_id: g.id.parse()?,
+            goal_version: g.current_version,
+            advice_set: g.advice_set.clone(),
+            target_groups: set.target_groups.clone(),
+            advice_text: s.advice_text.clone(),
+            session_length_s: s.session_length_s,
+            break_time_s: s.break_time_s,
+            sessions_per_day: s.sessions_per_day,
+            sessions_done_today: choice.done_today,
+        });
+    }
+    Ok(Plan {
+        plan_version: 0,
+        patient_id: patient.id.parse()?,
+        goal,
+        graph,
+        ranking,
+        model: plan_model,
+        catalogue: entries,
+    })
+}

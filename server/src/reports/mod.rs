@@ -1,0 +1,3 @@
+//! Caregiver and therapist reports (SPEC §6): preferences, motivation, capability, model quality.
+pub mod capability;
+pub mod preference;
