@@ -58,7 +58,8 @@ pub(crate) struct Lattice {
     pub layer_start: Vec<usize>,
     /// `succ[p * g + a]`: the point one step along arm `a` (`u32::MAX` on the top layer).
     pub succ: Vec<u32>,
-    /// Row offsets of value tables: point p owns `row_off[p] .. row_off[p] + horizon - t + 1`.
+    /// Row offsets of value tables: point p of layer t owns `row_off[p] .. row_off[p] + horizon - t`,
+    /// its values for m = 1 ..= horizon − t more steps (m = 0 is always worth 0 and not stored).
     pub row_off: Vec<usize>,
     /// Total length of a value table.
     pub table_len: usize,
@@ -97,7 +98,7 @@ impl Lattice {
         for t in 0..=horizon {
             for p in layer_start[t]..layer_start[t + 1] {
                 row_off.push(off);
-                off += horizon - t + 1;
+                off += horizon - t;
                 if t < horizon {
                     for a in 0..g {
                         let mut n = delta[p];

@@ -81,6 +81,32 @@ struct ExactTable {
     w: Vec<f64>,
 }
 
+thread_local! {
+    /// Value-table buffers of dropped tables: inference builds many tables of the same size,
+    /// and fresh multi-megabyte allocations cost a page fault per page.
+    static BUFFERS: std::cell::RefCell<Vec<Vec<f64>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A buffer of `len` values (contents unspecified).
+fn take_buffer(len: usize) -> Vec<f64> {
+    let mut v = BUFFERS.with(|b| b.borrow_mut().pop()).unwrap_or_default();
+    v.resize(len, 0.0);
+    v.truncate(len);
+    v
+}
+
+impl Drop for ExactTable {
+    fn drop(&mut self) {
+        let w = std::mem::take(&mut self.w);
+        BUFFERS.with(|b| {
+            let mut b = b.borrow_mut();
+            if b.len() < 8 {
+                b.push(w);
+            }
+        });
+    }
+}
+
 struct BeamNode {
     counts: [u16; 8],
     f: f64,
@@ -119,11 +145,11 @@ impl CountPart {
         self.arms.iter().zip(x).map(|(a, &c)| a.s(c as f64)).sum()
     }
 
-    /// Reward of one step along arm `dim` from counts `x`, given Σ s(x) = `base`.
+    /// Reward of one step along arm `dim` from counts `x`, given Σ s(x) = `base`:
+    /// base + act + s(x+1) − s(x) − c·(x+1) = base + (act + a + b) + (2b + c)·x.
     fn step_reward_with(&self, x: &[u16; 8], dim: usize, base: f64) -> f64 {
         let arm = &self.arms[dim];
-        let c = x[dim] as f64;
-        base + arm.act + arm.s(c + 1.0) - arm.s(c) - arm.c * (c + 1.0)
+        base + arm.act + arm.a + arm.b + (2.0 * arm.b + arm.c) * x[dim] as f64
     }
 
     fn step_reward(&self, x: &[u16; 8], dim: usize) -> f64 {
@@ -185,15 +211,17 @@ impl CountPart {
     fn build_table(&self, root: &[u16; 8], horizon: usize) -> ExactTable {
         let g = self.pick.len();
         let lat = lattice(g.max(1), horizon);
-        let mut w = vec![f64::NEG_INFINITY; lat.table_len];
+        let mut w = take_buffer(lat.table_len);
+        if g == 0 {
+            w.iter_mut().for_each(|v| *v = f64::NEG_INFINITY);
+        }
         let mut r = [0.0f64; 8];
-        for t in (0..=horizon).rev() {
+        for t in (0..horizon).rev() {
+            if g == 0 {
+                break;
+            }
             for p in lat.layer_start[t]..lat.layer_start[t + 1] {
                 let row = lat.row_off[p];
-                w[row] = 0.0;
-                if t == horizon || g == 0 {
-                    continue;
-                }
                 let mut x = *root;
                 for (j, &d) in self.pick.iter().enumerate() {
                     x[d] += lat.delta[p][j];
@@ -202,21 +230,29 @@ impl CountPart {
                 for (j, &d) in self.pick.iter().enumerate() {
                     r[j] = self.step_reward_with(&x, d, base);
                 }
-                let len = horizon - t;
+                // m = 1 needs no successor: the rest is worth 0.
+                w[row] = r[..g].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                let len = horizon - t - 1;
+                if len == 0 {
+                    continue;
+                }
                 for j in 0..g {
                     let srow = lat.row_off[lat.succ[p * g + j] as usize];
                     let rj = r[j];
-                    let (dst, src) = if srow > row {
-                        let (lo, hi) = w.split_at_mut(srow);
-                        (&mut lo[row + 1..row + 1 + len], &hi[..len])
+                    // Successors lie in the next layer, so their rows come after this one.
+                    let (lo, hi) = w.split_at_mut(srow);
+                    let dst = &mut lo[row + 1..row + 1 + len];
+                    let src = &hi[..len];
+                    if j == 0 {
+                        for (o, &s) in dst.iter_mut().zip(src) {
+                            *o = rj + GAMMA * s;
+                        }
                     } else {
-                        let (lo, hi) = w.split_at_mut(row);
-                        (&mut hi[1..1 + len], &lo[srow..srow + len])
-                    };
-                    for (o, &s) in dst.iter_mut().zip(src) {
-                        let v = rj + GAMMA * s;
-                        if v > *o {
-                            *o = v;
+                        for (o, &s) in dst.iter_mut().zip(src) {
+                            let v = rj + GAMMA * s;
+                            if v > *o {
+                                *o = v;
+                            }
                         }
                     }
                 }
@@ -284,7 +320,8 @@ impl CountPart {
         if let Some((ti, p)) = self.lookup(x, need) {
             let t = &self.tables[ti];
             let row = t.lat.row_off[p];
-            out.extend_from_slice(&t.w[row..row + need + 1]);
+            out.push(0.0);
+            out.extend_from_slice(&t.w[row..row + need]);
         } else {
             let run = &self.beams[&pack(x)];
             out.extend(
