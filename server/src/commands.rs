@@ -7,7 +7,7 @@ use anyhow::Context;
 use crate::config::{Cli, Command, Config};
 use crate::domain::Role;
 use crate::startup::Application;
-use crate::{accounts, db, demo};
+use crate::{accounts, db, demo, demo_history};
 
 /// Runs the parsed command line.
 pub async fn run(cli: Cli) -> anyhow::Result<()> {
@@ -61,6 +61,12 @@ async fn serve(config: Config) -> anyhow::Result<()> {
         match demo::seed(&app.state().db, &base_url).await? {
             Some(creds) => {
                 demo::write_credentials(&path, &creds)?;
+                let state = app.state();
+                let sessions = demo_history::simulate_week(&state.db, &creds, &state.jobs).await?;
+                println!(
+                    "simulated {sessions} sessions over the last {} days; inference is running",
+                    demo_history::DAYS
+                );
                 println!("demo data seeded; logins (also in {}):", path.display());
                 for s in &creds.staff {
                     println!(

@@ -143,7 +143,8 @@ pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<De
                 sessions_per_day: 2,
                 session_length_s: 600.0,
                 break_time_s: 300.0,
-                start_date: time::OffsetDateTime::now_utc().date(),
+                // The simulated history (demo_history) starts a week ago.
+                start_date: time::OffsetDateTime::now_utc().date() - time::Duration::days(7),
                 end_date: None,
                 priority: 10 - j as i64,
             };

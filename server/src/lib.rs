@@ -9,6 +9,7 @@ pub mod commands;
 pub mod config;
 pub mod db;
 pub mod demo;
+pub mod demo_history;
 pub mod domain;
 pub mod error;
 pub mod extract;

@@ -1,0 +1,73 @@
+//! A week of simulated history for `--demo`: twice-daily sessions per demo patient (the study's
+//! protocol, thesis §5.2) from `orirl`'s simulated patients, each patient with different hidden
+//! traits, then one inference job per patient, so a newcomer sees real models and reports at once.
+use anyhow::Context;
+use orirl::catalogue::Catalogue;
+use orirl::features::Group;
+use orirl::simulator::{SimulatedPatient, Traits};
+use orirl::task::Task;
+use sqlx::SqlitePool;
+use time::{Duration, OffsetDateTime, Time};
+
+use crate::db;
+use crate::demo::DemoCredentials;
+use crate::inference::JobQueue;
+
+/// Days of history and sessions per day.
+pub const DAYS: i64 = 7;
+const PER_DAY: [u8; 2] = [9, 17];
+/// Hidden traits per demo patient, in the order the demo seeds them.
+const PRESETS: [&str; 4] = ["back_lover", "neck_fan", "short_sessions", "wrist_avoider"];
+
+/// Store the simulated week and queue inference; returns the sessions stored.
+pub async fn simulate_week(
+    pool: &SqlitePool,
+    creds: &DemoCredentials,
+    jobs: &JobQueue,
+) -> anyhow::Result<usize> {
+    let catalogue = Catalogue::prehab_rsi();
+    let today = OffsetDateTime::now_utc().replace_time(Time::MIDNIGHT);
+    let mut stored = 0;
+    let mut tx = pool.begin().await?;
+    for (i, (patient, robot)) in creds.patients.iter().zip(&creds.robots).enumerate() {
+        let goal_id = patient
+            .goal_ids
+            .first()
+            .context("demo patient without a goal")?;
+        let goal = db::goals::get(&mut tx, goal_id)
+            .await?
+            .context("demo goal")?;
+        let set = db::advice_sets::get(&mut tx, &goal.advice_set)
+            .await?
+            .context("advice set")?;
+        let groups = set
+            .target_groups
+            .iter()
+            .map(|g| Group::parse(g))
+            .collect::<Result<Vec<_>, _>>()?;
+        let task = Task::new(&goal.advice_set, groups, goal.current.session_length_s);
+        let traits = Traits::preset(PRESETS[i % PRESETS.len()])?;
+        let mut sim = SimulatedPatient::new(traits, catalogue.clone(), 1000 + i as u64)?;
+        for day in (1..=DAYS).rev() {
+            for hour in PER_DAY {
+                let at = today - Duration::days(day) + Duration::hours(hour.into());
+                let log = sim.run_session(&task, goal_id.parse()?, goal.current_version, 0, at);
+                if db::sessions::insert(
+                    &mut tx,
+                    &patient.patient_id,
+                    &robot.robot_id,
+                    &goal.advice_set,
+                    &log,
+                )
+                .await?
+                {
+                    stored += 1;
+                }
+            }
+        }
+        db::jobs::enqueue(&mut tx, &patient.patient_id, "demo", None).await?;
+    }
+    tx.commit().await?;
+    jobs.wake();
+    Ok(stored)
+}
