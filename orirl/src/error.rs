@@ -38,7 +38,7 @@ pub enum Error {
 }
 
 impl Error {
-    /// Shorthand for [`Error::Invalid`].
+    /// Shorthand for the `Invalid` variant.
     pub fn invalid(field: &str, reason: impl Into<String>) -> Error {
         Error::Invalid {
             field: field.to_string(),
@@ -47,5 +47,5 @@ impl Error {
     }
 }
 
-/// `Result` with this crate's [`Error`].
+/// `Result` with this crate's [`Error`](enum@Error).
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,6 +1,17 @@
-//! ORIRL inference: max-margin (thesis eq. 4.5–4.6, Clarabel, constraint generation) and the
-//! likelihood estimator that refines it by maximising the Boltzmann likelihood of the observed
-//! choices over θ and K (α is absorbed into their scale, then re-fitted for reporting).
+//! ORIRL inference with two estimators sharing the structure ω_i = θ + k_i·R_i:
+//!
+//! - **max-margin** (thesis eq. 4.5–4.6): Clarabel QP over θ, K, ξ with constraint generation —
+//!   each iteration plans the optimal policy of every task under the current ω_i (exact planner),
+//!   adds its feature sums as a constraint when violated by more than the tolerance, re-solves;
+//! - **likelihood** (default): maximises the Boltzmann likelihood of the observed choices,
+//!   P(a|s) ∝ exp(Q*(s,a)), over θ and K (α is absorbed into their scale). Q* is convex and
+//!   piecewise linear in ω; with the optimal continuations held fixed, Q*(s,a) = ω·ψ(s,a) is
+//!   linear and the likelihood concave, so each round re-plans the continuations (ψ) under the
+//!   current ω and refits by L-BFGS; the first round, from θ = 0, uses the myopic ψ = φ(s′).
+//!   Rounds stop when the training NLL improves by less than 0.001 per action. The round with
+//!   the best training NLL (true Q*) is kept.
+//!
+//! Both record per iteration θ, K, per-task NLL at the ML-fitted α, and MSE to the final θ.
 //!
 //! Feature scaling: the QP and the likelihood fit work in scaled units θ′_f = θ_f·s_b, where s_b
 //! is the largest |μ̂| of feature block b over the tasks, so that the ridge ‖θ′‖² weighs each
@@ -58,37 +69,37 @@ pub enum Margin {
     FeatureDistance,
 }
 
-/// Inference settings; build with [`Settings::builder`]. Defaults in brackets.
+/// Inference settings; build with [`Settings::builder`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
-    /// Estimator [likelihood].
+    /// Estimator (default likelihood).
     pub estimator: Estimator,
-    /// B, weight of ‖K − 1‖² [1.0].
+    /// B, weight of ‖K − 1‖² (default 1.0).
     pub b: f64,
-    /// C, weight of the slacks Σξ [10.0].
+    /// C, weight of the slacks Σξ (default 10.0).
     pub c: f64,
-    /// Margin size [1.0].
+    /// Margin size (default 1.0).
     pub margin: f64,
-    /// Margin function [constant].
+    /// Margin function (default constant).
     pub margin_kind: Margin,
-    /// Boltzmann α for the reported NLL; `None` fits it by maximum likelihood [None].
+    /// Boltzmann α for the reported NLL; `None` fits it by maximum likelihood (default None).
     pub alpha: Option<f64>,
-    /// A constraint counts as violated when it is short by more than this [1e-3].
+    /// A constraint counts as violated when it is short by more than this (default 1e-3).
     pub tolerance: f64,
-    /// Cap on constraint-generation iterations [15].
+    /// Cap on constraint-generation iterations (default 15).
     pub max_iterations: usize,
-    /// Likelihood rounds (each re-plans the continuations, then refits) [6].
+    /// Likelihood rounds (each re-plans the continuations, then refits) (default 6).
     pub likelihood_iterations: usize,
-    /// Ridge on scaled θ′ and K in the likelihood fit [0.5].
+    /// Ridge on scaled θ′ and K in the likelihood fit (default 0.5).
     pub ridge: f64,
-    /// Start the likelihood fit from the max-margin solution instead of θ = 0 [false].
+    /// Start the likelihood fit from the max-margin solution instead of θ = 0 (default false).
     pub likelihood_warm_start: bool,
-    /// Rescale feature blocks inside the QP and the fit [true].
+    /// Rescale feature blocks inside the QP and the fit (default true).
     pub scale_features: bool,
     /// Planner options (exactness cap, beam width).
     pub planner: PlannerOptions,
     /// Iteration cap of the numerical solver: Clarabel for the max-margin QP, L-BFGS for the
-    /// likelihood fit (which gets 5× this many of its cheaper steps) [200]. A QP that stops
+    /// likelihood fit (which gets 5× this many of its cheaper steps) (default 200). A QP that stops
     /// at the cap fails the job with [`Error::Solver`] `{ status: "MaxIterations", .. }`; an
     /// L-BFGS fit that stops at it keeps its (improved) point and says so in `solver_status`,
     /// except that a cap of 0 or 1 always fails. So `solver_max_iter(1)` deterministically

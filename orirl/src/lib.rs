@@ -1,12 +1,25 @@
 //! ORIRL: Observational Repeated Inverse Reinforcement Learning (thesis ch. 4) for the
 //! `prehab-rsi` session MDP (SPEC §3). Pure library: no HTTP, database or async runtime.
 //!
-//! - [`features`]: the 54 named features, groups, variants, duration buckets;
-//! - [`catalogue`], [`task`], [`trajectory`]: the MDP's options, tasks with their reward R_i, and
-//!   session logs as trajectories;
-//! - [`planner`]: exact V*/Q* via the structural decomposition of the reward;
-//! - [`inference`]: max-margin ORIRL with Clarabel and the likelihood estimator;
-//! - [`prediction`], [`ranking`], [`simulator`].
+//! - [`features`]: the 54 named features in SPEC order, groups, variants, duration buckets,
+//!   φ(s′) and the block centring used by reports;
+//! - [`catalogue`], [`task`], [`trajectory`]: options, advice sets with their reward R_i, and
+//!   session logs as trajectories (feature sums, observed choices);
+//! - [`planner`]: V*/Q* under w·φ, exact through the reward's decomposition into a group, a
+//!   variant and a duration part (beam search for the group part beyond ~675 s sessions);
+//! - [`inference`]: max-margin ORIRL with Clarabel (eq. 4.5–4.6) and the default likelihood
+//!   estimator, with per-iteration diagnostics; [`likelihood`]: Boltzmann NLL and baselines;
+//! - [`prediction`]: the session-duration experiment of thesis Fig. 5.3;
+//! - [`ranking`]: options scored by Q* with reasons in words, for the robot;
+//! - [`simulator`]: seeded synthetic patients with interpretable traits.
+//!
+//! ```
+//! use orirl::{catalogue::Catalogue, features::Counts, ranking::rank, simulator::Traits, task::Task};
+//! let task = &Task::prehab_tasks(600.0)[3];
+//! let theta = Traits::preset("back_lover").unwrap().theta();
+//! let ranked = rank(&Catalogue::prehab_rsi(), task, &theta, 1.0, &Counts::default()).unwrap();
+//! assert_eq!(ranked[0].option, "back.standing");
+//! ```
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 // Numeric code indexes parallel arrays (features, arms, buckets); iterators would obscure it.

@@ -123,6 +123,7 @@ struct BeamRun {
 struct CountPart {
     arms: Vec<Arm>,
     pick: Vec<usize>,
+    is_pick: [bool; 8],
     opts: PlannerOptions,
     tables: Vec<ExactTable>,
     beams: KeyMap<u128, BeamRun>,
@@ -131,9 +132,14 @@ struct CountPart {
 
 impl CountPart {
     fn new(arms: Vec<Arm>, pick: Vec<usize>, opts: PlannerOptions) -> CountPart {
+        let mut is_pick = [false; 8];
+        for &d in &pick {
+            is_pick[d] = true;
+        }
         CountPart {
             arms,
             pick,
+            is_pick,
             opts,
             tables: Vec::new(),
             beams: KeyMap::default(),
@@ -160,15 +166,9 @@ impl CountPart {
         'tables: for (ti, t) in self.tables.iter().enumerate() {
             let mut delta = [0u16; 8];
             let mut sum = 0usize;
-            for (d, &c) in x.iter().enumerate() {
-                let r = t.root[d];
-                if !self.pick.contains(&d) {
-                    if c != r {
-                        continue 'tables;
-                    }
-                    continue;
-                }
-                if c < r {
+            for d in 0..8 {
+                let (c, r) = (x[d], t.root[d]);
+                if c < r || (c != r && !self.is_pick[d]) {
                     continue 'tables;
                 }
                 sum += (c - r) as usize;
@@ -316,8 +316,12 @@ impl CountPart {
     /// Best return over exactly m = 0..=need more steps from `x`, into `out`.
     fn values(&mut self, x: &[u16; 8], need: usize, out: &mut Vec<f64>) {
         out.clear();
-        self.ensure(x, need);
-        if let Some((ti, p)) = self.lookup(x, need) {
+        let mut found = self.lookup(x, need);
+        if found.is_none() {
+            self.ensure(x, need);
+            found = self.lookup(x, need);
+        }
+        if let Some((ti, p)) = found {
             let t = &self.tables[ti];
             let row = t.lat.row_off[p];
             out.push(0.0);
