@@ -10,6 +10,15 @@ use orirl::planner::PlannerOptions;
 use orirl::task::Task;
 use protocol::{Plan, PlanGoal, PlanModel, RankedOption, SessionState};
 
+/// Planner settings on the robot. The exact group lattice of a 600 s session takes ~40 MB; a
+/// lattice capped at 20 000 points with a 256-wide beam beyond it keeps the agent small.
+/// Measured against the exact planner on 20 random models × 6 states of a session (example
+/// `beam_vs_exact`): the same best option in 120 of 120 states, scores within 1.5.
+pub const ROBOT_PLANNER: PlannerOptions = PlannerOptions {
+    max_exact_states: 20_000,
+    beam_width: 256,
+};
+
 /// The advice set of `goal` as an orirl task (groups the engine does not know are left out).
 pub fn task_of(goal: &PlanGoal) -> Task {
     let groups = goal
@@ -30,17 +39,49 @@ fn theta_of(model: &PlanModel) -> Result<Vec<f64>, String> {
     Ok(theta)
 }
 
+/// What a model ranking needs, checked once per session.
+struct Model {
+    catalogue: Catalogue,
+    task: Task,
+    theta: Vec<f64>,
+    k: f64,
+}
+
+impl Model {
+    fn of(m: &PlanModel, g: &PlanGoal, plan: &Plan) -> Result<Model, String> {
+        let model = Model {
+            catalogue: Catalogue::from_protocol(&plan.catalogue).map_err(|e| e.to_string())?,
+            task: task_of(g),
+            theta: theta_of(m)?,
+            k: m.k,
+        };
+        model.ranker()?; // refuse now what would fail at every choice
+        Ok(model)
+    }
+
+    fn ranker(&self) -> Result<orirl::ranking::Ranker, String> {
+        orirl::ranking::Ranker::new(
+            &self.catalogue,
+            &self.task,
+            &self.theta,
+            self.k,
+            ROBOT_PLANNER,
+        )
+        .map_err(|e| e.to_string())
+    }
+}
+
 /// Ranks options for one plan over a session.
 pub struct Ranker<'a> {
     plan: &'a Plan,
-    model: Option<orirl::ranking::Ranker>,
+    model: Option<Model>,
 }
 
 impl<'a> Ranker<'a> {
     /// A ranker for `plan`: model-based when the plan carries a usable model.
     pub fn new(plan: &'a Plan) -> Self {
         let model = match (&plan.model, &plan.goal) {
-            (Some(m), Some(g)) => match Self::build(m, g, plan) {
+            (Some(m), Some(g)) => match Model::of(m, g, plan) {
                 Ok(r) => Some(r),
                 Err(e) => {
                     eprintln!(
@@ -55,28 +96,24 @@ impl<'a> Ranker<'a> {
         Ranker { plan, model }
     }
 
-    fn build(m: &PlanModel, g: &PlanGoal, plan: &Plan) -> Result<orirl::ranking::Ranker, String> {
-        let catalogue = Catalogue::from_protocol(&plan.catalogue).map_err(|e| e.to_string())?;
-        let theta = theta_of(m)?;
-        orirl::ranking::Ranker::new(
-            &catalogue,
-            &task_of(g),
-            &theta,
-            m.k,
-            PlannerOptions::default(),
-        )
-        .map_err(|e| e.to_string())
-    }
-
     /// Whether rankings come from the plan's model (rather than its fixed order).
     pub fn uses_model(&self) -> bool {
         self.model.is_some()
     }
 
     /// Every option for `state`, best first.
+    ///
+    /// The start state's ranking is the plan's own (the server ranked it with the exact planner);
+    /// later states are ranked here. A planner is built per call and dropped after it: its beam
+    /// caches grow by about a megabyte per call and are of no use once the state moved on.
     pub fn rank(&mut self, state: &SessionState) -> Vec<RankedOption> {
-        if let Some(r) = &mut self.model {
-            match r.rank(state) {
+        if let Some(m) = &self.model
+            && (!state.activities.is_empty() || self.plan.ranking.is_empty())
+        {
+            match m
+                .ranker()
+                .and_then(|mut r| r.rank(state).map_err(|e| e.to_string()))
+            {
                 Ok(ranked) => return ranked.into_iter().map(Into::into).collect(),
                 Err(e) => eprintln!(
                     "robot-agent: warning: model ranking failed ({e}); using the plan's order"
@@ -115,7 +152,7 @@ mod tests {
     }
 
     #[test]
-    fn a_model_ranks_the_liked_option_first_and_re_ranks_after_an_activity() {
+    fn a_model_re_ranks_after_each_activity_and_the_start_uses_the_plans_ranking() {
         let p = with_model(&[
             ("act.group.back", 2.0),
             ("act.standing", 0.5),
@@ -123,7 +160,18 @@ mod tests {
         ]);
         let mut r = Ranker::new(&p);
         assert!(r.uses_model());
-        let first = r.rank(&SessionState::default());
+        assert_eq!(
+            r.rank(&SessionState::default()),
+            p.ranking,
+            "the server ranked the start"
+        );
+        let one = SessionState {
+            activities: vec![StateActivity {
+                option: "neck.standing".into(),
+                duration_s: 60.0,
+            }],
+        };
+        let first = r.rank(&one);
         assert_eq!(first.len(), 16);
         assert_eq!(first[0].option, "back.standing", "{first:?}");
         assert!(
