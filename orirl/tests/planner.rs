@@ -156,6 +156,33 @@ fn beam_gap_to_exact_at_600_s_is_measured_and_small() {
         assert!((dot(&w, &planned_feature_sum(&steps, &s)) - approx).abs() < 1e-9);
         gaps.push((exact - approx) / exact.abs().max(1.0));
     }
+    // Narrower beams, for the record (not asserted).
+    for width in [4, 16, 64] {
+        let mut worst = 0.0f64;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for i in 4..12 {
+            let w = random_reward(&mut rng, 0.3 + 0.2 * (i % 3) as f64);
+            let s = Counts::default();
+            let exact = Planner::new(&cat, 600.0, &w, PlannerOptions::default())
+                .unwrap()
+                .value(&s);
+            let approx = Planner::new(
+                &cat,
+                600.0,
+                &w,
+                PlannerOptions {
+                    max_exact_states: 0,
+                    beam_width: width,
+                },
+            )
+            .unwrap()
+            .value(&s);
+            worst = worst.max((exact - approx) / exact.abs().max(1.0));
+        }
+        println!(
+            "beam width {width} vs exact at 600 s: max relative gap {worst:.2e} over 8 random rewards"
+        );
+    }
     let max = gaps.iter().cloned().fold(0.0, f64::max);
     let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
     println!(
