@@ -116,7 +116,7 @@ pub struct CreateGoal {
     pub start_date: Option<String>,
     #[serde(default)]
     pub end_date: Option<String>,
-    /// 0-100; default 0.
+    /// 0-100, larger is more important (decides today's goal); default 0.
     #[serde(default)]
     pub priority: Option<i64>,
     /// Default `active`.

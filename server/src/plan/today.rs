@@ -1,5 +1,5 @@
 //! Which goal is today's: among the patient's active goals whose date range covers today, the
-//! highest-priority one that still has sessions left today; when every goal has had its sessions,
+//! highest-priority one (a larger `priority` number is more important) that still has sessions left today; when every goal has had its sessions,
 //! the highest-priority one (a willing patient may do more).
 use time::Date;
 
@@ -8,7 +8,7 @@ use time::Date;
 pub struct GoalForToday<Id> {
     /// Goal id.
     pub id: Id,
-    /// Lower number = more important.
+    /// Larger number = more important (0–100, default 0).
     pub priority: i64,
     /// Sessions per day the goal asks for.
     pub sessions_per_day: i64,
@@ -30,7 +30,7 @@ pub fn todays_goal<Id: Clone>(
         .filter(|g| g.starts_on <= today && g.ends_on.is_none_or(|end| today <= end))
         .collect();
     // Stable sort: equal priorities keep the caller's order (creation order).
-    current.sort_by_key(|g| g.priority);
+    current.sort_by_key(|g| std::cmp::Reverse(g.priority));
     current
         .iter()
         .find(|g| g.done_today < g.sessions_per_day)
@@ -56,7 +56,7 @@ mod tests {
 
     #[test]
     fn the_most_important_goal_with_sessions_left_is_chosen() {
-        let goals = [goal(1, 2, 2, 0), goal(2, 1, 2, 0)];
+        let goals = [goal(1, 1, 2, 0), goal(2, 2, 2, 0)];
         assert_eq!(
             todays_goal(&goals, date!(2026 - 12 - 13)).map(|g| g.id),
             Some(2)
@@ -65,7 +65,7 @@ mod tests {
 
     #[test]
     fn a_goal_whose_sessions_are_done_gives_way() {
-        let goals = [goal(1, 2, 2, 0), goal(2, 1, 2, 2)];
+        let goals = [goal(1, 1, 2, 0), goal(2, 2, 2, 2)];
         assert_eq!(
             todays_goal(&goals, date!(2026 - 12 - 13)).map(|g| g.id),
             Some(1)
@@ -74,7 +74,7 @@ mod tests {
 
     #[test]
     fn when_all_are_done_the_most_important_stays() {
-        let goals = [goal(1, 2, 1, 1), goal(2, 1, 2, 2)];
+        let goals = [goal(1, 1, 1, 1), goal(2, 2, 2, 2)];
         assert_eq!(
             todays_goal(&goals, date!(2026 - 12 - 13)).map(|g| g.id),
             Some(2)
