@@ -327,7 +327,18 @@ pub(crate) fn check_observations<'a>(
                 .iter()
                 .position(|t| t.name == o.task)
                 .ok_or_else(|| Error::UnknownTask(o.task.clone()))?;
+            if o.trajectory.steps.len() > crate::trajectory::MAX_ACTIVITIES {
+                return Err(Error::invalid("trajectory.steps", "too many activities"));
+            }
             for s in &o.trajectory.steps {
+                if !s.duration_s.is_finite()
+                    || !(0.0..=crate::trajectory::MAX_ACTIVITY_S).contains(&s.duration_s)
+                {
+                    return Err(Error::invalid(
+                        "trajectory.steps.duration_s",
+                        format!("{} is not a plausible duration", s.duration_s),
+                    ));
+                }
                 let spec = catalogue
                     .options()
                     .get(s.option)

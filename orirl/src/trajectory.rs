@@ -8,6 +8,8 @@ use crate::features::{Counts, DurationBucket, GAMMA, Group, N_FEATURES, Variant,
 
 /// Longest activity a log may hold, seconds; longer ones are refused as absurd.
 pub const MAX_ACTIVITY_S: f64 = 4.0 * 3600.0;
+/// Most activities a session may hold; more are refused as absurd (an hour of 18 s activities).
+pub const MAX_ACTIVITIES: usize = 200;
 
 /// One activity of a trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -78,6 +80,12 @@ impl Trajectory {
         catalogue: &Catalogue,
         session_length_s: f64,
     ) -> Result<Trajectory> {
+        if log.activities.len() > MAX_ACTIVITIES {
+            return Err(Error::invalid(
+                "activities",
+                format!("more than {MAX_ACTIVITIES} activities"),
+            ));
+        }
         let mut steps = Vec::with_capacity(log.activities.len());
         for (i, a) in log.activities.iter().enumerate() {
             let option = catalogue.index_of(&a.option)?;
