@@ -432,6 +432,30 @@ impl Job<'_> {
     }
 }
 
+/// ψ = φ(s′) of every action kind (no continuation), for the first likelihood round.
+fn myopic_features(
+    catalogue: &Catalogue,
+    s: &crate::features::Counts,
+) -> Vec<crate::planner::ActionFeatures> {
+    let mut out = Vec::with_capacity(64);
+    for g in catalogue.groups() {
+        for v in catalogue.variants() {
+            for b in crate::features::DurationBucket::ALL {
+                let mut psi = [0.0; N_FEATURES];
+                add_phi(s, g, v, b, b.representative_seconds(), 1.0, &mut psi);
+                out.push(crate::planner::ActionFeatures {
+                    group: g,
+                    variant: v,
+                    bucket: b,
+                    q: 0.0,
+                    psi,
+                });
+            }
+        }
+    }
+    out
+}
+
 /// Runs one inference job. `progress` is called before every iteration.
 pub fn infer(
     settings: &Settings,
@@ -649,16 +673,11 @@ pub fn infer(
                 };
                 let r = tasks[ti].reward();
                 for c in o.trajectory.choices() {
-                    let mut af = p.action_features(&c.state);
-                    if myopic {
-                        for a in &mut af {
-                            a.psi = [0.0; N_FEATURES];
-                            let secs = a.bucket.representative_seconds();
-                            add_phi(
-                                &c.state, a.group, a.variant, a.bucket, secs, 1.0, &mut a.psi,
-                            );
-                        }
-                    }
+                    let af = if myopic {
+                        myopic_features(catalogue, &c.state)
+                    } else {
+                        p.action_features(&c.state)
+                    };
                     let mut psi: Vec<[f64; N_FEATURES]> = af
                         .iter()
                         .map(|a| {
