@@ -94,3 +94,19 @@ async fn a_request_over_the_time_limit_is_a_json_408() {
         "timeout"
     );
 }
+
+#[tokio::test]
+async fn the_database_runs_in_wal_mode_with_foreign_keys_on() {
+    let app = spawn_app().await;
+    let mode: String = sqlx::query_scalar("PRAGMA journal_mode")
+        .fetch_one(&app.pool)
+        .await
+        .unwrap();
+    assert_eq!(mode, "wal");
+    let fk: i64 = sqlx::query_scalar("PRAGMA foreign_keys")
+        .fetch_one(&app.pool)
+        .await
+        .unwrap();
+    assert_eq!(fk, 1);
+    assert!(app.db_path.exists());
+}

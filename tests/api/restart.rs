@@ -4,6 +4,12 @@ use std::path::Path;
 use robota_e2e::{ServerProcess, client, count_rows, server_binary, session_log};
 use serde_json::{Value, json};
 
+async fn get_json(http: &reqwest::Client, url: &str, token: &str) -> Value {
+    let r = http.get(url).bearer_auth(token).send().await.unwrap();
+    assert_eq!(r.status(), 200, "{url}");
+    r.json().await.unwrap()
+}
+
 fn demo_credentials(db: &Path) -> Value {
     let text = std::fs::read_to_string(db.parent().unwrap().join("demo-credentials.json")).unwrap();
     serde_json::from_str(&text).unwrap()
@@ -52,39 +58,38 @@ async fn data_written_before_a_crash_is_all_there_after_restart() {
         assert_eq!(r.status(), 201);
         sessions.push(log["session_id"].as_str().unwrap().to_string());
     }
-    let before: Vec<Value> = http
-        .get(server.url(&format!("/api/v1/patients/{patient}/goals")))
-        .bearer_auth(&therapist)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let goals_before = get_json(
+        &http,
+        &server.url(&format!("/api/v1/patients/{patient}/goals")),
+        &therapist,
+    )
+    .await;
+    let sessions_before = get_json(
+        &http,
+        &server.url(&format!("/api/v1/patients/{patient}/sessions?limit=1000")),
+        &therapist,
+    )
+    .await;
     server.kill().await;
 
     // A second --demo start must not seed again: the same tokens keep working.
     let server = ServerProcess::start(&db, &["--demo"]).await;
-    let after: Vec<Value> = http
-        .get(server.url(&format!("/api/v1/patients/{patient}/goals")))
-        .bearer_auth(&therapist)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    assert_eq!(after, before);
-    let listed: Vec<Value> = http
-        .get(server.url(&format!("/api/v1/patients/{patient}/sessions")))
-        .bearer_auth(&therapist)
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    let mut ids: Vec<String> = listed
+    let goals_after = get_json(
+        &http,
+        &server.url(&format!("/api/v1/patients/{patient}/goals")),
+        &therapist,
+    )
+    .await;
+    assert_eq!(goals_after, goals_before);
+    let sessions_after = get_json(
+        &http,
+        &server.url(&format!("/api/v1/patients/{patient}/sessions?limit=1000")),
+        &therapist,
+    )
+    .await;
+    assert_eq!(sessions_after, sessions_before);
+    // Newest first: ours are the last three uploads (the demo may have simulated older ones).
+    let mut ids: Vec<String> = sessions_after.as_array().unwrap()[..3]
         .iter()
         .map(|s| s["session_id"].as_str().unwrap().to_string())
         .collect();
