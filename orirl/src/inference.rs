@@ -63,9 +63,10 @@ impl Estimator {
 #[serde(rename_all = "snake_case")]
 pub enum Margin {
     /// m = `margin` for every generated policy.
-    #[default]
     Constant,
-    /// m = `margin`·‖μ̂ − μ(π)‖₂ in scaled units: far-away policies must lose by more.
+    /// m = `margin`·‖μ̂ − μ(π)‖₂ in scaled units: far-away policies must lose by more (the
+    /// structured margin of thesis §4.3; it also predicts held-out choices better).
+    #[default]
     FeatureDistance,
 }
 
@@ -80,7 +81,7 @@ pub struct Settings {
     pub c: f64,
     /// Margin size (default 1.0).
     pub margin: f64,
-    /// Margin function (default constant).
+    /// Margin function (default feature_distance).
     pub margin_kind: Margin,
     /// Boltzmann α for the reported NLL; `None` fits it by maximum likelihood (default None).
     pub alpha: Option<f64>,
@@ -114,7 +115,7 @@ impl Default for Settings {
             b: 1.0,
             c: 10.0,
             margin: 1.0,
-            margin_kind: Margin::Constant,
+            margin_kind: Margin::FeatureDistance,
             alpha: None,
             tolerance: 1e-3,
             max_iterations: 15,

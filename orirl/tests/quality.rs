@@ -170,7 +170,13 @@ fn synthetic_patients_are_recovered_and_predicted_better_than_baselines() {
                 "{preset}: default {nll:.3} worse than max-margin {mm_nll:.3}"
             ));
         }
-        fails.extend(check_traits(preset, &r, &tasks));
+        let own = check_traits(preset, &r, &tasks);
+        let mm_misses = check_traits(preset, &mm, &tasks);
+        println!(
+            "    trait checks missed: default {:?}, max-margin {:?}",
+            own, mm_misses
+        );
+        fails.extend(own);
 
         // Convergence of the default estimator (thesis Figs 5.4, 5.5).
         let it = &r.iterations;
