@@ -28,6 +28,7 @@ impl Application {
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
         let job_settings = crate::inference::JobSettings {
             solver_max_iter: config.solver_max_iter,
+            prediction_points: config.prediction_points,
         };
         let state = AppState::new(config, pool);
         crate::inference::start(state.db.clone(), state.jobs.clone(), job_settings, workers)

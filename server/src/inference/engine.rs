@@ -25,9 +25,6 @@ const SHADOW_MAX_HELD_OUT: usize = 5;
 /// A candidate may be this much worse (mean NLL per action, nats) and still become current:
 /// noise on a handful of sessions should not freeze the model.
 pub const SHADOW_TOLERANCE: f64 = 0.05;
-/// The prediction experiment (thesis Fig. 5.3) trains at most this many prefixes, spread evenly
-/// over n = 1 … N−1, so a long history does not make every job quadratic in its sessions.
-const PREDICTION_MAX_POINTS: usize = 24;
 
 /// Everything a job needs, loaded from the database before the CPU work starts.
 pub struct EngineInput {
@@ -138,7 +135,7 @@ pub fn run(
         &observations,
         &mut |p| progress(p.iteration, p.max_iterations),
     )?;
-    let prediction = prediction_experiment(input, &settings, &observations)?;
+    let prediction = prediction_experiment(input, &settings, &observations, job.prediction_points)?;
     Ok(EngineOutput {
         estimator: result.estimator.as_str().to_string(),
         solver_status: result.solver_status.clone(),
@@ -227,16 +224,19 @@ fn prediction_experiment(
     input: &EngineInput,
     settings: &Settings,
     observations: &[Observation],
+    max_points: usize,
 ) -> anyhow::Result<Vec<PredictionPoint>> {
     let n = observations.len();
-    if n < 2 {
+    if n < 2 || max_points == 0 {
         return Ok(vec![]);
     }
-    let points: Vec<usize> = if n - 1 <= PREDICTION_MAX_POINTS {
+    let points: Vec<usize> = if n - 1 <= max_points {
         (1..n).collect()
+    } else if max_points == 1 {
+        vec![n - 1]
     } else {
-        let mut p: Vec<usize> = (0..PREDICTION_MAX_POINTS)
-            .map(|i| 1 + i * (n - 2) / (PREDICTION_MAX_POINTS - 1))
+        let mut p: Vec<usize> = (0..max_points)
+            .map(|i| 1 + i * (n - 2) / (max_points - 1))
             .collect();
         p.dedup();
         p
@@ -267,4 +267,184 @@ fn prediction_experiment(
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use orirl::simulator::{SimulatedPatient, Traits};
+    use time::OffsetDateTime;
+
+    fn observations(preset: &str, n: usize, seed: u64) -> Vec<(String, Observation)> {
+        let catalogue = Catalogue::prehab_rsi();
+        let task = Task::new("pelvic_tilt", vec![Group::Back], 600.0);
+        let mut sim =
+            SimulatedPatient::new(Traits::preset(preset).unwrap(), catalogue.clone(), seed)
+                .unwrap();
+        (0..n)
+            .map(|i| {
+                let log =
+                    sim.run_session(&task, uuid::Uuid::new_v4(), 1, 0, OffsetDateTime::now_utc());
+                let trajectory = Trajectory::from_log(&log, &catalogue, 600.0).unwrap();
+                (
+                    format!("{preset}-{i}"),
+                    Observation {
+                        task: "pelvic_tilt".into(),
+                        trajectory,
+                    },
+                )
+            })
+            .collect()
+    }
+
+    fn input(sessions: Vec<(String, Observation)>) -> EngineInput {
+        EngineInput {
+            catalogue: Catalogue::prehab_rsi(),
+            tasks: vec![Task::new("pelvic_tilt", vec![Group::Back], 600.0)],
+            sessions,
+        }
+    }
+
+    fn row(version: i64, output: &EngineOutput) -> ModelRow {
+        ModelRow {
+            patient_id: "p".into(),
+            version,
+            job_id: "j".into(),
+            estimator: output.estimator.clone(),
+            solver_status: output.solver_status.clone(),
+            sessions_used: output.session_ids.len() as i64,
+            session_ids: "[]".into(),
+            result_json: output.result_json.clone(),
+            prediction_json: output.prediction_json.clone(),
+            shadow_json: output.shadow_json.clone(),
+            accepted: output.accepted,
+            created_at: String::new(),
+        }
+    }
+
+    #[test]
+    fn a_first_model_becomes_current_and_records_why() {
+        let out = run(
+            &input(observations("back_lover", 8, 1)),
+            None,
+            &JobSettings::default(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert!(out.accepted);
+        let shadow: ShadowCheck = serde_json::from_str(&out.shadow_json).unwrap();
+        assert_eq!(shadow.previous_version, None);
+        let prediction: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        assert_eq!(
+            prediction.iter().map(|p| p.n).collect::<Vec<_>>(),
+            (1..8).collect::<Vec<_>>()
+        );
+    }
+
+    /// The shadow-check tests need no prediction experiment.
+    fn quick() -> JobSettings {
+        JobSettings {
+            prediction_points: 0,
+            ..JobSettings::default()
+        }
+    }
+
+    #[test]
+    fn the_prediction_experiment_spreads_its_points_over_the_history() {
+        let job = JobSettings {
+            prediction_points: 4,
+            ..quick()
+        };
+        let out = run(
+            &input(observations("average", 11, 8)),
+            None,
+            &job,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let prediction: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        assert_eq!(
+            prediction.iter().map(|p| p.n).collect::<Vec<_>>(),
+            vec![1, 4, 7, 10]
+        );
+        assert!(
+            prediction
+                .iter()
+                .all(|p| (p.squared_error - (p.predicted_s - p.actual_s).powi(2)).abs() < 1e-6)
+        );
+    }
+
+    #[test]
+    fn a_candidate_that_predicts_the_newest_sessions_worse_is_not_made_current() {
+        // The previous model knows the patient's current behaviour (back lover); the candidate
+        // is trained mostly on old sessions of a different behaviour and held out from the
+        // newest five, which it therefore predicts badly.
+        let previous = run(
+            &input(observations("back_lover", 30, 2)),
+            None,
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let mut sessions = observations("neck_fan", 25, 3);
+        sessions.extend(observations("back_lover", 5, 4));
+        let out = run(
+            &input(sessions),
+            Some(&row(1, &previous)),
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let shadow: ShadowCheck = serde_json::from_str(&out.shadow_json).unwrap();
+        assert_eq!(shadow.held_out_sessions, 5);
+        let (c, p) = (shadow.candidate_nll.unwrap(), shadow.previous_nll.unwrap());
+        assert!(c > p + SHADOW_TOLERANCE, "candidate {c} previous {p}");
+        assert!(!out.accepted && !shadow.accepted);
+        assert!(
+            shadow.reason.contains("previous model kept"),
+            "{}",
+            shadow.reason
+        );
+    }
+
+    #[test]
+    fn a_candidate_as_good_as_the_previous_model_becomes_current() {
+        let previous = run(
+            &input(observations("back_lover", 20, 5)),
+            None,
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let out = run(
+            &input(observations("back_lover", 30, 6)),
+            Some(&row(1, &previous)),
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let shadow: ShadowCheck = serde_json::from_str(&out.shadow_json).unwrap();
+        assert!(shadow.accepted, "{shadow:?}");
+        assert!(out.accepted);
+    }
+
+    #[test]
+    fn a_forced_solver_failure_is_an_error_not_a_model() {
+        let job = JobSettings {
+            solver_max_iter: Some(1),
+            ..quick()
+        };
+        let err = run(
+            &input(observations("back_lover", 6, 7)),
+            None,
+            &job,
+            &mut |_, _| {},
+        )
+        .err()
+        .expect("fails");
+        assert!(
+            format!("{err:#}").to_lowercase().contains("solver"),
+            "{err:#}"
+        );
+    }
 }

@@ -32,10 +32,19 @@ impl JobQueue {
 }
 
 /// Engine settings the server applies to every job (from the configuration).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct JobSettings {
     /// Overrides the QP solver's iteration cap (a tiny cap forces solver failures in tests).
     pub solver_max_iter: Option<u32>,
+    /// The prediction experiment (thesis Fig. 5.3) trains at most this many prefixes, spread
+    /// evenly over n = 1 … N−1, so a long history does not make every job quadratic.
+    pub prediction_points: usize,
+}
+
+impl Default for JobSettings {
+    fn default() -> Self {
+        JobSettings { solver_max_iter: None, prediction_points: 24 }
+    }
 }
 
 /// Re-queue jobs a stop cut off, then start `workers` workers. With 0 workers the server only
