@@ -70,6 +70,24 @@ pub async fn current_plan(
     anyhow::bail!("could not publish a plan version for patient {patient_id}")
 }
 
+/// The patient's calendar day at `now` and when it began, in the patient's time zone (UTC when
+/// the zone is unknown): "sessions today" means the patient's today, not the server's.
+pub fn local_day(
+    timezone: &str,
+    now: OffsetDateTime,
+) -> anyhow::Result<(time::Date, OffsetDateTime)> {
+    let tz = jiff::tz::TimeZone::get(timezone).unwrap_or(jiff::tz::TimeZone::UTC);
+    let zoned = jiff::Timestamp::from_second(now.unix_timestamp())?.to_zoned_datetime(tz);
+    let d = zoned.date();
+    let today = time::Date::from_calendar_date(
+        i32::from(d.year()),
+        time::Month::try_from(d.month() as u8)?,
+        d.day() as u8,
+    )?;
+    let start = zoned.start_of_day()?.timestamp().as_second();
+    Ok((today, OffsetDateTime::from_unix_timestamp(start)?))
+}
+
 /// The plan's content at `now` (version 0: `current_plan` numbers it).
 async fn compute(
     conn: &mut SqliteConnection,
@@ -80,8 +98,8 @@ async fn compute(
         .await?
         .context("patient missing")?;
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
-    let today = now.date();
-    let midnight = db::timestamp(now.replace_time(time::Time::MIDNIGHT));
+    let (today, midnight) = local_day(&patient.timezone, now)?;
+    let midnight = db::timestamp(midnight);
     let mut candidates = vec![];
     let goals = if patient.archived_at.is_some() {
         vec![]
@@ -161,4 +179,31 @@ async fn compute(
         model: plan_model,
         catalogue: entries,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use time::macros::{date, datetime};
+
+    #[test]
+    fn the_day_is_the_patients_local_day() {
+        // 23:30 UTC on 13 December is already 14 December in Amsterdam (UTC+1 in winter).
+        let now = datetime!(2026-12-13 23:30 UTC);
+        let (today, start) = local_day("Europe/Amsterdam", now).unwrap();
+        assert_eq!(today, date!(2026 - 12 - 14));
+        assert_eq!(start, datetime!(2026-12-13 23:00 UTC));
+        let (today, start) = local_day("America/New_York", now).unwrap();
+        assert_eq!(today, date!(2026 - 12 - 13));
+        assert_eq!(start, datetime!(2026-12-13 05:00 UTC));
+    }
+
+    #[test]
+    fn an_unknown_zone_falls_back_to_utc() {
+        let now = datetime!(2026-12-13 23:30 UTC);
+        assert_eq!(
+            local_day("Mars/Olympus", now).unwrap(),
+            (date!(2026 - 12 - 13), datetime!(2026-12-13 00:00 UTC))
+        );
+    }
 }
