@@ -1,6 +1,7 @@
 //! Running the real `server` and `robot-agent` binaries on 127.0.0.1 for the agent's end-to-end
 //! tests: build them once, start a demo server on a chosen port (so it can be restarted on the same
 //! one), and drive agents against it.
+use std::collections::HashSet;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -17,10 +18,12 @@ pub struct Bins {
 }
 
 /// Build `server` and `robot-agent` once per test run. Integration tests only get
-/// `CARGO_BIN_EXE_*` for their own package, so the binaries are built here with the same cargo.
+/// `CARGO_BIN_EXE_*` for their own package, so the binaries are built here with the same cargo,
+/// profile and target dir. `ROBOTA_E2E_SERVER_BIN` / `ROBOTA_E2E_AGENT_BIN` name prebuilt ones
+/// instead (e.g. release builds for measurements).
 pub fn bins() -> &'static Bins {
-    static BINS: OnceLock<Bins> = OnceLock::new();
-    BINS.get_or_init(|| {
+    static BINS: OnceLock<Result<Bins, String>> = OnceLock::new();
+    let built = BINS.get_or_init(|| {
         // …/target/<profile>/deps/agent-<hash>
         let exe = std::env::current_exe().expect("test executable path");
         let profile_dir = exe
@@ -28,6 +31,13 @@ pub fn bins() -> &'static Bins {
             .and_then(Path::parent)
             .expect("target/<profile>")
             .to_path_buf();
+        let given = |var: &str| std::env::var_os(var).map(PathBuf::from);
+        if let (Some(server), Some(agent)) = (
+            given("ROBOTA_E2E_SERVER_BIN"),
+            given("ROBOTA_E2E_AGENT_BIN"),
+        ) {
+            return Ok(Bins { server, agent });
+        }
         let target_dir = profile_dir.parent().expect("target dir").to_path_buf();
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut cmd = std::process::Command::new(cargo);
@@ -45,16 +55,20 @@ pub fn bins() -> &'static Bins {
         if profile_dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
         }
-        let status = cmd.status().expect("run cargo build");
-        assert!(
-            status.success(),
-            "building the server and agent binaries failed"
-        );
-        Bins {
-            server: profile_dir.join("server"),
-            agent: profile_dir.join("robot-agent"),
+        match cmd.status() {
+            Ok(s) if s.success() => Ok(Bins {
+                server: given("ROBOTA_E2E_SERVER_BIN")
+                    .unwrap_or_else(|| profile_dir.join("server")),
+                agent: given("ROBOTA_E2E_AGENT_BIN")
+                    .unwrap_or_else(|| profile_dir.join("robot-agent")),
+            }),
+            other => Err(format!(
+                "building the server and agent binaries failed: {other:?}"
+            )),
         }
-    })
+    });
+    // Fail every test at once instead of rebuilding per test.
+    built.as_ref().unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// A free loopback port (bound and released; the server binds it right after).
@@ -72,6 +86,8 @@ pub struct Server {
     pub port: u16,
     pub creds: Value,
     http: reqwest::Client,
+    /// Sessions the demo seed stored (its simulated history), left out of [`Server::session_ids`].
+    seeded: HashSet<String>,
 }
 
 impl Server {
@@ -121,12 +137,31 @@ impl Server {
             &std::fs::read(dir.join("demo-credentials.json")).expect("demo-credentials.json"),
         )
         .unwrap();
-        Server {
+        let mut server = Server {
             child: Some(child),
             port,
             creds,
             http,
-        }
+            seeded: HashSet::new(),
+        };
+        // Taken at the first start only, so a restart does not hide what arrived in between.
+        let baseline = dir.join("seeded-sessions.json");
+        server.seeded = match std::fs::read(&baseline) {
+            Ok(b) => serde_json::from_slice(&b).unwrap(),
+            Err(_) => {
+                let mut all = HashSet::new();
+                for p in server.creds["patients"].as_array().unwrap().clone() {
+                    all.extend(
+                        server
+                            .all_session_ids(p["patient_id"].as_str().unwrap())
+                            .await,
+                    );
+                }
+                std::fs::write(&baseline, serde_json::to_vec(&all).unwrap()).unwrap();
+                all
+            }
+        };
+        server
     }
 
     /// Stop the server process (SIGKILL: the harshest way a server goes away).
@@ -189,8 +224,8 @@ impl Server {
         v
     }
 
-    /// Session ids stored for `patient`.
-    pub async fn session_ids(&self, patient: &str) -> Vec<String> {
+    /// Every session id stored for `patient`.
+    async fn all_session_ids(&self, patient: &str) -> Vec<String> {
         let list = self
             .get(&format!("/patients/{patient}/sessions?limit=1000"))
             .await;
@@ -199,6 +234,18 @@ impl Server {
             .iter()
             .map(|s| s["session_id"].as_str().expect("session_id").to_string())
             .collect()
+    }
+
+    /// Session ids stored for `patient` by the tests' robots (not the demo's seeded history).
+    pub async fn session_ids(&self, patient: &str) -> Vec<String> {
+        let mut ids: Vec<String> = self
+            .all_session_ids(patient)
+            .await
+            .into_iter()
+            .filter(|id| !self.seeded.contains(id))
+            .collect();
+        ids.sort();
+        ids
     }
 
     /// The stored log of one session.

@@ -10,108 +10,20 @@ use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 
 const MINUTE: Duration = Duration::from_secs(60);
 
-/// Give the robot a plan to start from. The agent fetches the real plan from
-/// `GET /api/v1/robot/plan`; while that endpoint is not served, a plan equivalent to what the
-/// server compiles for the robot's first goal is written into the agent's plan cache, which is
-/// what a robot that fetched it earlier would hold.
-async fn prime_plan(server: &Server, robot: &Robot) {
-    let (token, _) = server.robot(0);
-    let r = reqwest::Client::new()
-        .get(format!("{}/api/v1/robot/plan", server.url()))
-        .bearer_auth(token)
-        .send()
-        .await
-        .unwrap();
-    if r.status() != reqwest::StatusCode::NOT_FOUND {
-        return;
-    }
-    let patient = server.creds["patients"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["patient_id"] == robot.patient.as_str())
-        .unwrap();
-    let goal_id = patient["goal_ids"][0].as_str().unwrap();
-    let goal = server
-        .get(&format!("/patients/{}/goals/{goal_id}", robot.patient))
-        .await;
-    let advice_set = goal["advice_set"].as_str().unwrap();
-    let targets: &[&str] = match advice_set {
-        "forward_head_posture" => &["neck"],
-        "kyphotic_posture" => &["pecs", "traps"],
-        "wrist_tension" => &["wrists"],
-        "pelvic_tilt" => &["back"],
-        "hip_knee_flexion" => &["hips", "hamstrings"],
-        _ => &["toes"],
-    };
-    let groups = [
-        "neck",
-        "pecs",
-        "traps",
-        "wrists",
-        "back",
-        "hips",
-        "hamstrings",
-        "toes",
-    ];
-    let catalogue: Vec<Value> = groups
-        .iter()
-        .flat_map(|g| {
-            ["standing", "non_standing"].map(|v| {
-                json!({"id": format!("{g}.{v}"), "group": g, "variant": v,
-                       "title": format!("{g} ({v})"), "instructions": format!("Stretch your {g}.")})
-            })
-        })
-        .collect();
-    let ranking: Vec<Value> = catalogue
-        .iter()
-        .map(|c| {
-            let advised = targets.contains(&c["group"].as_str().unwrap());
-            json!({"option": c["id"], "score": if advised { 1.0 } else { 0.0 },
-                   "reasons": [if advised { "advised today" } else { "keeps variety" }]})
-        })
-        .collect();
-    let (length, brk) = (600.0, 300.0);
-    let plan = json!({
-        "plan": {
-            "plan_version": 1,
-            "patient_id": robot.patient,
-            "goal": {"goal_id": goal_id, "goal_version": goal["current_version"], "advice_set": advice_set,
-                     "target_groups": targets, "advice_text": "Stretch gently.", "session_length_s": length,
-                     "break_time_s": brk, "sessions_per_day": 2, "sessions_done_today": 0},
-            "graph": {"version": 1, "start": "greet",
-                "nodes": [{"id": "greet", "kind": "greet", "text": "Hello!"},
-                          {"id": "advice", "kind": "present_advice", "text": "Stretch gently."},
-                          {"id": "choose", "kind": "choose_activity"},
-                          {"id": "perform", "kind": "perform_activity"},
-                          {"id": "break", "kind": "break_prompt", "text": "Time for a break."},
-                          {"id": "bye", "kind": "farewell", "text": "Goodbye!"},
-                          {"id": "end", "kind": "end"}],
-                "edges": [{"from": "greet", "to": "advice", "guard": {"op": "always"}},
-                          {"from": "advice", "to": "choose", "guard": {"op": "always"}},
-                          {"from": "choose", "to": "bye", "guard": {"op": "patient_stopped"}},
-                          {"from": "choose", "to": "perform", "guard": {"op": "always"}},
-                          {"from": "perform", "to": "break", "guard": {"op": "all", "guards": [
-                              {"op": "elapsed_at_least", "seconds": brk}, {"op": "break_not_taken"},
-                              {"op": "elapsed_below", "seconds": length}]}},
-                          {"from": "perform", "to": "choose", "guard": {"op": "elapsed_below", "seconds": length}},
-                          {"from": "perform", "to": "bye", "guard": {"op": "always"}},
-                          {"from": "break", "to": "choose", "guard": {"op": "elapsed_below", "seconds": length}},
-                          {"from": "break", "to": "bye", "guard": {"op": "always"}},
-                          {"from": "bye", "to": "end", "guard": {"op": "always"}}]},
-            "ranking": ranking,
-            "model": null,
-            "catalogue": catalogue
-        },
-        "etag": null,
-        "fetched_at": "2026-01-01T00:00:00Z"
-    });
-    std::fs::create_dir_all(&robot.data).unwrap();
-    std::fs::write(
-        robot.data.join("plan.json"),
-        serde_json::to_vec_pretty(&plan).unwrap(),
+/// The robot's first contact: `robot-agent sync` fetches and caches the plan from
+/// `GET /api/v1/robot/plan`.
+async fn prime_plan(_server: &Server, robot: &Robot) {
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    let cached: Value = serde_json::from_slice(
+        &std::fs::read(robot.data.join("plan.json")).expect("a cached plan"),
     )
     .unwrap();
+    assert!(
+        cached["plan"]["goal"].is_object(),
+        "the demo robot has an active goal: {cached}"
+    );
+    assert!(cached["plan"]["graph"].is_object(), "{cached}");
 }
 
 fn sorted(mut v: Vec<String>) -> Vec<String> {
@@ -526,7 +438,6 @@ async fn a_log_the_server_refuses_is_moved_aside_and_does_not_block_the_queue() 
 }
 
 #[tokio::test]
-#[ignore = "needs GET /api/v1/robot/plan (issue 4)"]
 async fn a_goal_edit_reaches_the_next_session_and_unchanged_plans_travel_as_304s() {
     let tmp = tempfile::tempdir().unwrap();
     let server = Server::start(tmp.path()).await;
@@ -600,5 +511,11 @@ async fn a_goal_edit_reaches_the_next_session_and_unchanged_plans_travel_as_304s
     let ids = reported_sessions(&err);
     let log = server.session(&robot.patient, &ids[0]).await;
     assert_eq!(log["goal_version"].as_i64(), Some(new_version));
-    assert_eq!(log["plan_version"], now["plan"]["plan_version"]);
+    // The upload itself may publish a newer plan (a new model), so the session's plan is the
+    // post-edit one, not necessarily the latest.
+    let ran_under = log["plan_version"].as_i64().unwrap();
+    assert!(
+        ran_under > v1 && ran_under <= now["plan"]["plan_version"].as_i64().unwrap(),
+        "{log}"
+    );
 }
