@@ -1,5 +1,6 @@
 //! Benchmarks: the planner from the start state, one full inference (40 sessions over 6
-//! tasks), and ranking 16 options (cold: building the planner; warm: a `Ranker` mid-session).
+//! tasks), and ranking 16 options (`rank` as the server calls it, which caches rankers by model;
+//! uncached: a new `Ranker` per call; warm: a `Ranker` mid-session).
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -59,8 +60,17 @@ fn benches(c: &mut Criterion) {
     let mid = Counts::default()
         .after(Group::Back, Variant::Standing, 95.0)
         .after(Group::Neck, Variant::Standing, 70.0);
+    // `rank` as the server calls it: the same model again is answered by its cached `Ranker`.
     c.bench_function("ranking_16_options_cold_start_state", |b| {
         b.iter(|| black_box(rank(&cat, &tasks[0], &theta, 1.0, &Counts::default()).unwrap()))
+    });
+    // A model never seen before: a new `Ranker` (planner tables built from scratch) per call.
+    c.bench_function("ranking_16_options_uncached_start_state", |b| {
+        b.iter(|| {
+            let mut r =
+                Ranker::new(&cat, &tasks[0], &theta, 1.0, PlannerOptions::default()).unwrap();
+            black_box(r.rank(&Counts::default()).unwrap())
+        })
     });
     let mut ranker = Ranker::new(&cat, &tasks[0], &theta, 1.0, PlannerOptions::default()).unwrap();
     ranker.rank(&Counts::default()).unwrap();

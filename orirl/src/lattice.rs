@@ -50,17 +50,25 @@ pub(crate) fn lattice_size(g: usize, horizon: usize) -> f64 {
 
 /// The increment lattice of one shape.
 pub(crate) struct Lattice {
+    /// Number of arms.
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub g: usize,
     /// Largest increment sum.
     pub horizon: usize,
-    /// Increments of each point (first `g` entries used).
+    /// Increments of each point (first `g` entries used, the rest 0).
     pub delta: Vec<[u16; 8]>,
     /// Points of layer t are `layer_start[t]..layer_start[t+1]`.
     pub layer_start: Vec<usize>,
-    /// `succ[p * g + a]`: the point one step along arm `a` (`u32::MAX` on the top layer).
-    pub succ: Vec<u32>,
-    /// Row offsets of value tables: point p of layer t owns `row_off[p] .. row_off[p] + horizon - t`,
-    /// its values for m = 1 ..= horizon − t more steps (m = 0 is always worth 0 and not stored).
-    pub row_off: Vec<usize>,
+    /// Increments by arm (structure of arrays): `delta_soa[a * len + p]` = `delta[p][a]`.
+    pub delta_soa: Vec<u16>,
+    /// Successors by layer and arm: for point p of layer t < horizon, the point one step along
+    /// arm a is `layer_start[t + 1] + succ_soa[g * layer_start[t] + a * n_t + (p − layer_start[t])]`
+    /// (n_t the size of layer t).
+    pub succ_soa: Vec<u32>,
+    /// Value tables are laid out by layer, then by m, then by point: point p of layer t has its
+    /// values for m = 1 ..= horizon − t at `layer_off[t] + (m − 1)·n_t + (p − layer_start[t])`
+    /// (m = 0 is always worth 0 and not stored).
+    pub layer_off: Vec<usize>,
     /// Total length of a value table.
     pub table_len: usize,
     index: KeyMap<u128, u32>,
@@ -92,32 +100,66 @@ impl Lattice {
         for (p, d) in delta.iter().enumerate() {
             index.insert(pack(&d[..g]), p as u32);
         }
-        let mut succ = vec![u32::MAX; delta.len() * g];
-        let mut row_off = Vec::with_capacity(delta.len() + 1);
+        let n = delta.len();
+        let mut succ_soa = vec![0u32; layer_start[horizon] * g];
+        let mut layer_off = Vec::with_capacity(horizon + 2);
         let mut off = 0;
         for t in 0..=horizon {
-            for p in layer_start[t]..layer_start[t + 1] {
-                row_off.push(off);
-                off += horizon - t;
-                if t < horizon {
+            let (lo, hi) = (layer_start[t], layer_start[t + 1]);
+            layer_off.push(off);
+            off += (hi - lo) * (horizon - t);
+            if t < horizon {
+                let next = layer_start[t + 1];
+                for p in lo..hi {
                     for a in 0..g {
-                        let mut n = delta[p];
-                        n[a] += 1;
-                        succ[p * g + a] = index[&pack(&n[..g])];
+                        let mut d = delta[p];
+                        d[a] += 1;
+                        let q = index[&pack(&d[..g])] as usize;
+                        succ_soa[g * lo + a * (hi - lo) + (p - lo)] = (q - next) as u32;
                     }
                 }
             }
         }
-        row_off.push(off);
+        layer_off.push(off);
+        let mut delta_soa = vec![0u16; g * n];
+        for (p, d) in delta.iter().enumerate() {
+            for a in 0..g {
+                delta_soa[a * n + p] = d[a];
+            }
+        }
         Lattice {
+            g,
             horizon,
             delta,
             layer_start,
-            succ,
-            row_off,
+            delta_soa,
+            succ_soa,
+            layer_off,
             table_len: off,
             index,
         }
+    }
+
+    /// Layer (increment sum) of a point.
+    pub fn layer_of(&self, p: usize) -> usize {
+        self.layer_start.partition_point(|&s| s <= p) - 1
+    }
+
+    /// Index in a value table of point `p`'s value for `m` ≥ 1 more steps (m ≤ horizon − layer).
+    pub fn value_index(&self, p: usize, m: usize) -> usize {
+        let t = self.layer_of(p);
+        let lo = self.layer_start[t];
+        let n_t = self.layer_start[t + 1] - lo;
+        debug_assert!(m >= 1 && m <= self.horizon - t);
+        self.layer_off[t] + (m - 1) * n_t + (p - lo)
+    }
+
+    /// The point one step along arm `a` from point `p` (not on the top layer).
+    #[cfg(test)]
+    pub fn successor(&self, p: usize, a: usize) -> usize {
+        let t = self.layer_of(p);
+        let (lo, hi) = (self.layer_start[t], self.layer_start[t + 1]);
+        self.layer_start[t + 1] + self.succ_soa[self.g * lo + a * (hi - lo) + (p - lo)] as usize
     }
 
     /// The point with these increments, if within the lattice.
@@ -129,12 +171,6 @@ impl Lattice {
     #[cfg(test)]
     pub fn len(&self) -> usize {
         self.delta.len()
-    }
-
-    /// Layer (increment sum) of a point.
-    #[cfg(test)]
-    pub fn layer_of(&self, p: usize) -> usize {
-        self.delta[p].iter().map(|&d| d as usize).sum()
     }
 }
 
@@ -167,10 +203,11 @@ mod tests {
         assert_eq!(l.len(), 35);
         for p in 0..l.len() {
             let t = l.layer_of(p);
+            assert_eq!(t, l.delta[p].iter().map(|&d| d as usize).sum::<usize>());
             assert!(p >= l.layer_start[t] && p < l.layer_start[t + 1]);
             if t < 4 {
                 for a in 0..3 {
-                    let s = l.succ[p * 3 + a] as usize;
+                    let s = l.successor(p, a);
                     assert_eq!(l.layer_of(s), t + 1);
                     assert_eq!(l.delta[s][a], l.delta[p][a] + 1);
                 }

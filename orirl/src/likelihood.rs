@@ -290,21 +290,46 @@ pub(crate) fn mnl_objective(
     grad.iter_mut().for_each(|g| *g = 0.0);
     let mut f = 0.0;
     let mut u = Vec::new();
+    let mut e = Vec::new();
+    let th = &z[..N_FEATURES];
     for c in data {
         let k = z[N_FEATURES + c.task];
+        let nj = c.psi.len();
         u.clear();
-        for j in 0..c.psi.len() {
+        u.resize(nj, 0.0);
+        // Utilities four kinds at a time: four independent dot products (each summed in
+        // feature order, as one at a time would) keep the floating-point units busy.
+        let mut j = 0;
+        while j + 4 <= nj {
+            let (p0, p1, p2, p3) = (&c.psi[j], &c.psi[j + 1], &c.psi[j + 2], &c.psi[j + 3]);
+            let mut s = [0.0; 4];
+            for (l, v) in s.iter_mut().enumerate() {
+                *v = k * c.r[j + l] + c.log_mult[j + l];
+            }
+            for f in 0..N_FEATURES {
+                let t = th[f];
+                s[0] += t * p0[f];
+                s[1] += t * p1[f];
+                s[2] += t * p2[f];
+                s[3] += t * p3[f];
+            }
+            u[j..j + 4].copy_from_slice(&s);
+            j += 4;
+        }
+        for (j, uj) in u.iter_mut().enumerate().skip(j) {
             let mut s = k * c.r[j] + c.log_mult[j];
-            for (t, p) in z[..N_FEATURES].iter().zip(&c.psi[j]) {
+            for (t, p) in th.iter().zip(&c.psi[j]) {
                 s += t * p;
             }
-            u.push(s);
+            *uj = s;
         }
         let max = u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let z_sum: f64 = u.iter().map(|v| (v - max).exp()).sum();
+        e.clear();
+        e.extend(u.iter().map(|v| (v - max).exp()));
+        let z_sum: f64 = e.iter().sum();
         f += max + z_sum.ln() - (u[c.obs] - c.log_mult[c.obs]);
-        for j in 0..c.psi.len() {
-            let p = (u[j] - max).exp() / z_sum - if j == c.obs { 1.0 } else { 0.0 };
+        for j in 0..nj {
+            let p = e[j] / z_sum - if j == c.obs { 1.0 } else { 0.0 };
             if p == 0.0 {
                 continue;
             }

@@ -95,15 +95,19 @@ fn take_buffer(len: usize) -> Vec<f64> {
     v
 }
 
+/// Returns a buffer to the pool.
+fn give_buffer(w: Vec<f64>) {
+    BUFFERS.with(|b| {
+        let mut b = b.borrow_mut();
+        if b.len() < 12 {
+            b.push(w);
+        }
+    });
+}
+
 impl Drop for ExactTable {
     fn drop(&mut self) {
-        let w = std::mem::take(&mut self.w);
-        BUFFERS.with(|b| {
-            let mut b = b.borrow_mut();
-            if b.len() < 8 {
-                b.push(w);
-            }
-        });
+        give_buffer(std::mem::take(&mut self.w));
     }
 }
 
@@ -212,57 +216,129 @@ impl CountPart {
         let g = self.pick.len();
         let lat = lattice(g.max(1), horizon);
         let mut w = take_buffer(lat.table_len);
-        if g == 0 {
-            w.iter_mut().for_each(|v| *v = f64::NEG_INFINITY);
-        }
-        let mut r = [0.0f64; 8];
-        for t in (0..horizon).rev() {
-            if g == 0 {
-                break;
-            }
-            for p in lat.layer_start[t]..lat.layer_start[t + 1] {
-                let row = lat.row_off[p];
-                let mut x = *root;
-                for (j, &d) in self.pick.iter().enumerate() {
-                    x[d] += lat.delta[p][j];
-                }
-                let base = self.stationary(&x);
-                for (j, &d) in self.pick.iter().enumerate() {
-                    r[j] = self.step_reward_with(&x, d, base);
-                }
-                // m = 1 needs no successor: the rest is worth 0.
-                w[row] = r[..g].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-                let len = horizon - t - 1;
-                if len == 0 {
-                    continue;
-                }
-                for j in 0..g {
-                    let srow = lat.row_off[lat.succ[p * g + j] as usize];
-                    let rj = r[j];
-                    // Successors lie in the next layer, so their rows come after this one.
-                    let (lo, hi) = w.split_at_mut(srow);
-                    let dst = &mut lo[row + 1..row + 1 + len];
-                    let src = &hi[..len];
-                    if j == 0 {
-                        for (o, &s) in dst.iter_mut().zip(src) {
-                            *o = rj + GAMMA * s;
-                        }
-                    } else {
-                        for (o, &s) in dst.iter_mut().zip(src) {
-                            let v = rj + GAMMA * s;
-                            if v > *o {
-                                *o = v;
-                            }
-                        }
-                    }
-                }
-            }
+        match g {
+            0 => w.iter_mut().for_each(|v| *v = f64::NEG_INFINITY),
+            1 => self.fill_table::<1>(root, &lat, &mut w),
+            2 => self.fill_table::<2>(root, &lat, &mut w),
+            3 => self.fill_table::<3>(root, &lat, &mut w),
+            4 => self.fill_table::<4>(root, &lat, &mut w),
+            5 => self.fill_table::<5>(root, &lat, &mut w),
+            6 => self.fill_table::<6>(root, &lat, &mut w),
+            7 => self.fill_table::<7>(root, &lat, &mut w),
+            _ => self.fill_table::<8>(root, &lat, &mut w),
         }
         ExactTable {
             root: *root,
             lat,
             w,
         }
+    }
+
+    /// The exact lattice DP for `G` picked arms, layer by layer from the top:
+    /// w(p, 1) = max_j r_j(p) and w(p, m) = max_j r_j(p) + γ·w(succ_j(p), m − 1).
+    ///
+    /// Exactly the arithmetic of [`Self::stationary`] and [`Self::step_reward_with`] and of the
+    /// max over arms in arm order (same operations in the same order per value), but laid
+    /// out for the machine: per-count terms tabulated once, and every step a pass over all the
+    /// points of a layer (structure of arrays, m-major value blocks, precomputed successors).
+    fn fill_table<const G: usize>(&self, root: &[u16; 8], lat: &Lattice, w: &mut [f64]) {
+        let horizon = lat.horizon;
+        let np = lat.delta.len();
+        let na = self.arms.len();
+        // s_i(root_i + n) for every arm, and (2b + c)·(root_j + n) for the picked arms.
+        let top = horizon + 1;
+        let mut s_tab = vec![0.0f64; na * top];
+        for (i, arm) in self.arms.iter().enumerate() {
+            for n in 0..top {
+                s_tab[i * top + n] = arm.s((root[i] as usize + n) as f64);
+            }
+        }
+        let mut pick_of = [usize::MAX; 8];
+        for (j, &d) in self.pick.iter().enumerate() {
+            pick_of[d] = j;
+        }
+        let mut lin = vec![0.0f64; G * top];
+        let mut parts = [(0.0f64, 0.0f64, 0.0f64); G];
+        for (j, &d) in self.pick.iter().enumerate() {
+            let arm = &self.arms[d];
+            for n in 0..top {
+                lin[j * top + n] = (2.0 * arm.b + arm.c) * (root[d] as usize + n) as f64;
+            }
+            parts[j] = (arm.act, arm.a, arm.b);
+        }
+        // The value of an empty sum, which `Iterator::sum` starts from.
+        let init: f64 = std::iter::empty::<f64>().sum();
+        let max_n = (0..horizon)
+            .map(|t| lat.layer_start[t + 1] - lat.layer_start[t])
+            .max()
+            .unwrap_or(0);
+        let mut base_buf = take_buffer(max_n);
+        let mut r = take_buffer(G * max_n);
+        for t in (0..horizon).rev() {
+            let (lo, hi) = (lat.layer_start[t], lat.layer_start[t + 1]);
+            let n = hi - lo;
+            let n_next = lat.layer_start[t + 2] - hi;
+            let len = horizon - t;
+            let (cur, next) = w.split_at_mut(lat.layer_off[t + 1]);
+            let blk = &mut cur[lat.layer_off[t]..lat.layer_off[t] + len * n];
+            // Σ_i s_i(x_i) in arm order.
+            let base = &mut base_buf[..n];
+            base.fill(init);
+            for i in 0..na {
+                let tab = &s_tab[i * top..(i + 1) * top];
+                match pick_of[i] {
+                    usize::MAX => {
+                        let c = tab[0];
+                        base.iter_mut().for_each(|b| *b += c);
+                    }
+                    j => {
+                        let d = &lat.delta_soa[j * np + lo..j * np + hi];
+                        for (b, &dj) in base.iter_mut().zip(d) {
+                            *b += tab[dj as usize];
+                        }
+                    }
+                }
+            }
+            // Step rewards r_j and m = 1 (no successor: the rest is worth 0).
+            let (m1, rest) = blk.split_at_mut(n);
+            m1.fill(f64::NEG_INFINITY);
+            for j in 0..G {
+                let (act, a, b) = parts[j];
+                let tab = &lin[j * top..(j + 1) * top];
+                let d = &lat.delta_soa[j * np + lo..j * np + hi];
+                let rj = &mut r[j * n..(j + 1) * n];
+                for p in 0..n {
+                    let v = base[p] + act + a + b + tab[d[p] as usize];
+                    rj[p] = v;
+                    // f64::max of finite values (up to the sign of a zero), without NaN checks.
+                    m1[p] = if v > m1[p] { v } else { m1[p] };
+                }
+            }
+            // m ≥ 2 from the next layer's m − 1 block.
+            let succ = &lat.succ_soa[G * lo..G * hi];
+            for m in 2..=len {
+                let src = &next[(m - 2) * n_next..(m - 1) * n_next];
+                let dst = &mut rest[(m - 2) * n..(m - 1) * n];
+                for j in 0..G {
+                    let rj = &r[j * n..(j + 1) * n];
+                    let sj = &succ[j * n..(j + 1) * n];
+                    if j == 0 {
+                        for p in 0..n {
+                            dst[p] = rj[p] + GAMMA * src[sj[p] as usize];
+                        }
+                    } else {
+                        for p in 0..n {
+                            let v = rj[p] + GAMMA * src[sj[p] as usize];
+                            if v > dst[p] {
+                                dst[p] = v;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        give_buffer(base_buf);
+        give_buffer(r);
     }
 
     fn beam(&self, root: &[u16; 8], horizon: usize) -> BeamRun {
@@ -323,9 +399,12 @@ impl CountPart {
         }
         if let Some((ti, p)) = found {
             let t = &self.tables[ti];
-            let row = t.lat.row_off[p];
             out.push(0.0);
-            out.extend_from_slice(&t.w[row..row + need]);
+            if need > 0 {
+                let first = t.lat.value_index(p, 1);
+                let stride = t.lat.value_index(p, need.min(2)) - first;
+                out.extend((0..need).map(|m| t.w[first + m * stride]));
+            }
         } else {
             let run = &self.beams[&pack(x)];
             out.extend(
@@ -865,6 +944,71 @@ mod tests {
             (dot(&w, &mu) - v).abs() < 1e-9,
             "the planned trajectory achieves V*"
         );
+    }
+
+    /// The table kernel against the plain recursion over `step_reward`, value for value
+    /// (exactly equal, not within a tolerance), for all and for some of the arms.
+    #[test]
+    fn lattice_table_equals_the_plain_recursion_exactly() {
+        fn naive(
+            part: &CountPart,
+            x: [u16; 8],
+            m: usize,
+            memo: &mut KeyMap<(u128, usize), f64>,
+        ) -> f64 {
+            if let Some(&v) = memo.get(&(pack(&x), m)) {
+                return v;
+            }
+            let r: Vec<f64> = part.pick.iter().map(|&d| part.step_reward(&x, d)).collect();
+            let v = if m == 1 {
+                r.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            } else {
+                let mut o = f64::NEG_INFINITY;
+                for (j, &d) in part.pick.iter().enumerate() {
+                    let mut n = x;
+                    n[d] += 1;
+                    let v = r[j] + GAMMA * naive(part, n, m - 1, memo);
+                    if j == 0 || v > o {
+                        o = v;
+                    }
+                }
+                o
+            };
+            memo.insert((pack(&x), m), v);
+            v
+        }
+        let arms: Vec<Arm> = (0..8)
+            .map(|i| {
+                let f = i as f64;
+                Arm {
+                    act: 0.37 * f - 1.1,
+                    a: 0.13 * (f * 1.7).sin(),
+                    b: -0.05 * f + 0.11,
+                    c: 0.07 * (f * 0.9).cos(),
+                }
+            })
+            .collect();
+        for (pick, root) in [
+            ((0..8).collect::<Vec<_>>(), [0u16; 8]),
+            (vec![1, 3, 6], [0, 2, 0, 1, 0, 0, 3, 0]),
+            (vec![0, 1], [1, 0, 0, 0, 0, 0, 0, 0]),
+        ] {
+            let part = CountPart::new(arms.clone(), pick.clone(), PlannerOptions::default());
+            let h = if pick.len() == 8 { 6 } else { 9 };
+            let t = part.build_table(&root, h);
+            let mut memo = KeyMap::default();
+            for p in 0..t.lat.delta.len() {
+                let layer = t.lat.layer_of(p);
+                let mut x = root;
+                for (j, &d) in pick.iter().enumerate() {
+                    x[d] += t.lat.delta[p][j];
+                }
+                for m in 1..=h - layer {
+                    let want = naive(&part, x, m, &mut memo);
+                    assert_eq!(t.w[t.lat.value_index(p, m)], want, "{x:?} m={m}");
+                }
+            }
+        }
     }
 
     #[test]

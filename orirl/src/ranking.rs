@@ -1,7 +1,10 @@
 //! Option ranking for the robot: every option's score in the current session state (the Q* of
 //! its best duration under ω = θ + k·R), best first, with its largest contributions in words.
 //! A [`Ranker`] keeps its planner tables between calls, so re-ranking during a session costs
-//! microseconds; the free function [`rank`] builds one for a single call.
+//! microseconds; the free function [`rank`] keeps the rankers of its last few models in a small
+//! process-wide cache (a new model costs one planner build, a few milliseconds).
+use std::sync::{Arc, Mutex, OnceLock};
+
 use serde::{Deserialize, Serialize};
 
 use crate::catalogue::Catalogue;
@@ -192,7 +195,81 @@ impl Ranker {
     }
 }
 
+/// Rankers [`rank`] keeps for its most recent (catalogue, task, θ, k), most recent last.
+const RANKER_CACHE: usize = 8;
+
+type CachedRanker = Arc<Mutex<Ranker>>;
+
+/// A cache entry: the inputs (θ and k as bits) and the ranker, which ranks under its own lock.
+struct CacheEntry {
+    catalogue: Catalogue,
+    task: Task,
+    theta: Vec<u64>,
+    k: u64,
+    ranker: CachedRanker,
+}
+
+impl CacheEntry {
+    fn is_for(&self, catalogue: &Catalogue, task: &Task, theta: &[f64], k: f64) -> bool {
+        self.k == k.to_bits()
+            && self.theta.len() == theta.len()
+            && self.theta.iter().zip(theta).all(|(a, b)| *a == b.to_bits())
+            && self.task == *task
+            && self.catalogue == *catalogue
+    }
+}
+
+fn ranker_cache() -> &'static Mutex<Vec<CacheEntry>> {
+    static CACHE: OnceLock<Mutex<Vec<CacheEntry>>> = OnceLock::new();
+    CACHE.get_or_init(|| Mutex::new(Vec::new()))
+}
+
+/// The cached ranker for these inputs, or a new one (built outside the cache's lock).
+fn cached_ranker(
+    catalogue: &Catalogue,
+    task: &Task,
+    theta: &[f64],
+    k: f64,
+) -> Result<CachedRanker> {
+    let lock = || ranker_cache().lock().unwrap_or_else(|e| e.into_inner());
+    {
+        let mut cache = lock();
+        if let Some(i) = cache
+            .iter()
+            .position(|e| e.is_for(catalogue, task, theta, k))
+        {
+            let e = cache.remove(i);
+            let r = e.ranker.clone();
+            cache.push(e);
+            return Ok(r);
+        }
+    }
+    let ranker = Arc::new(Mutex::new(Ranker::new(
+        catalogue,
+        task,
+        theta,
+        k,
+        PlannerOptions::default(),
+    )?));
+    let mut cache = lock();
+    if cache.len() >= RANKER_CACHE {
+        cache.remove(0);
+    }
+    cache.push(CacheEntry {
+        catalogue: catalogue.clone(),
+        task: task.clone(),
+        theta: theta.iter().map(|v| v.to_bits()).collect(),
+        k: k.to_bits(),
+        ranker: ranker.clone(),
+    });
+    Ok(ranker)
+}
+
 /// Ranks every option for `task` under θ and k in `state`, best first.
+///
+/// Keeps the [`Ranker`]s of the last few (catalogue, task, θ, k) in a small process-wide cache,
+/// so that repeated calls for the same model (every plan request and `POST /robot/rank` of a
+/// patient) reuse its planner tables; the answer is the same as a fresh [`Ranker`]'s.
 pub fn rank(
     catalogue: &Catalogue,
     task: &Task,
@@ -200,7 +277,9 @@ pub fn rank(
     k: f64,
     state: &impl SessionStateLike,
 ) -> Result<Vec<Ranked>> {
-    Ranker::new(catalogue, task, theta, k, PlannerOptions::default())?.rank(state)
+    let r = cached_ranker(catalogue, task, theta, k)?;
+    let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
+    r.rank(state)
 }
 
 /// [`rank`] in protocol types, for the plan and the `/robot/rank` endpoint.
@@ -280,6 +359,41 @@ mod tests {
             "{:?}",
             neck.reasons
         );
+    }
+
+    #[test]
+    fn cached_rank_matches_a_fresh_ranker() {
+        let cat = Catalogue::prehab_rsi();
+        let tasks = Task::prehab_tasks(600.0);
+        let mut th = [0.0; N_FEATURES];
+        th[ACT_GROUP + Group::Hips.index()] = 0.7;
+        th[X2 + Group::Hips.index()] = -0.4;
+        let mid = Counts::default()
+            .after(Group::Hips, Variant::Standing, 95.0)
+            .after(Group::Neck, Variant::NonStanding, 70.0);
+        // More models than the cache holds, each asked twice and mid-session.
+        for round in 0..2 {
+            for i in 0..RANKER_CACHE + 2 {
+                let task = &tasks[i % tasks.len()];
+                let k = 0.5 + i as f64;
+                for s in [Counts::default(), mid] {
+                    let cached = rank(&cat, task, &th, k, &s).unwrap();
+                    let fresh = Ranker::new(&cat, task, &th, k, PlannerOptions::default())
+                        .unwrap()
+                        .rank(&s)
+                        .unwrap();
+                    assert_eq!(cached, fresh, "round {round}, model {i}");
+                }
+            }
+        }
+        // A different θ is a different model.
+        th[ACT_STANDING] = 2.0;
+        let a = rank(&cat, &tasks[0], &th, 0.5, &Counts::default()).unwrap();
+        let b = Ranker::new(&cat, &tasks[0], &th, 0.5, PlannerOptions::default())
+            .unwrap()
+            .rank(&Counts::default())
+            .unwrap();
+        assert_eq!(a, b);
     }
 
     #[test]

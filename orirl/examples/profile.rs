@@ -1,0 +1,79 @@
+//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|rank|rankvar] [n]`.
+//! Prints wall time and, via /proc/thread-self/schedstat, this thread's CPU time per run.
+use std::time::Instant;
+
+use orirl::catalogue::Catalogue;
+use orirl::features::Counts;
+use orirl::inference::{Estimator, Observation, Settings, infer};
+use orirl::ranking::rank;
+use orirl::simulator::{SimulatedPatient, Traits};
+use orirl::task::Task;
+use orirl::trajectory::Trajectory;
+use time::macros::datetime;
+
+fn cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let what = args.get(1).map_or("infer", |s| s.as_str());
+    let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let cat = Catalogue::prehab_rsi();
+    let tasks = Task::prehab_tasks(600.0);
+    let theta = Traits::preset("back_lover").unwrap().theta();
+    let mut p =
+        SimulatedPatient::new(Traits::preset("back_lover").unwrap(), cat.clone(), 5).unwrap();
+    let t0 = datetime!(2026-03-01 09:00 UTC);
+    let obs: Vec<Observation> = (0..40)
+        .map(|i| {
+            let task = &tasks[i % 6];
+            let log = p.run_session(task, uuid::Uuid::nil(), 1, 1, t0);
+            Observation {
+                task: task.name.clone(),
+                trajectory: Trajectory::from_log(&log, &cat, 600.0).unwrap(),
+            }
+        })
+        .collect();
+    for i in 0..n {
+        let (w0, c0) = (Instant::now(), cpu_ns());
+        match what {
+            "infer" | "mm" => {
+                let est = if what == "mm" {
+                    Estimator::MaxMargin
+                } else {
+                    Estimator::Likelihood
+                };
+                let s = Settings::builder().estimator(est).build().unwrap();
+                let r = infer(&s, &cat, &tasks, &obs, &mut |_| {}).unwrap();
+                if i == 0 {
+                    eprintln!(
+                        "iterations {} theta[0..4] {:?} alpha {}",
+                        r.iterations.len(),
+                        &r.theta[..4],
+                        r.alpha
+                    );
+                }
+            }
+            "rank" => {
+                std::hint::black_box(
+                    rank(&cat, &tasks[0], &theta, 1.0, &Counts::default()).unwrap(),
+                );
+            }
+            _ => {
+                // A different θ every call: a truly cold ranking.
+                let mut th = theta;
+                th[0] += i as f64 * 1e-3;
+                std::hint::black_box(rank(&cat, &tasks[0], &th, 1.0, &Counts::default()).unwrap());
+            }
+        }
+        println!(
+            "{what} run {i}: wall {:.2} ms, thread cpu {:.2} ms",
+            w0.elapsed().as_secs_f64() * 1e3,
+            (cpu_ns() - c0) as f64 / 1e6
+        );
+    }
+}
