@@ -152,7 +152,9 @@ impl Guard {
             Guard::ElapsedAtLeast { seconds } | Guard::ElapsedBelow { seconds }
                 if !seconds.is_finite() || *seconds < 0.0 =>
             {
-                Err(format!("guard threshold {seconds} is not a finite non-negative number"))
+                Err(format!(
+                    "guard threshold {seconds} is not a finite non-negative number"
+                ))
             }
             Guard::All { guards } => guards.iter().try_for_each(Guard::check_numbers),
             _ => Ok(()),
@@ -208,10 +210,15 @@ impl fmt::Display for GraphError {
             }
             GraphError::EdgeFromEnd(id) => write!(f, "end node `{id}` has outgoing edges"),
             GraphError::NoFallback(id) => {
-                write!(f, "node `{id}` can get stuck: its last edge must be `always`")
+                write!(
+                    f,
+                    "node `{id}` can get stuck: its last edge must be `always`"
+                )
             }
             GraphError::BadGuard { from, reason } => write!(f, "edge from `{from}`: {reason}"),
-            GraphError::Unreachable(id) => write!(f, "node `{id}` cannot be reached from the start"),
+            GraphError::Unreachable(id) => {
+                write!(f, "node `{id}` cannot be reached from the start")
+            }
             GraphError::NoEndReachable(id) => write!(f, "no end node can be reached from `{id}`"),
             GraphError::UnguardedLoop(ids) => write!(
                 f,
@@ -264,12 +271,19 @@ impl ExecutionGraph {
         let n = self.nodes.len();
         let mut out: Vec<Vec<(usize, bool)>> = vec![Vec::new(); n];
         for e in &self.edges {
-            let (Some(&a), Some(&b)) = (index.get(e.from.as_str()), index.get(e.to.as_str())) else {
-                return Err(GraphError::DanglingEdge { from: e.from.clone(), to: e.to.clone() });
+            let (Some(&a), Some(&b)) = (index.get(e.from.as_str()), index.get(e.to.as_str()))
+            else {
+                return Err(GraphError::DanglingEdge {
+                    from: e.from.clone(),
+                    to: e.to.clone(),
+                });
             };
             e.guard
                 .check_numbers()
-                .map_err(|reason| GraphError::BadGuard { from: e.from.clone(), reason })?;
+                .map_err(|reason| GraphError::BadGuard {
+                    from: e.from.clone(),
+                    reason,
+                })?;
             out[a].push((b, e.guard.bounds_loop()));
         }
         for (i, node) in self.nodes.iter().enumerate() {
@@ -279,7 +293,13 @@ impl ExecutionGraph {
             }
             if !is_end {
                 let last = self.edges.iter().rev().find(|e| e.from == node.id);
-                if !matches!(last, Some(Edge { guard: Guard::Always, .. })) {
+                if !matches!(
+                    last,
+                    Some(Edge {
+                        guard: Guard::Always,
+                        ..
+                    })
+                ) {
                     return Err(GraphError::NoFallback(node.id.clone()));
                 }
             }
@@ -308,13 +328,21 @@ impl ExecutionGraph {
         // Every cycle must contain a bounded edge: without them the graph must be acyclic.
         let unbounded: Vec<Vec<usize>> = out
             .iter()
-            .map(|t| t.iter().filter(|(_, bounded)| !bounded).map(|&(b, _)| b).collect())
+            .map(|t| {
+                t.iter()
+                    .filter(|(_, bounded)| !bounded)
+                    .map(|&(b, _)| b)
+                    .collect()
+            })
             .collect();
         if let Some(cycle) = find_cycle(&unbounded) {
             return Err(GraphError::UnguardedLoop(self.ids(&cycle)));
         }
         // Every cycle must advance time or count, i.e. pass through an activity.
-        let all: Vec<Vec<usize>> = out.iter().map(|t| t.iter().map(|&(b, _)| b).collect()).collect();
+        let all: Vec<Vec<usize>> = out
+            .iter()
+            .map(|t| t.iter().map(|&(b, _)| b).collect())
+            .collect();
         let idle: Vec<Vec<usize>> = all
             .iter()
             .enumerate()
@@ -322,7 +350,10 @@ impl ExecutionGraph {
                 if matches!(self.nodes[a].kind, NodeKind::PerformActivity) {
                     Vec::new()
                 } else {
-                    t.iter().copied().filter(|&b| !matches!(self.nodes[b].kind, NodeKind::PerformActivity)).collect()
+                    t.iter()
+                        .copied()
+                        .filter(|&b| !matches!(self.nodes[b].kind, NodeKind::PerformActivity))
+                        .collect()
                 }
             })
             .collect();
@@ -394,10 +425,17 @@ mod tests {
     use super::*;
 
     fn node(id: &str, kind: NodeKind) -> Node {
-        Node { id: id.into(), kind }
+        Node {
+            id: id.into(),
+            kind,
+        }
     }
     fn edge(from: &str, to: &str, guard: Guard) -> Edge {
-        Edge { from: from.into(), to: to.into(), guard }
+        Edge {
+            from: from.into(),
+            to: to.into(),
+            guard,
+        }
     }
 
     /// The shape the server compiles: choose → perform → (break) → choose, bounded by time.
@@ -406,10 +444,20 @@ mod tests {
             version: 1,
             start: "greet".into(),
             nodes: vec![
-                node("greet", NodeKind::Greet { text: "Hello".into() }),
+                node(
+                    "greet",
+                    NodeKind::Greet {
+                        text: "Hello".into(),
+                    },
+                ),
                 node("choose", NodeKind::ChooseActivity),
                 node("perform", NodeKind::PerformActivity),
-                node("break", NodeKind::BreakPrompt { text: "Rest".into() }),
+                node(
+                    "break",
+                    NodeKind::BreakPrompt {
+                        text: "Rest".into(),
+                    },
+                ),
                 node("end", NodeKind::End),
             ],
             edges: vec![
@@ -456,13 +504,17 @@ mod tests {
         g.edges.retain(|e| e.from != "break");
         g.edges.push(edge("break", "treadmill", Guard::Always));
         g.edges.push(edge("treadmill", "treadmill", Guard::Always));
-        assert_eq!(g.validate(), Err(GraphError::NoEndReachable("break".into())));
+        assert_eq!(
+            g.validate(),
+            Err(GraphError::NoEndReachable("break".into()))
+        );
     }
 
     #[test]
     fn an_unreachable_node_is_refused() {
         let mut g = session_graph();
-        g.nodes.push(node("orphan", NodeKind::Farewell { text: "Bye".into() }));
+        g.nodes
+            .push(node("orphan", NodeKind::Farewell { text: "Bye".into() }));
         g.edges.push(edge("orphan", "end", Guard::Always));
         assert_eq!(g.validate(), Err(GraphError::Unreachable("orphan".into())));
     }
@@ -470,16 +522,28 @@ mod tests {
     #[test]
     fn a_loop_without_an_activity_is_refused() {
         let mut g = session_graph();
-        g.nodes.push(node("nag", NodeKind::BreakPrompt { text: "Again".into() }));
-        g.edges.insert(1, edge("choose", "nag", Guard::ElapsedBelow { seconds: 10.0 }));
+        g.nodes.push(node(
+            "nag",
+            NodeKind::BreakPrompt {
+                text: "Again".into(),
+            },
+        ));
+        g.edges.insert(
+            1,
+            edge("choose", "nag", Guard::ElapsedBelow { seconds: 10.0 }),
+        );
         g.edges.push(edge("nag", "choose", Guard::Always));
-        assert!(matches!(g.validate(), Err(GraphError::LoopWithoutProgress(_))));
+        assert!(matches!(
+            g.validate(),
+            Err(GraphError::LoopWithoutProgress(_))
+        ));
     }
 
     #[test]
     fn a_node_that_can_get_stuck_is_refused() {
         let mut g = session_graph();
-        g.edges.retain(|e| !(e.from == "break" && e.guard == Guard::Always));
+        g.edges
+            .retain(|e| !(e.from == "break" && e.guard == Guard::Always));
         assert_eq!(g.validate(), Err(GraphError::NoFallback("break".into())));
     }
 
@@ -496,7 +560,11 @@ mod tests {
     #[test]
     fn next_takes_the_first_edge_whose_guard_holds() {
         let g = session_graph();
-        let mut ctx = GuardContext { elapsed_s: 310.0, activities_done: 3, ..Default::default() };
+        let mut ctx = GuardContext {
+            elapsed_s: 310.0,
+            activities_done: 3,
+            ..Default::default()
+        };
         assert_eq!(g.next("perform", &ctx), Some("break"));
         ctx.break_taken = true;
         assert_eq!(g.next("perform", &ctx), Some("choose"));
