@@ -43,7 +43,10 @@ pub struct JobSettings {
 
 impl Default for JobSettings {
     fn default() -> Self {
-        JobSettings { solver_max_iter: None, prediction_points: 24 }
+        JobSettings {
+            solver_max_iter: None,
+            prediction_points: 24,
+        }
     }
 }
 
