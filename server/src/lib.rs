@@ -14,6 +14,7 @@ pub mod domain;
 pub mod error;
 pub mod extract;
 pub mod inference;
+pub mod ops;
 pub mod pages;
 pub mod plan;
 pub mod reports;

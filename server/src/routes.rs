@@ -8,7 +8,6 @@ use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use tower_http::services::ServeDir;
 use tower_http::timeout::TimeoutLayer;
-use tower_http::trace::TraceLayer;
 
 use crate::error::{ApiError, body_for_status};
 use crate::state::AppState;
@@ -20,9 +19,13 @@ pub fn app(state: AppState) -> Router {
     let timeout = Duration::from_secs(state.config.request_timeout_s);
     let body_cap = state.config.max_body_bytes;
     let static_dir = state.config.static_dir.clone();
+    crate::ops::metrics::handle();
     Router::new()
         .nest("/api/v1", api::router())
         .merge(pages::router())
+        .merge(crate::ops::router())
+        // Only routed requests, so the label is the route template, never a raw id.
+        .route_layer(middleware::from_fn(crate::ops::metrics::track))
         .nest_service("/static", ServeDir::new(static_dir))
         .fallback(fallback)
         .layer(TimeoutLayer::with_status_code(
@@ -32,7 +35,11 @@ pub fn app(state: AppState) -> Router {
         .layer(DefaultBodyLimit::max(body_cap))
         // Outside the timeout so that its bare 408 gets the error shape too.
         .layer(middleware::from_fn(shape_errors))
-        .layer(TraceLayer::new_for_http())
+        .layer(middleware::from_fn(crate::ops::security_headers::add))
+        .layer(crate::ops::request_id::propagate_layer())
+        .layer(crate::ops::request_id::trace_layer())
+        // Outermost, so the trace span and every layer inside see the id.
+        .layer(crate::ops::request_id::set_layer())
         .with_state(state)
 }
 
@@ -44,7 +51,8 @@ async fn fallback(uri: Uri) -> Response {
     }
 }
 
-fn is_api(path: &str) -> bool {
+/// Whether a path belongs to the JSON API (errors there are JSON, elsewhere HTML).
+pub fn is_api(path: &str) -> bool {
     path == "/api" || path.starts_with("/api/")
 }
 

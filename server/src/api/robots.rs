@@ -131,6 +131,17 @@ pub async fn get_robot(
 ) -> Result<ApiJson<Robot>> {
     let mut conn = state.db.acquire().await?;
     let robot = robot_for(&mut conn, &user, &robot_id, PatientAction::ReadRobots).await?;
+    // A robot record says when someone at the patient's home last used it: audited like the
+    // patient's robot list.
+    db::audit::record(
+        &mut conn,
+        Actor::User(&user.id),
+        "read",
+        Some(&robot.patient_id),
+        "robot",
+        Some(&robot.id),
+    )
+    .await?;
     Ok(ApiJson(robot))
 }
 

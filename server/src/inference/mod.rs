@@ -85,7 +85,12 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
             Ok(Some(job)) => {
                 let started = std::time::Instant::now();
                 let id = job.id.clone();
-                match run_job(&pool, &settings, job).await {
+                let result = run_job(&pool, &settings, job).await;
+                crate::ops::metrics::job_finished(
+                    result.as_ref().unwrap_or(&"failed"),
+                    started.elapsed(),
+                );
+                match result {
                     Ok(outcome) => tracing::info!(
                         worker, job = %id, outcome, ms = started.elapsed().as_millis() as u64,
                         "inference job finished"

@@ -1,0 +1,458 @@
+//! `load`: N simulated robots against the release server on 127.0.0.1, for a bounded time.
+//!
+//! It starts `server --demo` over a fresh database, registers N patients, each with a goal and
+//! a robot (through the staff API, as a clinic would), then runs N robot loops: poll
+//! `GET /api/v1/robot/plan` with `If-None-Match` every `--poll-secs` (jittered), and upload a
+//! session every `--upload-every` polls. It samples the server's RSS and CPU from /proc, then
+//! prints (and writes as JSON to `--out`) errors, p50/p99/max latency per request kind and the
+//! sessions per second sustained, and checks that every accepted upload is stored.
+//!
+//! ```sh
+//! scripts/load.sh                       # 2,000 robots for 10 minutes
+//! scripts/load.sh --robots 200 --secs 20
+//! ```
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::Stdio;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use reqwest::{Client, StatusCode};
+use serde_json::{Value, json};
+use tokio::io::{AsyncBufReadExt, BufReader};
+
+struct Options {
+    robots: usize,
+    secs: u64,
+    poll_secs: f64,
+    upload_every: u64,
+    workers: Option<String>,
+    server_bin: PathBuf,
+    out: Option<PathBuf>,
+}
+
+fn options() -> anyhow::Result<Options> {
+    let mut o = Options {
+        robots: 2000,
+        secs: 600,
+        poll_secs: 10.0,
+        upload_every: 6,
+        workers: None,
+        server_bin: std::env::current_exe()?.with_file_name("server"),
+        out: None,
+    };
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut it = args.iter();
+    while let Some(flag) = it.next() {
+        let mut value = || it.next().with_context(|| format!("{flag} needs a value"));
+        match flag.as_str() {
+            "--robots" => o.robots = value()?.parse()?,
+            "--secs" => o.secs = value()?.parse()?,
+            "--poll-secs" => o.poll_secs = value()?.parse()?,
+            "--upload-every" => o.upload_every = value()?.parse()?,
+            "--workers" => o.workers = Some(value()?.clone()),
+            "--server-bin" => o.server_bin = value()?.into(),
+            "--out" => o.out = Some(value()?.into()),
+            other => bail!("unknown flag {other}"),
+        }
+    }
+    // Bounded: at most an hour, at most 10,000 robots.
+    anyhow::ensure!(
+        o.secs <= 3600 && o.robots <= 10_000 && o.upload_every >= 1 && o.poll_secs > 0.0
+    );
+    Ok(o)
+}
+
+/// Latencies (µs) and outcomes of one request kind.
+#[derive(Default)]
+struct Kind {
+    micros: Vec<u64>,
+    errors: u64,
+    statuses: BTreeMap<u16, u64>,
+}
+
+type Stats = Arc<Mutex<BTreeMap<&'static str, Kind>>>;
+
+fn record(stats: &Stats, kind: &'static str, took: Duration, status: Option<StatusCode>, ok: bool) {
+    let mut s = stats.lock().unwrap();
+    let k = s.entry(kind).or_default();
+    k.micros.push(took.as_micros() as u64);
+    if let Some(st) = status {
+        *k.statuses.entry(st.as_u16()).or_default() += 1;
+    }
+    if !ok {
+        k.errors += 1;
+    }
+}
+
+struct RobotSetup {
+    token: String,
+    goal_id: String,
+}
+
+/// RSS (kB) and CPU ticks (user + system) of a process.
+fn proc_sample(pid: u32) -> Option<(u64, u64)> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let rss = status
+        .lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let after = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    Some((rss, ticks))
+}
+
+async fn post(http: &Client, url: String, token: &str, body: &Value) -> anyhow::Result<Value> {
+    let r = http.post(&url).bearer_auth(token).json(body).send().await?;
+    let status = r.status();
+    let v: Value = r.json().await.unwrap_or(Value::Null);
+    anyhow::ensure!(status.is_success(), "POST {url}: {status} {v}");
+    Ok(v)
+}
+
+fn session(goal_id: &str, plan_version: i64) -> Value {
+    let end = time::OffsetDateTime::now_utc() - time::Duration::seconds(5);
+    let start = end - time::Duration::seconds(600);
+    let at = |s: i64| {
+        (start + time::Duration::seconds(s))
+            .format(&time::format_description::well_known::Rfc3339)
+            .unwrap()
+    };
+    json!({
+        "session_id": uuid::Uuid::new_v4(),
+        "goal_id": goal_id,
+        "goal_version": 1,
+        "plan_version": plan_version,
+        "started_at": at(0),
+        "ended_at": at(600),
+        "end_reason": "time_budget",
+        "activities": [
+            { "option": "back.standing", "started_at": at(30), "duration_s": 95.0 },
+            { "option": "neck.non_standing", "started_at": at(150), "duration_s": 150.0 },
+            { "option": "back.non_standing", "started_at": at(330), "duration_s": 200.0 }
+        ],
+        "events": [ { "kind": "break_prompt", "at": at(305) } ]
+    })
+}
+
+async fn robot_loop(
+    http: Client,
+    base: String,
+    r: RobotSetup,
+    o: Arc<Options>,
+    deadline: Instant,
+    stats: Stats,
+    seed: u64,
+) {
+    let mut etag: Option<String> = None;
+    let mut plan_version = 0i64;
+    // Spread the robots over the first poll interval, then jitter each wait by ±20 %.
+    let mut rng = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut next = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng % 10_000) as f64 / 10_000.0
+    };
+    tokio::time::sleep(Duration::from_secs_f64(o.poll_secs * next())).await;
+    let mut polls = 0u64;
+    while Instant::now() < deadline {
+        let mut req = http
+            .get(format!("{base}/api/v1/robot/plan"))
+            .bearer_auth(&r.token);
+        if let Some(t) = &etag {
+            req = req.header("if-none-match", t);
+        }
+        let t0 = Instant::now();
+        match req.send().await {
+            Ok(resp) => {
+                let status = resp.status();
+                let kind = if status == StatusCode::NOT_MODIFIED {
+                    "plan 304"
+                } else {
+                    "plan 200"
+                };
+                if status == StatusCode::OK {
+                    etag = resp
+                        .headers()
+                        .get("etag")
+                        .and_then(|v| v.to_str().ok())
+                        .map(str::to_string);
+                    match resp.json::<Value>().await {
+                        Ok(v) => plan_version = v["plan_version"].as_i64().unwrap_or(plan_version),
+                        Err(_) => {
+                            record(&stats, kind, t0.elapsed(), Some(status), false);
+                            continue;
+                        }
+                    }
+                }
+                let ok = status == StatusCode::OK || status == StatusCode::NOT_MODIFIED;
+                record(&stats, kind, t0.elapsed(), Some(status), ok);
+            }
+            Err(_) => record(&stats, "plan (no answer)", t0.elapsed(), None, false),
+        }
+        polls += 1;
+        if polls.is_multiple_of(o.upload_every) && Instant::now() < deadline {
+            let body = session(&r.goal_id, plan_version);
+            let t0 = Instant::now();
+            match http
+                .post(format!("{base}/api/v1/robot/sessions"))
+                .bearer_auth(&r.token)
+                .json(&body)
+                .send()
+                .await
+            {
+                Ok(resp) => {
+                    let status = resp.status();
+                    let _ = resp.bytes().await;
+                    record(
+                        &stats,
+                        "upload",
+                        t0.elapsed(),
+                        Some(status),
+                        status == StatusCode::CREATED,
+                    );
+                }
+                Err(_) => record(&stats, "upload", t0.elapsed(), None, false),
+            }
+        }
+        let wait = o.poll_secs * (0.8 + 0.4 * next());
+        tokio::time::sleep(Duration::from_secs_f64(wait)).await;
+    }
+}
+
+fn pct(sorted: &[u64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i] as f64 / 1000.0
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    let o = Arc::new(options()?);
+    anyhow::ensure!(
+        o.server_bin.exists(),
+        "no server binary at {} (build it with --release)",
+        o.server_bin.display()
+    );
+    let dir = tempfile::tempdir()?;
+    let db = dir.path().join("robota.db");
+    let mut cmd = tokio::process::Command::new(&o.server_bin);
+    cmd.arg("--demo")
+        .arg("--db")
+        .arg(&db)
+        .args(["--listen", "127.0.0.1:0"]);
+    if let Some(w) = &o.workers {
+        cmd.args(["--workers", w]);
+    }
+    let mut server = cmd
+        .env("ROBOTA_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .kill_on_drop(true)
+        .spawn()?;
+    let pid = server.id().context("server pid")?;
+    let mut lines = BufReader::new(server.stdout.take().unwrap()).lines();
+    let base = loop {
+        let line = lines
+            .next_line()
+            .await?
+            .context("server exited before listening")?;
+        if let Some(url) = line.strip_prefix("listening on ") {
+            break url.trim().to_string();
+        }
+    };
+    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    let creds: Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("demo-credentials.json"))?)?;
+    let staff = |role: &str| -> String {
+        creds["staff"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["role"] == role)
+            .unwrap()["api_token"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let (admin, therapist) = (staff("admin"), staff("therapist"));
+    let http = Client::builder()
+        .timeout(Duration::from_secs(30))
+        .pool_max_idle_per_host(512)
+        .build()?;
+
+    // Seed: N patients with a goal and a robot each, 8 at a time.
+    let seed_start = Instant::now();
+    let mut robots = Vec::with_capacity(o.robots);
+    let mut pending = Vec::new();
+    for i in 0..o.robots {
+        let (http, base, admin, therapist) =
+            (http.clone(), base.clone(), admin.clone(), therapist.clone());
+        pending.push(tokio::spawn(async move {
+            let p = post(
+                &http,
+                format!("{base}/api/v1/patients"),
+                &therapist,
+                &json!({ "display_name": format!("Load patient {i}") }),
+            )
+            .await?;
+            let pid = p["id"].as_str().context("patient id")?.to_string();
+            let g = post(
+                &http,
+                format!("{base}/api/v1/patients/{pid}/goals"),
+                &therapist,
+                &json!({ "advice_set": "pelvic_tilt" }),
+            )
+            .await?;
+            let r = post(
+                &http,
+                format!("{base}/api/v1/patients/{pid}/robots"),
+                &admin,
+                &json!({ "name": format!("load-{i}") }),
+            )
+            .await?;
+            anyhow::Ok(RobotSetup {
+                token: r["token"].as_str().context("robot token")?.to_string(),
+                goal_id: g["id"].as_str().context("goal id")?.to_string(),
+            })
+        }));
+        if pending.len() == 8 {
+            for h in pending.drain(..) {
+                robots.push(h.await??);
+            }
+        }
+    }
+    for h in pending.drain(..) {
+        robots.push(h.await??);
+    }
+    eprintln!(
+        "seeded {} patients, goals and robots in {:.1} s",
+        robots.len(),
+        seed_start.elapsed().as_secs_f64()
+    );
+
+    // Run.
+    let stats: Stats = Arc::default();
+    let start = Instant::now();
+    let deadline = start + Duration::from_secs(o.secs);
+    let (rss0, ticks0) = proc_sample(pid).context("reading /proc")?;
+    let sampler = {
+        let stop = deadline;
+        tokio::spawn(async move {
+            let mut rss_max = rss0;
+            let mut rss_sum = 0u64;
+            let mut n = 0u64;
+            while Instant::now() < stop {
+                tokio::time::sleep(Duration::from_secs(1)).await;
+                if let Some((rss, _)) = proc_sample(pid) {
+                    rss_max = rss_max.max(rss);
+                    rss_sum += rss;
+                    n += 1;
+                }
+            }
+            (rss_max, rss_sum / n.max(1))
+        })
+    };
+    let tasks: Vec<_> = robots
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| {
+            tokio::spawn(robot_loop(
+                http.clone(),
+                base.clone(),
+                r,
+                o.clone(),
+                deadline,
+                stats.clone(),
+                i as u64 + 1,
+            ))
+        })
+        .collect();
+    for t in tasks {
+        t.await?;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let (_, ticks1) = proc_sample(pid).context("reading /proc")?;
+    let (rss_max, rss_avg) = sampler.await?;
+    let cpu_s = (ticks1 - ticks0) as f64 / 100.0; // USER_HZ is 100 on Linux
+    let _ = std::process::Command::new("kill")
+        .arg(pid.to_string())
+        .status();
+    let _ = tokio::time::timeout(Duration::from_secs(20), server.wait()).await;
+    let _ = server.kill().await;
+
+    // Every accepted upload is stored (demo history excluded by goal).
+    let pool =
+        sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
+            .await?;
+    let stored: i64 = sqlx::query_scalar(
+        "SELECT COUNT(*) FROM session_logs s JOIN robots r ON r.id = s.robot_id WHERE r.name LIKE 'load-%'",
+    )
+    .fetch_one(&pool)
+    .await?;
+    let stats = stats.lock().unwrap();
+    let uploads_ok = stats
+        .get("upload")
+        .map_or(0, |k| *k.statuses.get(&201).unwrap_or(&0));
+    let total: usize = stats.values().map(|k| k.micros.len()).sum();
+    let errors: u64 = stats.values().map(|k| k.errors).sum();
+    println!(
+        "load: {} robots for {:.0} s against {} (poll every {} s, upload every {} polls)",
+        o.robots, wall, base, o.poll_secs, o.upload_every
+    );
+    println!(
+        "{:<18} {:>9} {:>7} {:>9} {:>9} {:>9}  statuses",
+        "kind", "requests", "errors", "p50 ms", "p99 ms", "max ms"
+    );
+    let mut kinds = serde_json::Map::new();
+    for (name, k) in stats.iter() {
+        let mut m = k.micros.clone();
+        m.sort_unstable();
+        let (p50, p99, max) = (pct(&m, 0.5), pct(&m, 0.99), pct(&m, 1.0));
+        println!(
+            "{name:<18} {:>9} {:>7} {p50:>9.2} {p99:>9.2} {max:>9.2}  {:?}",
+            m.len(),
+            k.errors,
+            k.statuses
+        );
+        kinds.insert(name.to_string(), json!({ "requests": m.len(), "errors": k.errors, "p50_ms": p50, "p99_ms": p99, "max_ms": max, "statuses": k.statuses }));
+    }
+    let sessions_per_s = uploads_ok as f64 / wall;
+    println!(
+        "total {total} requests ({:.0}/s), {errors} errors; {uploads_ok} sessions accepted ({sessions_per_s:.1}/s), {stored} stored; \
+         server RSS {:.0} MB at start, {:.0} MB mean, {:.0} MB max; server CPU {cpu_s:.0} s = {:.0} % of one core",
+        total as f64 / wall,
+        rss0 as f64 / 1024.0,
+        rss_avg as f64 / 1024.0,
+        rss_max as f64 / 1024.0,
+        100.0 * cpu_s / wall
+    );
+    let summary = json!({
+        "robots": o.robots, "seconds": wall, "poll_secs": o.poll_secs, "upload_every": o.upload_every,
+        "requests": total, "errors": errors, "kinds": kinds,
+        "sessions_accepted": uploads_ok, "sessions_stored": stored, "sessions_per_s": sessions_per_s,
+        "rss_mb": { "start": rss0 / 1024, "mean": rss_avg / 1024, "max": rss_max / 1024 },
+        "cpu_s": cpu_s, "cpu_percent_of_one_core": 100.0 * cpu_s / wall,
+    });
+    if let Some(out) = &o.out {
+        std::fs::write(out, serde_json::to_string_pretty(&summary)?)?;
+    }
+    anyhow::ensure!(
+        stored as u64 == uploads_ok,
+        "{uploads_ok} uploads accepted but {stored} stored"
+    );
+    Ok(())
+}
