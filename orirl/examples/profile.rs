@@ -1,4 +1,4 @@
-//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|rank|rankvar] [n]`.
+//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|rank|rankvar|uncached] [n]`.
 //! Prints wall time and, via /proc/thread-self/schedstat, this thread's CPU time per run.
 use std::time::Instant;
 
@@ -62,6 +62,17 @@ fn main() {
                 std::hint::black_box(
                     rank(&cat, &tasks[0], &theta, 1.0, &Counts::default()).unwrap(),
                 );
+            }
+            "uncached" => {
+                let mut r = orirl::ranking::Ranker::new(
+                    &cat,
+                    &tasks[0],
+                    &theta,
+                    1.0,
+                    orirl::planner::PlannerOptions::default(),
+                )
+                .unwrap();
+                std::hint::black_box(r.rank(&Counts::default()).unwrap());
             }
             _ => {
                 // A different θ every call: a truly cold ranking.

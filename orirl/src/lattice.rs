@@ -59,8 +59,6 @@ pub(crate) struct Lattice {
     pub delta: Vec<[u16; 8]>,
     /// Points of layer t are `layer_start[t]..layer_start[t+1]`.
     pub layer_start: Vec<usize>,
-    /// Increments by arm (structure of arrays): `delta_soa[a * len + p]` = `delta[p][a]`.
-    pub delta_soa: Vec<u16>,
     /// Successors by layer and arm: for point p of layer t < horizon, the point one step along
     /// arm a is `layer_start[t + 1] + succ_soa[g * layer_start[t] + a * n_t + (p − layer_start[t])]`
     /// (n_t the size of layer t).
@@ -100,7 +98,6 @@ impl Lattice {
         for (p, d) in delta.iter().enumerate() {
             index.insert(pack(&d[..g]), p as u32);
         }
-        let n = delta.len();
         let mut succ_soa = vec![0u32; layer_start[horizon] * g];
         let mut layer_off = Vec::with_capacity(horizon + 2);
         let mut off = 0;
@@ -121,18 +118,11 @@ impl Lattice {
             }
         }
         layer_off.push(off);
-        let mut delta_soa = vec![0u16; g * n];
-        for (p, d) in delta.iter().enumerate() {
-            for a in 0..g {
-                delta_soa[a * n + p] = d[a];
-            }
-        }
         Lattice {
             g,
             horizon,
             delta,
             layer_start,
-            delta_soa,
             succ_soa,
             layer_off,
             table_len: off,

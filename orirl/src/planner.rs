@@ -87,6 +87,11 @@ thread_local! {
     static BUFFERS: std::cell::RefCell<Vec<Vec<f64>>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
+thread_local! {
+    /// Per-layer scratch of the table kernel (the step rewards of a layer).
+    static SCRATCH: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// A buffer of `len` values (contents unspecified).
 fn take_buffer(len: usize) -> Vec<f64> {
     let mut v = BUFFERS.with(|b| b.borrow_mut().pop()).unwrap_or_default();
@@ -95,19 +100,15 @@ fn take_buffer(len: usize) -> Vec<f64> {
     v
 }
 
-/// Returns a buffer to the pool.
-fn give_buffer(w: Vec<f64>) {
-    BUFFERS.with(|b| {
-        let mut b = b.borrow_mut();
-        if b.len() < 12 {
-            b.push(w);
-        }
-    });
-}
-
 impl Drop for ExactTable {
     fn drop(&mut self) {
-        give_buffer(std::mem::take(&mut self.w));
+        let w = std::mem::take(&mut self.w);
+        BUFFERS.with(|b| {
+            let mut b = b.borrow_mut();
+            if b.len() < 8 {
+                b.push(w);
+            }
+        });
     }
 }
 
@@ -216,16 +217,21 @@ impl CountPart {
         let g = self.pick.len();
         let lat = lattice(g.max(1), horizon);
         let mut w = take_buffer(lat.table_len);
-        match g {
-            0 => w.iter_mut().for_each(|v| *v = f64::NEG_INFINITY),
-            1 => self.fill_table::<1>(root, &lat, &mut w),
-            2 => self.fill_table::<2>(root, &lat, &mut w),
-            3 => self.fill_table::<3>(root, &lat, &mut w),
-            4 => self.fill_table::<4>(root, &lat, &mut w),
-            5 => self.fill_table::<5>(root, &lat, &mut w),
-            6 => self.fill_table::<6>(root, &lat, &mut w),
-            7 => self.fill_table::<7>(root, &lat, &mut w),
-            _ => self.fill_table::<8>(root, &lat, &mut w),
+        match (self.arms.len(), g) {
+            (_, 0) => w.iter_mut().for_each(|v| *v = f64::NEG_INFINITY),
+            (8, 1) => self.fill_table::<1, 8>(root, &lat, &mut w),
+            (8, 2) => self.fill_table::<2, 8>(root, &lat, &mut w),
+            (8, 3) => self.fill_table::<3, 8>(root, &lat, &mut w),
+            (8, 4) => self.fill_table::<4, 8>(root, &lat, &mut w),
+            (8, 5) => self.fill_table::<5, 8>(root, &lat, &mut w),
+            (8, 6) => self.fill_table::<6, 8>(root, &lat, &mut w),
+            (8, 7) => self.fill_table::<7, 8>(root, &lat, &mut w),
+            (8, 8) => self.fill_table::<8, 8>(root, &lat, &mut w),
+            (2, 1) => self.fill_table::<1, 2>(root, &lat, &mut w),
+            (2, 2) => self.fill_table::<2, 2>(root, &lat, &mut w),
+            (na, g) => unreachable!(
+                "count parts have 8 (groups) or 2 (variants) arms, not {na} ({g} picked)"
+            ),
         }
         ExactTable {
             root: *root,
@@ -241,10 +247,15 @@ impl CountPart {
     /// max over arms in arm order (same operations in the same order per value), but laid
     /// out for the machine: per-count terms tabulated once, and every step a pass over all the
     /// points of a layer (structure of arrays, m-major value blocks, precomputed successors).
-    fn fill_table<const G: usize>(&self, root: &[u16; 8], lat: &Lattice, w: &mut [f64]) {
+    fn fill_table<const G: usize, const NA: usize>(
+        &self,
+        root: &[u16; 8],
+        lat: &Lattice,
+        w: &mut [f64],
+    ) {
         let horizon = lat.horizon;
-        let np = lat.delta.len();
-        let na = self.arms.len();
+        assert_eq!(self.arms.len(), NA);
+        let na = NA;
         // s_i(root_i + n) for every arm, and (2b + c)·(root_j + n) for the picked arms.
         let top = horizon + 1;
         let mut s_tab = vec![0.0f64; na * top];
@@ -253,9 +264,11 @@ impl CountPart {
                 s_tab[i * top + n] = arm.s((root[i] as usize + n) as f64);
             }
         }
-        let mut pick_of = [usize::MAX; 8];
+        // Where arm i's increment is in a lattice point: its pick slot, or slot 7, which is 0
+        // whenever some arm is not picked (then fewer than 8 are).
+        let mut src = [7usize; NA];
         for (j, &d) in self.pick.iter().enumerate() {
-            pick_of[d] = j;
+            src[d] = j;
         }
         let mut lin = vec![0.0f64; G * top];
         let mut parts = [(0.0f64, 0.0f64, 0.0f64); G];
@@ -272,8 +285,10 @@ impl CountPart {
             .map(|t| lat.layer_start[t + 1] - lat.layer_start[t])
             .max()
             .unwrap_or(0);
-        let mut base_buf = take_buffer(max_n);
-        let mut r = take_buffer(G * max_n);
+        let mut r = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
+        if r.len() < G * max_n {
+            r.resize(G * max_n, 0.0);
+        }
         for t in (0..horizon).rev() {
             let (lo, hi) = (lat.layer_start[t], lat.layer_start[t + 1]);
             let n = hi - lo;
@@ -281,38 +296,27 @@ impl CountPart {
             let len = horizon - t;
             let (cur, next) = w.split_at_mut(lat.layer_off[t + 1]);
             let blk = &mut cur[lat.layer_off[t]..lat.layer_off[t] + len * n];
-            // Σ_i s_i(x_i) in arm order.
-            let base = &mut base_buf[..n];
-            base.fill(init);
-            for i in 0..na {
-                let tab = &s_tab[i * top..(i + 1) * top];
-                match pick_of[i] {
-                    usize::MAX => {
-                        let c = tab[0];
-                        base.iter_mut().for_each(|b| *b += c);
-                    }
-                    j => {
-                        let d = &lat.delta_soa[j * np + lo..j * np + hi];
-                        for (b, &dj) in base.iter_mut().zip(d) {
-                            *b += tab[dj as usize];
-                        }
-                    }
-                }
-            }
-            // Step rewards r_j and m = 1 (no successor: the rest is worth 0).
+            // Per point: Σ_i s_i(x_i) in arm order, the step rewards r_j (kept for m ≥ 2)
+            // and m = 1 (no successor: the rest is worth 0).
             let (m1, rest) = blk.split_at_mut(n);
-            m1.fill(f64::NEG_INFINITY);
-            for j in 0..G {
-                let (act, a, b) = parts[j];
-                let tab = &lin[j * top..(j + 1) * top];
-                let d = &lat.delta_soa[j * np + lo..j * np + hi];
-                let rj = &mut r[j * n..(j + 1) * n];
-                for p in 0..n {
-                    let v = base[p] + act + a + b + tab[d[p] as usize];
-                    rj[p] = v;
-                    // f64::max of finite values (up to the sign of a zero), without NaN checks.
-                    m1[p] = if v > m1[p] { v } else { m1[p] };
+            let keep_r = len >= 2;
+            for (pl, m1p) in m1.iter_mut().enumerate() {
+                let d = &lat.delta[lo + pl];
+                let mut base = init;
+                for i in 0..NA {
+                    base += s_tab[i * top + d[src[i]] as usize];
                 }
+                let mut best = f64::NEG_INFINITY;
+                for j in 0..G {
+                    let (act, a, b) = parts[j];
+                    let v = base + act + a + b + lin[j * top + d[j] as usize];
+                    if keep_r {
+                        r[j * n + pl] = v;
+                    }
+                    // f64::max of finite values (up to the sign of a zero), without NaN checks.
+                    best = if v > best { v } else { best };
+                }
+                *m1p = best;
             }
             // m ≥ 2 from the next layer's m − 1 block.
             let succ = &lat.succ_soa[G * lo..G * hi];
@@ -329,16 +333,14 @@ impl CountPart {
                     } else {
                         for p in 0..n {
                             let v = rj[p] + GAMMA * src[sj[p] as usize];
-                            if v > dst[p] {
-                                dst[p] = v;
-                            }
+                            // Exactly `if v > dst { dst = v }`, without a branch.
+                            dst[p] = if v > dst[p] { v } else { dst[p] };
                         }
                     }
                 }
             }
         }
-        give_buffer(base_buf);
-        give_buffer(r);
+        SCRATCH.with(|s| *s.borrow_mut() = r);
     }
 
     fn beam(&self, root: &[u16; 8], horizon: usize) -> BeamRun {
