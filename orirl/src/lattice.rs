@@ -59,10 +59,9 @@ pub(crate) struct Lattice {
     pub delta: Vec<[u16; 8]>,
     /// Points of layer t are `layer_start[t]..layer_start[t+1]`.
     pub layer_start: Vec<usize>,
-    /// Successors by layer and arm: for point p of layer t < horizon, the point one step along
-    /// arm a is `layer_start[t + 1] + succ_soa[g * layer_start[t] + a * n_t + (p − layer_start[t])]`
-    /// (n_t the size of layer t).
-    pub succ_soa: Vec<u32>,
+    /// Successors relative to the next layer: for point p of layer t < horizon, the point one
+    /// step along arm a is `layer_start[t + 1] + succ_local[p * g + a]`.
+    pub succ_local: Vec<u32>,
     /// Value tables are laid out by layer, then by m, then by point: point p of layer t has its
     /// values for m = 1 ..= horizon − t at `layer_off[t] + (m − 1)·n_t + (p − layer_start[t])`
     /// (m = 0 is always worth 0 and not stored).
@@ -98,7 +97,7 @@ impl Lattice {
         for (p, d) in delta.iter().enumerate() {
             index.insert(pack(&d[..g]), p as u32);
         }
-        let mut succ_soa = vec![0u32; layer_start[horizon] * g];
+        let mut succ_local = vec![0u32; layer_start[horizon] * g];
         let mut layer_off = Vec::with_capacity(horizon + 2);
         let mut off = 0;
         for t in 0..=horizon {
@@ -112,7 +111,7 @@ impl Lattice {
                         let mut d = delta[p];
                         d[a] += 1;
                         let q = index[&pack(&d[..g])] as usize;
-                        succ_soa[g * lo + a * (hi - lo) + (p - lo)] = (q - next) as u32;
+                        succ_local[p * g + a] = (q - next) as u32;
                     }
                 }
             }
@@ -123,7 +122,7 @@ impl Lattice {
             horizon,
             delta,
             layer_start,
-            succ_soa,
+            succ_local,
             layer_off,
             table_len: off,
             index,
@@ -148,8 +147,7 @@ impl Lattice {
     #[cfg(test)]
     pub fn successor(&self, p: usize, a: usize) -> usize {
         let t = self.layer_of(p);
-        let (lo, hi) = (self.layer_start[t], self.layer_start[t + 1]);
-        self.layer_start[t + 1] + self.succ_soa[self.g * lo + a * (hi - lo) + (p - lo)] as usize
+        self.layer_start[t + 1] + self.succ_local[p * self.g + a] as usize
     }
 
     /// The point with these increments, if within the lattice.

@@ -87,11 +87,6 @@ thread_local! {
     static BUFFERS: std::cell::RefCell<Vec<Vec<f64>>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-thread_local! {
-    /// Per-layer scratch of the table kernel (the step rewards of a layer).
-    static SCRATCH: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
 /// A buffer of `len` values (contents unspecified).
 fn take_buffer(len: usize) -> Vec<f64> {
     let mut v = BUFFERS.with(|b| b.borrow_mut().pop()).unwrap_or_default();
@@ -281,14 +276,6 @@ impl CountPart {
         }
         // The value of an empty sum, which `Iterator::sum` starts from.
         let init: f64 = std::iter::empty::<f64>().sum();
-        let max_n = (0..horizon)
-            .map(|t| lat.layer_start[t + 1] - lat.layer_start[t])
-            .max()
-            .unwrap_or(0);
-        let mut r = SCRATCH.with(|s| std::mem::take(&mut *s.borrow_mut()));
-        if r.len() < G * max_n {
-            r.resize(G * max_n, 0.0);
-        }
         for t in (0..horizon).rev() {
             let (lo, hi) = (lat.layer_start[t], lat.layer_start[t + 1]);
             let n = hi - lo;
@@ -296,51 +283,45 @@ impl CountPart {
             let len = horizon - t;
             let (cur, next) = w.split_at_mut(lat.layer_off[t + 1]);
             let blk = &mut cur[lat.layer_off[t]..lat.layer_off[t] + len * n];
-            // Per point: Σ_i s_i(x_i) in arm order, the step rewards r_j (kept for m ≥ 2)
-            // and m = 1 (no successor: the rest is worth 0).
+            // Per point: Σ_i s_i(x_i) in arm order, the step rewards r_j, m = 1 (no successor:
+            // the rest is worth 0), then m ≥ 2 from the next layer's m − 1 blocks.
             let (m1, rest) = blk.split_at_mut(n);
-            let keep_r = len >= 2;
             for (pl, m1p) in m1.iter_mut().enumerate() {
-                let d = &lat.delta[lo + pl];
+                let p = lo + pl;
+                let d = &lat.delta[p];
                 let mut base = init;
                 for i in 0..NA {
                     base += s_tab[i * top + d[src[i]] as usize];
                 }
+                let mut r = [0.0f64; G];
                 let mut best = f64::NEG_INFINITY;
                 for j in 0..G {
                     let (act, a, b) = parts[j];
                     let v = base + act + a + b + lin[j * top + d[j] as usize];
-                    if keep_r {
-                        r[j * n + pl] = v;
-                    }
+                    r[j] = v;
                     // f64::max of finite values (up to the sign of a zero), without NaN checks.
                     best = if v > best { v } else { best };
                 }
                 *m1p = best;
-            }
-            // m ≥ 2 from the next layer's m − 1 block.
-            let succ = &lat.succ_soa[G * lo..G * hi];
-            for m in 2..=len {
-                let src = &next[(m - 2) * n_next..(m - 1) * n_next];
-                let dst = &mut rest[(m - 2) * n..(m - 1) * n];
-                for j in 0..G {
-                    let rj = &r[j * n..(j + 1) * n];
-                    let sj = &succ[j * n..(j + 1) * n];
-                    if j == 0 {
-                        for p in 0..n {
-                            dst[p] = rj[p] + GAMMA * src[sj[p] as usize];
-                        }
-                    } else {
-                        for p in 0..n {
-                            let v = rj[p] + GAMMA * src[sj[p] as usize];
-                            // Exactly `if v > dst { dst = v }`, without a branch.
-                            dst[p] = if v > dst[p] { v } else { dst[p] };
-                        }
+                if len < 2 {
+                    continue;
+                }
+                let mut sj = [0usize; G];
+                for (j, s) in sj.iter_mut().enumerate() {
+                    *s = lat.succ_local[p * G + j] as usize;
+                }
+                for m in 2..=len {
+                    let src = &next[(m - 2) * n_next..(m - 1) * n_next];
+                    let mut o = r[0] + GAMMA * src[sj[0]];
+                    for j in 1..G {
+                        let v = r[j] + GAMMA * src[sj[j]];
+                        // Exactly `if v > o { o = v }`, without a branch.
+                        o = if v > o { v } else { o };
                     }
+                    rest[(m - 2) * n + pl] = o;
                 }
             }
         }
-        SCRATCH.with(|s| *s.borrow_mut() = r);
     }
 
     fn beam(&self, root: &[u16; 8], horizon: usize) -> BeamRun {
