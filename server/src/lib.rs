@@ -5,6 +5,7 @@
 pub mod accounts;
 pub mod api;
 pub mod auth;
+pub mod charts;
 pub mod commands;
 pub mod config;
 pub mod db;

@@ -1,8 +1,17 @@
-//! Server-rendered pages (askama): login, patient list, patient page. They work without
-//! JavaScript; every form carries the session's CSRF token.
+//! Server-rendered pages (askama): login, patient list, patient page, goal editor, robot
+//! plan, inference jobs and the caregiver report. They work without JavaScript; every form
+//! carries the session's CSRF token; patient data is read through the API's handlers
+//! ([`via_api`]) so pages authorise and audit exactly as the API does.
+mod goals;
+mod jobs;
 mod login;
+mod overview;
 mod patients;
+mod plan;
+mod reports;
+mod robots;
 mod template;
+mod via_api;
 
 use askama::Template;
 use axum::Router;
@@ -17,6 +26,11 @@ pub fn router() -> Router<AppState> {
     Router::new()
         .merge(login::router())
         .merge(patients::router())
+        .merge(goals::router())
+        .merge(robots::router())
+        .merge(jobs::router())
+        .merge(plan::router())
+        .merge(reports::router())
 }
 
 #[derive(Template)]

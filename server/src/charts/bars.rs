@@ -1,0 +1,103 @@
+//! Horizontal diverging bar charts: signed weights around a zero line, positive to the right.
+use std::fmt::Write;
+
+use super::{esc, fmt_num, open_svg};
+
+/// One bar.
+pub struct Bar {
+    pub label: String,
+    pub value: f64,
+}
+
+const W: f64 = 640.0;
+const LABEL_W: f64 = 250.0;
+const ROW: f64 = 30.0;
+const TOP: f64 = 10.0;
+
+/// The bars as an inline `<svg>` (positive weights in the accent colour, negative in a warm one).
+pub fn bar_chart(title: &str, bars: &[Bar]) -> String {
+    if bars.is_empty() {
+        return format!(
+            r#"<p class="muted chart-empty">No data yet for “{}”.</p>"#,
+            esc(title)
+        );
+    }
+    let max = bars
+        .iter()
+        .map(|b| b.value.abs())
+        .fold(0.0, f64::max)
+        .max(1e-9);
+    let h = TOP * 2.0 + ROW * bars.len() as f64 + 14.0;
+    let plot_w = W - LABEL_W - 60.0;
+    let zero = LABEL_W + plot_w / 2.0;
+    let half = plot_w / 2.0;
+    let mut out = String::new();
+    open_svg(
+        &mut out,
+        W,
+        h,
+        title,
+        "weights; bars to the right are liked, to the left disliked",
+        "bar-chart",
+    );
+    let _ = write!(out, r#"<g data-points="{}">"#, bars.len());
+    for (i, b) in bars.iter().enumerate() {
+        let y = TOP + ROW * i as f64;
+        let len = b.value.abs() / max * half;
+        let (x, class) = if b.value >= 0.0 {
+            (zero, "bar pos")
+        } else {
+            (zero - len, "bar neg")
+        };
+        let _ = write!(
+            out,
+            r#"<text x="{lx}" y="{ty:.1}" class="bar-label" text-anchor="end">{label}</text><rect x="{x:.1}" y="{ry:.1}" width="{len:.1}" height="{bh}" rx="3" class="{class}"><title>{label}: {v}</title></rect><text x="{vx:.1}" y="{ty:.1}" class="tick" text-anchor="{anchor}">{v}</text>"#,
+            lx = LABEL_W - 10.0,
+            ty = y + ROW / 2.0 + 4.0,
+            label = esc(&b.label),
+            ry = y + 5.0,
+            bh = ROW - 10.0,
+            v = fmt_num(b.value),
+            vx = if b.value >= 0.0 {
+                zero + len + 5.0
+            } else {
+                zero - len - 5.0
+            },
+            anchor = if b.value >= 0.0 { "start" } else { "end" },
+        );
+    }
+    let bottom = TOP + ROW * bars.len() as f64;
+    let _ = write!(
+        out,
+        r#"<line x1="{zero:.1}" x2="{zero:.1}" y1="{TOP}" y2="{bottom:.1}" class="axis"/><text x="{:.1}" y="{:.1}" class="tick" text-anchor="start">◀ dislikes</text><text x="{:.1}" y="{:.1}" class="tick" text-anchor="end">likes ▶</text></g></svg>"#,
+        zero - half,
+        bottom + 16.0,
+        zero + half,
+        bottom + 16.0,
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_weight_gets_a_bar_on_its_side_of_zero() {
+        let svg = bar_chart(
+            "weights",
+            &[
+                Bar {
+                    label: "standing".into(),
+                    value: 0.8,
+                },
+                Bar {
+                    label: "long".into(),
+                    value: -0.4,
+                },
+            ],
+        );
+        assert_eq!(svg.matches("class=\"bar pos\"").count(), 1);
+        assert_eq!(svg.matches("class=\"bar neg\"").count(), 1);
+    }
+}

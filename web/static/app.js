@@ -1,0 +1,45 @@
+// RobOTA pages work without this file. It only adds: live job progress without a page reload,
+// a print button on the report, and a confirmation before revoking a robot.
+(function () {
+  "use strict";
+
+  function updateJob(el, job) {
+    const pct = job.state === "succeeded" ? 100
+      : job.max_iterations > 0 ? Math.min(100, Math.round(job.iteration * 100 / job.max_iterations)) : 0;
+    el.querySelectorAll("[data-field]").forEach(function (f) {
+      const v = job[f.dataset.field];
+      if (v !== undefined && v !== null) f.textContent = f.dataset.field === "model_version" ? "v" + v : v;
+    });
+    const bar = el.querySelector(".progress");
+    if (bar) {
+      bar.setAttribute("aria-valuenow", String(pct));
+      bar.firstElementChild.style.width = pct + "%";
+    }
+    return job.state === "queued" || job.state === "running";
+  }
+
+  function poll(el) {
+    fetch("/jobs/" + encodeURIComponent(el.dataset.job) + "/progress", {
+      credentials: "same-origin", headers: { Accept: "application/json" },
+    })
+      .then(function (r) { return r.ok ? r.json() : Promise.reject(r.status); })
+      .then(function (job) {
+        if (updateJob(el, job)) setTimeout(function () { poll(el); }, 1500);
+        else el.removeAttribute("data-live");
+      })
+      .catch(function () { setTimeout(function () { poll(el); }, 5000); });
+  }
+
+  document.addEventListener("DOMContentLoaded", function () {
+    document.querySelectorAll("[data-job][data-live]").forEach(poll);
+    document.querySelectorAll("[data-print]").forEach(function (b) {
+      b.hidden = false;
+      b.addEventListener("click", function () { window.print(); });
+    });
+    document.querySelectorAll("form[data-confirm]").forEach(function (f) {
+      f.addEventListener("submit", function (e) {
+        if (!window.confirm(f.dataset.confirm)) e.preventDefault();
+      });
+    });
+  });
+})();
