@@ -89,7 +89,17 @@ thread_local! {
 
 /// A buffer of `len` values (contents unspecified).
 fn take_buffer(len: usize) -> Vec<f64> {
-    let mut v = BUFFERS.with(|b| b.borrow_mut().pop()).unwrap_or_default();
+    // The smallest pooled buffer that is long enough (no refill), else the longest one.
+    let mut v = BUFFERS
+        .with(|b| {
+            let mut b = b.borrow_mut();
+            let fit = (0..b.len())
+                .filter(|&i| b[i].len() >= len)
+                .min_by_key(|&i| b[i].len())
+                .or_else(|| (0..b.len()).max_by_key(|&i| b[i].len()));
+            fit.map(|i| b.swap_remove(i))
+        })
+        .unwrap_or_default();
     v.resize(len, 0.0);
     v.truncate(len);
     v
