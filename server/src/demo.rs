@@ -87,7 +87,7 @@ const PATIENTS: [(&str, &str, &[&str]); 4] = [
 
 /// Seeds demo data into a database without users; `None` when it already has some.
 pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<DemoCredentials>> {
-    let mut tx = pool.begin().await?;
+    let mut tx = db::begin_write(pool).await?;
     if db::users::count(&mut tx).await? > 0 {
         return Ok(None);
     }

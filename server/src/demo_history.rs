@@ -28,7 +28,7 @@ pub async fn simulate_week(
     let catalogue = Catalogue::prehab_rsi();
     let today = OffsetDateTime::now_utc().replace_time(Time::MIDNIGHT);
     let mut stored = 0;
-    let mut tx = pool.begin().await?;
+    let mut tx = db::begin_write(pool).await?;
     for (i, (patient, robot)) in creds.patients.iter().zip(&creds.robots).enumerate() {
         let goal_id = patient
             .goal_ids

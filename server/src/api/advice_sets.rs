@@ -93,7 +93,7 @@ pub async fn create_advice_set(
     let catalogue = req
         .catalogue
         .unwrap_or_else(|| protocol::CATALOGUE_PREHAB_RSI.to_string());
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     let known = db::advice_sets::catalogue_groups(&mut tx, &catalogue).await?;
     if known.is_empty() {
         return Err(ApiError::invalid("catalogue", "no such catalogue"));

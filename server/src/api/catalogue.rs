@@ -101,7 +101,7 @@ pub async fn create_option(
             "media link must be an http(s) URL",
         ));
     }
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     if db::catalogue::list_options(&mut tx, &catalogue)
         .await?
         .is_empty()

@@ -132,7 +132,7 @@ pub async fn create_goal(
     Path(patient_id): Path<String>,
     ApiJson(req): ApiJson<CreateGoal>,
 ) -> Result<(StatusCode, ApiJson<Goal>)> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
     let set = db::advice_sets::get(&mut tx, &req.advice_set)
         .await?
@@ -205,7 +205,7 @@ pub async fn update_goal(
     Path((patient_id, goal_id)): Path<(String, String)>,
     ApiJson(req): ApiJson<UpdateGoal>,
 ) -> Result<ApiJson<Goal>> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
     let goal = goal_of(&mut tx, &patient_id, &goal_id).await?;
     let old = goal.current.settings()?;
@@ -247,7 +247,7 @@ pub async fn set_goal_status(
     Path((patient_id, goal_id)): Path<(String, String)>,
     ApiJson(req): ApiJson<SetGoalStatus>,
 ) -> Result<ApiJson<Goal>> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
     let goal = goal_of(&mut tx, &patient_id, &goal_id).await?;
     if goal.status != req.status.as_str() {

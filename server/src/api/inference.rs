@@ -37,7 +37,7 @@ pub async fn request_inference(
     Staff(user): Staff,
     Path(patient_id): Path<String>,
 ) -> Result<(StatusCode, ApiJson<Job>)> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
     let job = db::jobs::enqueue(&mut tx, &patient_id, "on_demand", Some(&user.id)).await?;
     db::audit::record(

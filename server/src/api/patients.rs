@@ -137,7 +137,7 @@ pub async fn create_patient(
         notes: req.notes.unwrap_or_default(),
         timezone: req.timezone.unwrap_or_else(|| "UTC".into()),
     })?;
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     let patient = db::patients::insert(&mut tx, &fields).await?;
     if user.role() == Role::Therapist {
         db::patients::link(&mut tx, &patient.id, &user.id).await?;
@@ -199,7 +199,7 @@ pub async fn update_patient(
     Path(patient_id): Path<String>,
     ApiJson(req): ApiJson<UpdatePatient>,
 ) -> Result<ApiJson<Patient>> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     let old = authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditRecord).await?;
     let fields = check_fields(PatientFields {
         display_name: req.display_name.unwrap_or(old.display_name),
@@ -231,7 +231,7 @@ pub async fn archive_patient(
     Staff(user): Staff,
     Path(patient_id): Path<String>,
 ) -> Result<ApiJson<Patient>> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditRecord).await?;
     db::patients::archive(&mut tx, &patient_id).await?;
     db::audit::record(
@@ -287,7 +287,7 @@ pub async fn link_staff(
     Path(patient_id): Path<String>,
     ApiJson(req): ApiJson<LinkStaff>,
 ) -> Result<ApiJson<Vec<LinkedStaff>>> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::ManageLinks).await?;
     let target = db::users::find_by_id(&mut tx, &req.user_id)
         .await?
@@ -320,7 +320,7 @@ pub async fn unlink_staff(
     Staff(user): Staff,
     Path((patient_id, user_id)): Path<(String, String)>,
 ) -> Result<StatusCode> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     authorize_patient(&mut tx, &user, &patient_id, PatientAction::ManageLinks).await?;
     if !db::patients::unlink(&mut tx, &patient_id, &user_id).await? {
         return Err(ApiError::NotFound);

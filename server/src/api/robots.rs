@@ -72,7 +72,7 @@ pub async fn register_robot(
     Path(patient_id): Path<String>,
     ApiJson(req): ApiJson<RegisterRobot>,
 ) -> Result<(StatusCode, ApiJson<RegisteredRobot>)> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     let patient =
         authorize_patient(&mut tx, &user, &patient_id, PatientAction::ManageRobots).await?;
     if patient.archived_at.is_some() {
@@ -152,7 +152,7 @@ pub async fn revoke_robot(
     Staff(user): Staff,
     Path(robot_id): Path<String>,
 ) -> Result<ApiJson<Robot>> {
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     let robot = robot_for(&mut tx, &user, &robot_id, PatientAction::ManageRobots).await?;
     db::robots::revoke(&mut tx, &robot_id).await?;
     db::audit::record(

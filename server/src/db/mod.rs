@@ -52,6 +52,16 @@ pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
     Ok(pool)
 }
 
+/// Begins a transaction that will write. SQLite's default (deferred) transaction reads a
+/// snapshot and fails at once with `SQLITE_BUSY_SNAPSHOT` ("database is locked", 517) when it
+/// later tries to write after another connection committed; `BEGIN IMMEDIATE` takes the write
+/// lock up front, so concurrent writers wait (busy timeout) instead of failing.
+pub async fn begin_write(
+    pool: &SqlitePool,
+) -> sqlx::Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
+    pool.begin_with("BEGIN IMMEDIATE").await
+}
+
 /// Writes a consistent copy of the database to `dest` (which must not exist).
 pub async fn backup(conn: &mut SqliteConnection, dest: &Path) -> anyhow::Result<()> {
     anyhow::ensure!(!dest.exists(), "{} already exists", dest.display());

@@ -164,7 +164,7 @@ async fn run_job(
     .await
     .context("inference worker panicked")??;
 
-    let mut tx = pool.begin().await?;
+    let mut tx = db::begin_write(pool).await?;
     let version = db::models::insert(
         &mut tx,
         &db::models::NewModel {

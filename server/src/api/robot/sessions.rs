@@ -78,7 +78,7 @@ pub async fn upload_session(
     validate_log(&log, &options, &set.catalogue)?;
     drop(conn);
 
-    let mut tx = state.db.begin().await?;
+    let mut tx = db::begin_write(&state.db).await?;
     let created = db::sessions::insert(
         &mut tx,
         &robot.patient_id,
