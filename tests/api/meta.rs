@@ -87,7 +87,15 @@ async fn a_body_that_is_not_json_is_refused_with_415() {
 #[tokio::test]
 async fn a_request_over_the_time_limit_is_a_json_408() {
     let app = robota_e2e::spawn_app_with(|c| c.request_timeout_s = 0).await;
-    let r = app.get("/api/v1/patients", &app.therapist.token).await;
+    // A login always waits for password hashing on a blocking thread, so it cannot finish
+    // within the first poll; a quick handler could, which made this test racy.
+    let r = app
+        .client
+        .post(app.url("/api/v1/auth/login"))
+        .json(&serde_json::json!({ "username": app.therapist.username, "password": app.therapist.password }))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(r.status(), 408);
     assert_eq!(
         r.json::<protocol::ErrorBody>().await.unwrap().error,
