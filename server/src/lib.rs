@@ -6,6 +6,7 @@ pub mod accounts;
 pub mod api;
 pub mod auth;
 pub mod charts;
+pub mod charts;
 pub mod commands;
 pub mod config;
 pub mod db;

@@ -167,7 +167,17 @@ async fn login(b: &Browser, server: &Server, role: &str) {
 
 async fn logout(b: &Browser) {
     b.click(".nav form[action='/logout'] button").await;
-    assert!(b.current_url().await.ends_with("/login"));
+    // The click returns when the POST is sent; give the redirect a moment on a busy machine.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !b.current_url().await.ends_with("/login") {
+        assert!(
+            Instant::now() < deadline,
+            "signing out leads to /login, not {} ({})",
+            b.current_url().await,
+            h1(b).await
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
 }
 
 async fn h1(b: &Browser) -> String {
@@ -327,6 +337,16 @@ async fn clinic_dashboard_works_end_to_end_in_headless_chromium() {
     open(&b, &server, &format!("/patients/{new_patient}")).await;
     b.fill("#robot-name", "Living room").await;
     b.click("form.register button").await;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while b.find_all("#robot-token").await.is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "registering shows the token page, not {} ({})",
+            b.current_url().await,
+            h1(&b).await
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
     let token = b
         .script("return document.querySelector('#robot-token').value;")
         .await;

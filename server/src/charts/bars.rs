@@ -10,12 +10,13 @@ pub struct Bar {
 }
 
 const W: f64 = 640.0;
-const LABEL_W: f64 = 250.0;
+const LABEL_W: f64 = 275.0;
 const ROW: f64 = 30.0;
 const TOP: f64 = 10.0;
 
-/// The bars as an inline `<svg>` (positive weights in the accent colour, negative in a warm one).
-pub fn bar_chart(title: &str, bars: &[Bar]) -> String {
+/// The bars as an inline `<svg>` (positive weights in the accent colour, negative in a warm one);
+/// `ends` names the two directions, e.g. `("dislikes", "likes")`.
+pub fn bar_chart(title: &str, bars: &[Bar], ends: (&str, &str)) -> String {
     if bars.is_empty() {
         return format!(
             r#"<p class="muted chart-empty">No data yet for “{}”.</p>"#,
@@ -28,8 +29,9 @@ pub fn bar_chart(title: &str, bars: &[Bar]) -> String {
         .fold(0.0, f64::max)
         .max(1e-9);
     let h = TOP * 2.0 + ROW * bars.len() as f64 + 14.0;
-    let plot_w = W - LABEL_W - 60.0;
-    let zero = LABEL_W + plot_w / 2.0;
+    // Room either side of the bars for the value labels, so they never run into the names.
+    let plot_w = W - LABEL_W - 110.0;
+    let zero = LABEL_W + 55.0 + plot_w / 2.0;
     let half = plot_w / 2.0;
     let mut out = String::new();
     open_svg(
@@ -69,11 +71,13 @@ pub fn bar_chart(title: &str, bars: &[Bar]) -> String {
     let bottom = TOP + ROW * bars.len() as f64;
     let _ = write!(
         out,
-        r#"<line x1="{zero:.1}" x2="{zero:.1}" y1="{TOP}" y2="{bottom:.1}" class="axis"/><text x="{:.1}" y="{:.1}" class="tick" text-anchor="start">◀ dislikes</text><text x="{:.1}" y="{:.1}" class="tick" text-anchor="end">likes ▶</text></g></svg>"#,
+        r#"<line x1="{zero:.1}" x2="{zero:.1}" y1="{TOP}" y2="{bottom:.1}" class="axis"/><text x="{:.1}" y="{:.1}" class="tick" text-anchor="start">{}</text><text x="{:.1}" y="{:.1}" class="tick" text-anchor="end">{}</text></g></svg>"#,
         zero - half,
         bottom + 16.0,
+        esc(ends.0),
         zero + half,
         bottom + 16.0,
+        esc(ends.1),
     );
     out
 }
@@ -96,6 +100,7 @@ mod tests {
                     value: -0.4,
                 },
             ],
+            ("◀ dislikes", "likes ▶"),
         );
         assert_eq!(svg.matches("class=\"bar pos\"").count(), 1);
         assert_eq!(svg.matches("class=\"bar neg\"").count(), 1);

@@ -11,7 +11,7 @@ use super::{esc, open_svg};
 
 const NODE_W: f64 = 132.0;
 const NODE_H: f64 = 54.0;
-const PITCH: f64 = 190.0;
+const PITCH: f64 = 210.0;
 const MARGIN: f64 = 24.0;
 
 /// What a node does, in a word or two.
@@ -50,6 +50,21 @@ pub fn guard_words(g: &Guard) -> String {
             .map(guard_words)
             .collect::<Vec<_>>()
             .join(" and "),
+    }
+}
+
+/// A guard in as few words as fit on an arc of the diagram.
+pub fn guard_short(g: &Guard) -> String {
+    match g {
+        Guard::ElapsedAtLeast { seconds } => format!("≥ {}", minutes(*seconds)),
+        Guard::ElapsedBelow { seconds } => format!("< {}", minutes(*seconds)),
+        Guard::ActivitiesBelow { count } => format!("< {count} activities"),
+        Guard::All { guards } => guards
+            .iter()
+            .map(guard_short)
+            .collect::<Vec<_>>()
+            .join(" & "),
+        other => guard_words(other),
     }
 }
 
@@ -107,8 +122,8 @@ pub fn graph_diagram(g: &ExecutionGraph) -> String {
         let (Some(&a), Some(&b)) = (slot.get(e.from.as_str()), slot.get(e.to.as_str())) else {
             continue;
         };
-        let h = 34.0 + 26.0 * (a.abs_diff(b) as f64);
-        if b > a + 1 {
+        let h = 30.0 + 30.0 * (a.abs_diff(b).max(1) as f64) + 40.0;
+        if b > a {
             above = above.max(h);
         } else if b <= a {
             below = below.max(h);
@@ -138,6 +153,7 @@ pub fn graph_diagram(g: &ExecutionGraph) -> String {
         r#"<defs><marker id="arrow" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="7" markerHeight="7" orient="auto-start-reverse"><path d="M0,0 L10,5 L0,10 z" class="arrowhead"/></marker></defs>"#,
     );
     let mut labels = String::new();
+    let mut lanes: HashMap<(bool, usize), usize> = HashMap::new();
     for (k, e) in g.edges.iter().enumerate() {
         let (Some(&a), Some(&b)) = (slot.get(e.from.as_str()), slot.get(e.to.as_str())) else {
             continue;
@@ -150,7 +166,7 @@ pub fn graph_diagram(g: &ExecutionGraph) -> String {
             .map(|(i, _)| i)
             .collect();
         let rank = outs.iter().position(|&i| i == k).unwrap_or(0) + 1;
-        let words = guard_words(&e.guard);
+        let words = guard_short(&e.guard);
         let label = if outs.len() > 1 {
             format!("{rank}. {words}")
         } else if matches!(e.guard, Guard::Always) {
@@ -159,7 +175,7 @@ pub fn graph_diagram(g: &ExecutionGraph) -> String {
             words
         };
         let (x1, x2) = (cx(a), cx(b));
-        let (path, lx, ly) = if b == a + 1 {
+        let (path, lx, ly) = if b == a + 1 && label.is_empty() {
             (
                 format!(
                     "M{:.1},{mid:.1} L{:.1},{mid:.1}",
@@ -171,8 +187,10 @@ pub fn graph_diagram(g: &ExecutionGraph) -> String {
             )
         } else {
             let span = a.abs_diff(b).max(1) as f64;
-            let lift = 34.0 + 26.0 * span;
             let forward = b > a;
+            let lane = lanes.entry((forward, a.abs_diff(b))).or_insert(0usize);
+            let lift = 30.0 + 30.0 * span + 20.0 * *lane as f64;
+            *lane += 1;
             let (y0, ctrl) = if forward {
                 (row_y, row_y - lift * 1.3)
             } else {
@@ -302,7 +320,7 @@ mod tests {
     #[test]
     fn guards_read_as_words_with_their_order() {
         let svg = graph_diagram(&graph());
-        assert!(svg.contains("1. time &lt; 10 min"));
+        assert!(svg.contains("1. &lt; 10 min"));
         assert!(svg.contains("2. otherwise"));
         assert!(svg.contains("1. patient stops"));
     }

@@ -67,7 +67,11 @@ fn preference_chart(p: &PreferencesView) -> String {
             value: s.weight,
         })
         .collect();
-    bar_chart("Strongest preference weights", &bars)
+    bar_chart(
+        "Strongest preference weights",
+        &bars,
+        ("◀ dislikes", "likes ▶"),
+    )
 }
 
 fn motivation_chart(m: &MotivationView) -> String {
@@ -81,7 +85,11 @@ fn motivation_chart(m: &MotivationView) -> String {
             })
         })
         .collect();
-    bar_chart("Motivation k per goal", &bars)
+    bar_chart(
+        "Motivation k per goal",
+        &bars,
+        ("", "follows the advice more ▶"),
+    )
 }
 
 fn group_card(weeks: &[String], g: GroupCapability) -> GroupCard {
