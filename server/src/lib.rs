@@ -6,7 +6,6 @@ pub mod accounts;
 pub mod api;
 pub mod auth;
 pub mod charts;
-pub mod charts;
 pub mod commands;
 pub mod config;
 pub mod db;
