@@ -2,8 +2,9 @@
 # Schemathesis against /api/v1/openapi.json (issue 7): the release server with --demo on a fresh
 # database, an admin's and a therapist's personal tokens from demo-credentials.json; checks: no
 # 5xx, responses conform to the schema (status codes, content types, bodies).
-#   scripts/schemathesis.sh                 # 100 examples per operation and role
+#   scripts/schemathesis.sh                 # 100 examples per operation and role, every check
 #   EXAMPLES=1000 scripts/schemathesis.sh
+#   CHECKS=not_a_server_error PROFILE=debug EXAMPLES=20 scripts/schemathesis.sh   # what CI runs
 # Installs schemathesis into .venv-schemathesis (PyPI) on first use.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -34,7 +35,7 @@ for role in therapist admin; do
   "$venv/bin/schemathesis" run "$base/api/v1/openapi.json" \
     --url "$base" \
     --header "Authorization: Bearer $(token "$role")" \
-    --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
+    --checks "${CHECKS:-not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance}" \
     --max-examples "${EXAMPLES:-100}" \
     --no-color "$@" || status=$?
 done

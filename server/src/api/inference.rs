@@ -123,7 +123,6 @@ pub struct ModelSummary {
     pub current: bool,
     pub created_at: String,
     /// The shadow check: both scores and the decision.
-    #[schema(value_type = Object)]
     pub shadow: serde_json::Value,
 }
 
@@ -135,10 +134,8 @@ pub struct ModelView {
     pub session_ids: Vec<String>,
     /// The engine's result: θ (by name, raw and block-centred), K by advice set, α, the
     /// per-iteration θ, K, NLL and MSE, the max-margin solution, solver status and timings.
-    #[schema(value_type = Object)]
     pub result: serde_json::Value,
     /// Prediction experiment (thesis Fig. 5.3): squared duration error by sessions seen.
-    #[schema(value_type = Object)]
     pub prediction: serde_json::Value,
 }
 

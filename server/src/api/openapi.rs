@@ -5,6 +5,7 @@ use utoipa::OpenApi;
 
 use super::*;
 use crate::extract::ApiJson;
+use crate::ops::openapi_errors::CommonErrors;
 use crate::state::AppState;
 
 #[derive(OpenApi)]
@@ -70,7 +71,8 @@ use crate::state::AppState;
         reports::get_quality,
         openapi_json,
     ),
-    components(schemas(protocol_error::ErrorBodySchema))
+    components(schemas(protocol_error::ErrorBodySchema)),
+    modifiers(&CommonErrors)
 )]
 pub struct ApiDoc;
 

@@ -66,7 +66,7 @@ async fn authorize(
 pub struct PreferencesView {
     pub model_version: Option<i64>,
     pub estimator: Option<String>,
-    #[schema(value_type = Object)]
+    #[schema(value_type = Option<Object>)]
     pub report: Option<PreferenceReport>,
 }
 
@@ -225,11 +225,14 @@ pub async fn capability(
 pub struct QualityView {
     pub model_version: Option<i64>,
     /// Fig. 5.3: squared error of the predicted session duration, by sessions seen.
-    #[schema(value_type = Object)]
+    #[schema(value_type = Vec<Object>)]
     pub prediction: Vec<orirl::prediction::PredictionPoint>,
     /// Fig. 5.4: MSE of θ to the final θ, by iteration.
+    #[schema(value_type = Vec<Vec<f64>>)]
     pub theta_convergence: Vec<(usize, f64)>,
     /// Fig. 5.5: mean NLL per action by iteration, per advice set.
+    // `(iteration, nll)` pairs; utoipa would describe the tuple with an invalid `items` list.
+    #[schema(value_type = Object)]
     pub nll_by_task: BTreeMap<String, Vec<(usize, f64)>>,
 }
 

@@ -2,6 +2,7 @@
 //! headers every page carries. Nothing here knows about patients or goals.
 pub mod health;
 pub mod metrics;
+pub mod openapi_errors;
 pub mod request_id;
 pub mod security_headers;
 
