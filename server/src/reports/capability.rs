@@ -75,6 +75,8 @@ const MIN_ADVISED_FOR_FLAG: usize = 4;
 const AVOID_SHARE: f64 = 0.25;
 /// A standing-share change at least this large is worth a flag.
 const SHIFT_FLAG: f64 = 0.25;
+/// Activities of the group needed in each half of the history before a shift is flagged.
+const MIN_ACTIVITIES_FOR_SHIFT_FLAG: usize = 5;
 /// Consecutive weekly falls in mean duration worth a flag.
 const FALLING_WEEKS: usize = 3;
 
@@ -129,8 +131,12 @@ pub fn capability_report(groups: &[String], sessions: &[SessionFacts]) -> Capabi
             let weekly_mean: Vec<Option<f64>> = weekly.iter().map(|d| mean(d.iter().copied())).collect();
             let advised: Vec<&&SessionFacts> = sessions.iter().filter(|s| s.target_groups.contains(g)).collect();
             let advised_done = advised.iter().filter(|s| !of_group(s).is_empty()).count();
-            let early = standing_share(sessions[..half].iter().flat_map(of_group).collect::<Vec<_>>().iter());
-            let late = standing_share(sessions[half..].iter().flat_map(of_group).collect::<Vec<_>>().iter());
+            let early_acts: Vec<ActivityFacts> = sessions[..half].iter().flat_map(of_group).collect();
+            let late_acts: Vec<ActivityFacts> = sessions[half..].iter().flat_map(of_group).collect();
+            let early = standing_share(early_acts.iter());
+            let late = standing_share(late_acts.iter());
+            // A shift seen in a handful of activities is noise, not a change worth a flag.
+            let enough_for_flag = early_acts.len().min(late_acts.len()) >= MIN_ACTIVITIES_FOR_SHIFT_FLAG;
             let standing_shift = match (early, late) {
                 (Some(e), Some(l)) if half > 0 => Some(l - e),
                 _ => None,
@@ -148,7 +154,7 @@ pub fn capability_report(groups: &[String], sessions: &[SessionFacts]) -> Capabi
             if observed.len() > FALLING_WEEKS && observed.windows(2).take(FALLING_WEEKS).all(|w| w[0] < w[1]) {
                 flags.push(format!("{g} durations falling for {FALLING_WEEKS} weeks"));
             }
-            if let Some(shift) = standing_shift.filter(|s| s.abs() >= SHIFT_FLAG) {
+            if let Some(shift) = standing_shift.filter(|s| enough_for_flag && s.abs() >= SHIFT_FLAG) {
                 let way = if shift > 0.0 { "more" } else { "less" };
                 flags.push(format!(
                     "does {g} exercises standing {way} often than before ({:+.0} points)",
@@ -283,10 +289,10 @@ mod tests {
 
     #[test]
     fn a_shift_towards_standing_is_measured_and_flagged() {
-        let mut s: Vec<_> = (0..4)
+        let mut s: Vec<_> = (0..6)
             .map(|d| session(d, &[], vec![act("neck", false, 60.0)]))
             .collect();
-        s.extend((4..8).map(|d| session(d, &[], vec![act("neck", true, 60.0)])));
+        s.extend((6..12).map(|d| session(d, &[], vec![act("neck", true, 60.0)])));
         let r = capability_report(&groups(), &s);
         assert_eq!(r.groups[0].standing_shift, Some(1.0));
         assert!(
@@ -296,6 +302,25 @@ mod tests {
             "{:?}",
             r.flags
         );
+    }
+
+    #[test]
+    fn a_shift_in_a_handful_of_activities_is_measured_but_not_flagged() {
+        let s = vec![
+            session(
+                0,
+                &[],
+                vec![act("neck", false, 60.0), act("neck", false, 60.0)],
+            ),
+            session(
+                1,
+                &[],
+                vec![act("neck", true, 60.0), act("neck", true, 60.0)],
+            ),
+        ];
+        let r = capability_report(&groups(), &s);
+        assert_eq!(r.groups[0].standing_shift, Some(1.0));
+        assert!(r.flags.is_empty(), "{:?}", r.flags);
     }
 
     #[test]
