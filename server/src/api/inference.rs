@@ -7,7 +7,7 @@ use axum::routing::{get, post};
 use serde::Serialize;
 
 use crate::auth::Staff;
-use crate::auth::access::{PatientAction, authorize_patient};
+use crate::auth::access::{PatientAction, authorize_patient, read_clinical};
 use crate::db;
 use crate::db::audit::Actor;
 use crate::db::jobs::Job;
@@ -66,18 +66,11 @@ pub async fn get_job(
     let job = db::jobs::get(&mut conn, &job_id)
         .await?
         .ok_or(ApiError::NotFound)?;
-    authorize_patient(
+    read_clinical(
         &mut conn,
         &user,
         &job.patient_id,
-        PatientAction::ReadClinical,
-    )
-    .await?;
-    db::audit::record(
-        &mut conn,
-        Actor::User(&user.id),
         "read",
-        Some(&job.patient_id),
         "inference_job",
         Some(&job.id),
     )
@@ -94,16 +87,7 @@ pub async fn list_jobs(
     Path(patient_id): Path<String>,
 ) -> Result<ApiJson<Vec<Job>>> {
     let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(
-        &mut conn,
-        Actor::User(&user.id),
-        "list",
-        Some(&patient_id),
-        "inference_job",
-        None,
-    )
-    .await?;
+    read_clinical(&mut conn, &user, &patient_id, "list", "inference_job", None).await?;
     Ok(ApiJson(
         db::jobs::list_for_patient(&mut conn, &patient_id, 50).await?,
     ))
@@ -180,16 +164,7 @@ pub async fn list_models(
     Path(patient_id): Path<String>,
 ) -> Result<ApiJson<Vec<ModelSummary>>> {
     let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(
-        &mut conn,
-        Actor::User(&user.id),
-        "list",
-        Some(&patient_id),
-        "model",
-        None,
-    )
-    .await?;
+    read_clinical(&mut conn, &user, &patient_id, "list", "model", None).await?;
     let current = current_version(&mut conn, &patient_id).await?;
     let rows = db::models::list_for_patient(&mut conn, &patient_id).await?;
     Ok(ApiJson(

@@ -6,9 +6,8 @@ use axum::routing::get;
 use serde::Serialize;
 
 use crate::auth::Staff;
-use crate::auth::access::{PatientAction, authorize_patient};
+use crate::auth::access::read_clinical;
 use crate::db;
-use crate::db::audit::Actor;
 use crate::error::Result;
 use crate::extract::ApiJson;
 use crate::plan;
@@ -49,16 +48,7 @@ pub async fn get_patient_plan(
     Path(patient_id): Path<String>,
 ) -> Result<ApiJson<PatientPlan>> {
     let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(
-        &mut conn,
-        Actor::User(&user.id),
-        "read",
-        Some(&patient_id),
-        "plan",
-        None,
-    )
-    .await?;
+    read_clinical(&mut conn, &user, &patient_id, "read", "plan", None).await?;
     let published = plan::current_plan(&mut conn, &patient_id).await?;
     let version = published.plan.plan_version;
     let robots = db::plans::robot_fetches(&mut conn, &patient_id)

@@ -9,9 +9,8 @@ use serde::Serialize;
 use sqlx::SqliteConnection;
 
 use crate::auth::Staff;
-use crate::auth::access::{PatientAction, authorize_patient};
+use crate::auth::access::read_clinical;
 use crate::db;
-use crate::db::audit::Actor;
 use crate::db::users::User;
 use crate::error::Result;
 use crate::extract::ApiJson;
@@ -48,16 +47,7 @@ async fn authorize(
     patient_id: &str,
     report: &str,
 ) -> Result<()> {
-    authorize_patient(conn, user, patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(
-        conn,
-        Actor::User(&user.id),
-        "read",
-        Some(patient_id),
-        "report",
-        Some(report),
-    )
-    .await?;
+    read_clinical(conn, user, patient_id, "read", "report", Some(report)).await?;
     Ok(())
 }
 

@@ -70,6 +70,29 @@ pub async fn authorize_patient(
     Ok(patient)
 }
 
+/// Authorise a read of a patient's clinical data and write its audit row: the opening of every
+/// clinical read. `action` is `read` or `list`; `entity` what was read.
+pub async fn read_clinical(
+    conn: &mut SqliteConnection,
+    user: &User,
+    patient_id: &str,
+    action: &str,
+    entity: &str,
+    entity_id: Option<&str>,
+) -> Result<Patient> {
+    let patient = authorize_patient(conn, user, patient_id, PatientAction::ReadClinical).await?;
+    db::audit::record(
+        conn,
+        db::audit::Actor::User(&user.id),
+        action,
+        Some(patient_id),
+        entity,
+        entity_id,
+    )
+    .await?;
+    Ok(patient)
+}
+
 /// 403 unless the user has the role.
 pub fn require_role(user: &User, role: Role) -> Result<()> {
     if user.role() == role {
