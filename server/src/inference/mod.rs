@@ -95,6 +95,12 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
                         worker, job = %id, outcome, ms = started.elapsed().as_millis() as u64,
                         "inference job finished"
                     ),
+                    // The server is stopping: the job stays `running` in the database and
+                    // runs again at the next start, so this is not a failure to record.
+                    Err(_) if pool.is_closed() => {
+                        tracing::info!(worker, job = %id, "server stopped mid-job; it runs again at the next start");
+                        return;
+                    }
                     Err(e) => {
                         tracing::warn!(worker, job = %id, error = %format!("{e:#}"), "inference job failed");
                         if let Err(e) = mark_failed(&pool, &id, &format!("{e:#}")).await {
