@@ -291,7 +291,15 @@ async fn clinic_dashboard_works_end_to_end_in_headless_chromium() {
         "the refused form changed nothing"
     );
     b.click("form[action$='/status'] button").await;
-    assert_eq!(b.find_all("#versions-h ~ table tbody tr").await.len(), 3);
+    let mut rows = 0;
+    for _ in 0..50 {
+        rows = b.find_all("#versions-h ~ table tbody tr").await.len();
+        if rows == 3 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(rows, 3, "the status change is version 3");
 
     // A demo patient: timeline, models, jobs; the plan's execution graph drawn.
     open(&b, &server, &format!("/patients/{}", linked.patient_id)).await;

@@ -228,6 +228,16 @@ impl Browser {
             Some(json!({})),
         )
         .await;
+        // A click that submits a form returns before the next page has loaded; give the
+        // navigation a moment to start, then wait for the document to finish loading, so the
+        // next lookup does not see the old page or a page in transition.
+        tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+        for _ in 0..100 {
+            if self.script("return document.readyState").await == "complete" {
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        }
     }
 
     /// Runs a script in the page and returns its value.
