@@ -49,8 +49,27 @@ pub fn prediction_experiment(
     if observations.len() < 2 {
         return Err(Error::NoSessions);
     }
-    let mut out = Vec::with_capacity(observations.len() - 1);
-    for n in 1..observations.len() {
+    let all: Vec<usize> = (1..observations.len()).collect();
+    prediction_experiment_at(settings, catalogue, tasks, observations, &all)
+}
+
+/// The experiment at chosen training sizes only (each n in 1 … N−1), for long histories where
+/// every n would make the experiment quadratic in the sessions.
+pub fn prediction_experiment_at(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    points: &[usize],
+) -> Result<Vec<PredictionPoint>> {
+    let mut out = Vec::with_capacity(points.len());
+    for &n in points {
+        if n == 0 || n >= observations.len() {
+            return Err(Error::invalid(
+                "points",
+                format!("{n} is not in 1 … {}", observations.len().saturating_sub(1)),
+            ));
+        }
         let model = infer(settings, catalogue, tasks, &observations[..n], &mut |_| {})?;
         let next = &observations[n];
         let task = tasks

@@ -8,7 +8,7 @@ use anyhow::Context;
 use orirl::catalogue::Catalogue;
 use orirl::features::Group;
 use orirl::inference::{InferenceResult, Observation, Settings, infer};
-use orirl::prediction::{PredictionPoint, predicted_duration};
+use orirl::prediction::{PredictionPoint, prediction_experiment_at};
 use orirl::task::Task;
 use orirl::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
@@ -241,32 +241,13 @@ fn prediction_experiment(
         p.dedup();
         p
     };
-    let mut out = Vec::with_capacity(points.len());
-    for n in points {
-        let model = infer(
-            settings,
-            &input.catalogue,
-            &input.tasks,
-            &observations[..n],
-            &mut |_| {},
-        )?;
-        let next = &observations[n];
-        let task = input
-            .tasks
-            .iter()
-            .find(|t| t.name == next.task)
-            .context("task of a session")?;
-        let predicted_s = predicted_duration(&input.catalogue, task, &model, settings)?;
-        let actual_s = next.trajectory.total_duration_s();
-        out.push(PredictionPoint {
-            n,
-            task: task.name.clone(),
-            predicted_s,
-            actual_s,
-            squared_error: (predicted_s - actual_s).powi(2),
-        });
-    }
-    Ok(out)
+    Ok(prediction_experiment_at(
+        settings,
+        &input.catalogue,
+        &input.tasks,
+        observations,
+        &points,
+    )?)
 }
 
 #[cfg(test)]
