@@ -65,7 +65,8 @@ pub struct RegisteredRobot {
 }
 
 #[utoipa::path(post, path = "/api/v1/patients/{patient_id}/robots", tag = "robots", request_body = RegisterRobot,
-    responses((status = 201, body = RegisteredRobot, description = "admins only"), (status = 403), (status = 404)))]
+    responses((status = 201, body = RegisteredRobot, description = "admins only"), (status = 403), (status = 404),
+        (status = 409, description = "the patient is archived"), (status = 422)))]
 pub async fn register_robot(
     State(state): State<AppState>,
     Staff(user): Staff,

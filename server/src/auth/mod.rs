@@ -47,7 +47,8 @@ impl FromRequestParts<AppState> for Staff {
     }
 }
 
-/// A robot authenticated by its token; its `last_seen_at` is updated on every request.
+/// A robot authenticated by its token; its `last_seen_at` is refreshed when older than
+/// [`db::robots::SEEN_REFRESH`].
 #[derive(Debug, Clone)]
 pub struct RobotAuth(pub Robot);
 

@@ -1,13 +1,14 @@
 //! Published plan versions and what robots last fetched.
 use sqlx::SqliteConnection;
 
-/// The newest published plan of a patient: `(version, content_hash, plan_json)`.
+/// The newest published plan of a patient: `(version, content_hash)` (not its JSON: every poll
+/// asks this).
 pub async fn latest(
     conn: &mut SqliteConnection,
     patient_id: &str,
-) -> sqlx::Result<Option<(i64, String, String)>> {
+) -> sqlx::Result<Option<(i64, String)>> {
     sqlx::query_as(
-        "SELECT version, content_hash, plan_json FROM plan_versions WHERE patient_id = ? \
+        "SELECT version, content_hash FROM plan_versions WHERE patient_id = ? \
          ORDER BY version DESC LIMIT 1",
     )
     .bind(patient_id)
@@ -57,15 +58,28 @@ pub async fn sessions_since(
         .await
 }
 
-/// Remember which plan version a robot fetched.
+/// Remember which plan version a robot fetched: written when the version changes or the last
+/// record is older than [`super::robots::SEEN_REFRESH`], so an unchanged poll only reads.
 pub async fn record_fetch(
     conn: &mut SqliteConnection,
     robot_id: &str,
     version: i64,
 ) -> sqlx::Result<()> {
+    let now = time::OffsetDateTime::now_utc();
+    let last: Option<(Option<i64>, Option<String>)> =
+        sqlx::query_as("SELECT plan_fetched_version, plan_fetched_at FROM robots WHERE id = ?")
+            .bind(robot_id)
+            .fetch_optional(&mut *conn)
+            .await?;
+    if let Some((Some(v), at)) = &last
+        && *v == version
+        && !super::robots::seen_is_stale(at.as_deref(), now)
+    {
+        return Ok(());
+    }
     sqlx::query("UPDATE robots SET plan_fetched_version = ?, plan_fetched_at = ? WHERE id = ?")
         .bind(version)
-        .bind(super::now())
+        .bind(super::timestamp(now))
         .bind(robot_id)
         .execute(conn)
         .await?;

@@ -50,18 +50,44 @@ pub async fn insert(
 }
 
 /// The live robot holding a token, marking it seen now.
+/// How stale a robot's `last_seen_at` (and the plan version it fetched) may get before one of
+/// its requests writes it again. Robots poll every few seconds; writing on every poll made
+/// SQLite's single write lock the queue under load (docs/hardening.md), while "online" means
+/// seen in the last five minutes and the dashboard shows minutes.
+pub const SEEN_REFRESH: time::Duration = time::Duration::seconds(30);
+
+/// Whether a stored "seen at" time is missing, unreadable or older than [`SEEN_REFRESH`].
+pub(super) fn seen_is_stale(at: Option<&str>, now: time::OffsetDateTime) -> bool {
+    at.and_then(|s| super::parse_timestamp(s).ok())
+        .is_none_or(|t| now - t >= SEEN_REFRESH)
+}
+
+/// The live robot holding this token, its `last_seen_at` refreshed when stale. A read first:
+/// most requests then take no write lock at all.
 pub async fn authenticate(
     conn: &mut SqliteConnection,
     token_hash: &str,
 ) -> sqlx::Result<Option<Robot>> {
-    sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "UPDATE robots SET last_seen_at = ? WHERE token_hash = ? AND revoked_at IS NULL \
-         RETURNING {COLUMNS}"
+    let found: Option<Robot> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM robots WHERE token_hash = ? AND revoked_at IS NULL"
     )))
-    .bind(super::now())
     .bind(token_hash)
-    .fetch_optional(conn)
-    .await
+    .fetch_optional(&mut *conn)
+    .await?;
+    let Some(mut robot) = found else {
+        return Ok(None);
+    };
+    let now = time::OffsetDateTime::now_utc();
+    if seen_is_stale(robot.last_seen_at.as_deref(), now) {
+        let at = super::timestamp(now);
+        sqlx::query("UPDATE robots SET last_seen_at = ? WHERE id = ?")
+            .bind(&at)
+            .bind(&robot.id)
+            .execute(conn)
+            .await?;
+        robot.last_seen_at = Some(at);
+    }
+    Ok(Some(robot))
 }
 
 pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<Robot>> {

@@ -95,7 +95,7 @@ async fn robot_badges(
     let robots = db::robots::list_for_patient(conn, patient_id).await?;
     let latest = db::plans::latest(conn, patient_id)
         .await?
-        .map(|(v, _, _)| v);
+        .map(|(v, _)| v);
     let fetched: Vec<(String, Option<i64>)> = db::plans::robot_fetches(conn, patient_id)
         .await?
         .into_iter()

@@ -39,9 +39,9 @@ pub async fn current_plan(
     for _ in 0..3 {
         let latest = db::plans::latest(conn, patient_id).await?;
         let version = match &latest {
-            Some((v, h, _)) if *h == hash => *v,
+            Some((v, h)) if *h == hash => *v,
             _ => {
-                let next = latest.as_ref().map_or(1, |(v, _, _)| v + 1);
+                let next = latest.as_ref().map_or(1, |(v, _)| v + 1);
                 let stored = db::plans::insert(
                     conn,
                     &db::plans::NewPlan {
