@@ -19,6 +19,9 @@ use crate::state::AppState;
 const SLACK_S: f64 = 2.0;
 /// No session lasts longer than this.
 const MAX_SESSION_S: f64 = 24.0 * 3600.0;
+/// How far past the server's clock a session may start. Robot clocks drift a little; a log
+/// that starts hours ahead would count towards a later day's sessions and skew the reports.
+const FUTURE_SLACK: time::Duration = time::Duration::hours(1);
 
 #[utoipa::path(post, path = "/api/v1/robot/sessions", tag = "robot",
     request_body(content = serde_json::Value, description = "protocol::SessionLog"),
@@ -29,7 +32,7 @@ const MAX_SESSION_S: f64 = 24.0 * 3600.0;
         (status = 401), (status = 403),
         (status = 409, description = "the session id belongs to another patient"),
         (status = 413),
-        (status = 422, description = "a value is not acceptable; `field` names the JSON path")))]
+        (status = 422, description = "a value is not acceptable (also: starts over an hour past the server's clock); `field` names the JSON path")))]
 pub async fn upload_session(
     State(state): State<AppState>,
     RobotAuth(robot): RobotAuth,
@@ -76,6 +79,7 @@ pub async fn upload_session(
         .map(|o| o.id)
         .collect();
     validate_log(&log, &options, &set.catalogue)?;
+    check_clock(&log, time::OffsetDateTime::now_utc())?;
     drop(conn);
 
     let mut tx = db::begin_write(&state.db).await?;
@@ -115,6 +119,17 @@ pub async fn upload_session(
 
 fn seconds(d: time::Duration) -> f64 {
     d.as_seconds_f64()
+}
+
+/// Refuses a log that starts after `now` (plus [`FUTURE_SLACK`]): the robot's clock is wrong.
+fn check_clock(log: &SessionLog, now: time::OffsetDateTime) -> Result<()> {
+    if log.started_at > now + FUTURE_SLACK {
+        return Err(ApiError::invalid(
+            "started_at",
+            "the session starts over an hour after the server's time: check the robot's clock",
+        ));
+    }
+    Ok(())
 }
 
 /// Checks a parsed log against itself and the catalogue; the error names the JSON path of
@@ -249,5 +264,20 @@ mod tests {
             ..log()
         };
         assert_eq!(field_of(&l).as_deref(), Some("ended_at"));
+    }
+
+    #[test]
+    fn a_session_starting_past_the_servers_clock_names_started_at() {
+        let now = datetime!(2026-01-01 09:00 UTC);
+        // 10:00 is within the hour's slack of 09:00; 10:01 is not.
+        assert!(check_clock(&log(), now).is_ok());
+        let late = SessionLog {
+            started_at: datetime!(2026-01-01 10:01 UTC),
+            ..log()
+        };
+        let err = check_clock(&late, now).unwrap_err();
+        assert_eq!(err.body().field.as_deref(), Some("started_at"));
+        // A clock behind the server's (an old log arriving late) is fine.
+        assert!(check_clock(&log(), datetime!(2026-06-01 00:00 UTC)).is_ok());
     }
 }
