@@ -138,6 +138,10 @@ struct CountPart {
     tables: Vec<ExactTable>,
     beams: KeyMap<u128, BeamRun>,
     used_beam: bool,
+    /// When no arm has a count term (a = b = c = 0: the first likelihood round, θ = 0), every
+    /// step reward is the same at every count, so G(x, m) does not depend on x: `flat[m]`,
+    /// computed by the table kernel's own arithmetic (see [`CountPart::flat_values`]).
+    flat: Option<Vec<f64>>,
 }
 
 impl CountPart {
@@ -154,7 +158,53 @@ impl CountPart {
             tables: Vec::new(),
             beams: KeyMap::default(),
             used_beam: false,
+            flat: None,
         }
+    }
+
+    /// Switches to [`Self::flat`] values up to `max_need` steps when no arm has a count term.
+    fn with_flat(mut self, max_need: usize) -> CountPart {
+        // Only where exact tables would be used anyway, so that no beam answer changes.
+        if self.exact_for(max_need)
+            && self
+                .arms
+                .iter()
+                .all(|a| a.a == 0.0 && a.b == 0.0 && a.c == 0.0)
+        {
+            self.flat = Some(self.flat_values(max_need));
+        }
+        self
+    }
+
+    /// G(·, m) for m = 0..=horizon of a part without count terms, by exactly the operations
+    /// of [`Self::fill_table`] at any lattice point: s_i(n) = 0·n + (0 + 0)·n² is the same
+    /// number at every count n (and so is (2b + c)·n), so every point's step rewards, and by
+    /// induction its values, are those computed here at x = 0.
+    fn flat_values(&self, horizon: usize) -> Vec<f64> {
+        let x = [0u16; 8];
+        let base = self.stationary(&x);
+        let r: Vec<f64> = self
+            .pick
+            .iter()
+            .map(|&d| self.step_reward_with(&x, d, base))
+            .collect();
+        let mut out = vec![0.0];
+        for m in 1..=horizon {
+            let o = if m == 1 {
+                r.iter()
+                    .fold(f64::NEG_INFINITY, |b, &v| if v > b { v } else { b })
+            } else {
+                let prev = out[m - 1];
+                let mut o = r[0] + GAMMA * prev;
+                for &rj in &r[1..] {
+                    let v = rj + GAMMA * prev;
+                    o = if v > o { v } else { o };
+                }
+                o
+            };
+            out.push(o);
+        }
+        out
     }
 
     fn stationary(&self, x: &[u16; 8]) -> f64 {
@@ -196,9 +246,105 @@ impl CountPart {
         None
     }
 
+    /// Whether every `need` up to the full session would be solved by an exact table here (the
+    /// bounded planning of [`Planner`] applies only then, so that it never replaces a beam).
+    fn exact_for(&self, need: usize) -> bool {
+        let g = self.pick.len();
+        g > 0 && lattice_size(g, need) <= self.opts.max_exact_states as f64
+    }
+
+    /// The largest m for which an existing table holds the exact values of `x` (0: none; m = 0
+    /// is always known, G(x, 0) = 0).
+    fn coverage(&self, x: &[u16; 8]) -> usize {
+        if let Some(f) = &self.flat {
+            return f.len() - 1;
+        }
+        let mut best = 0;
+        'tables: for t in &self.tables {
+            let mut sum = 0usize;
+            for d in 0..8 {
+                let (c, r) = (x[d], t.root[d]);
+                if c < r || (c != r && !self.is_pick[d]) {
+                    continue 'tables;
+                }
+                sum += (c - r) as usize;
+            }
+            if sum <= t.lat.horizon {
+                best = best.max(t.lat.horizon - sum);
+            }
+        }
+        best
+    }
+
+    /// Exact G(x, m) for m = 0..=upto from the tables (which must cover it), into `out`.
+    fn exact_values(&self, x: &[u16; 8], upto: usize, out: &mut Vec<f64>) {
+        out.clear();
+        if let Some(f) = &self.flat {
+            out.extend_from_slice(&f[..=upto]);
+            return;
+        }
+        out.push(0.0);
+        if upto == 0 {
+            return;
+        }
+        let (ti, p) = self.lookup(x, upto).expect("a table covers x");
+        let t = &self.tables[ti];
+        let first = t.lat.value_index(p, 1);
+        let stride = t.lat.value_index(p, upto.min(2)) - first;
+        out.extend((0..upto).map(|m| t.w[first + m * stride]));
+    }
+
+    /// Builds a table rooted at `x` with this horizon (unless one already covers it).
+    fn ensure_exact(&mut self, x: &[u16; 8], horizon: usize) {
+        if self.lookup(x, horizon).is_some() {
+            return;
+        }
+        if self.tables.len() > 32 {
+            self.tables.truncate(1);
+        }
+        let t = self.build_table(x, horizon);
+        self.tables.push(t);
+    }
+
+    /// Upper bounds on G(x, m) for m = from + 1 ..= to, given the exact G(x, from) = `g_from`,
+    /// into `out[m]` (`out` must be long enough).
+    ///
+    /// After l more steps from x the counts are x + n with Σn = l, so the step reward there,
+    /// ρ_j(x + n) = S(x + n) + P_j(x_j + n_j) with S = Σ_i s_i and
+    /// P_j(y) = act + a + b + (2b + c)·y, is at most
+    ///   max_j ρ_j(x) + l·(max_i Δs_i(x_i) + max_j (2b_j + c_j)⁺) + 2l(l − 1)·max_i (b_i + c_i)⁺,
+    /// since S grows by Σ_i Σ_{k < n_i} Δs_i(x_i + k), Δs_i(y) = s_i(y + 1) − s_i(y) =
+    /// a + (b + c)(2y + 1) ≤ Δs_i(x_i) + 2(l − 1)(b + c)⁺ for y < x_i + l, and P_j by at most
+    /// n_j·(2b + c)⁺. An m-step path is an m₀-step path (worth at most G(x, m₀)) followed by
+    /// steps l = m₀ … m − 1, each bounded so. A relative slack of 1e-9 covers rounding.
+    fn tail_bound(&self, x: &[u16; 8], from: usize, g_from: f64, to: usize, out: &mut [f64]) {
+        let base = self.stationary(x);
+        let (mut rho, mut ds) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let (mut sig, mut beta) = (0.0f64, 0.0f64);
+        for &d in &self.pick {
+            let arm = &self.arms[d];
+            let xd = x[d] as f64;
+            rho = rho.max(self.step_reward_with(x, d, base));
+            ds = ds.max(arm.a + (arm.b + arm.c) * (2.0 * xd + 1.0));
+            sig = sig.max(2.0 * arm.b + arm.c);
+            beta = beta.max(arm.b + arm.c);
+        }
+        let delta = ds + sig;
+        let mut disc = GAMMA.powi(from as i32);
+        let (mut acc, mut mag) = (g_from, g_from.abs());
+        for l in from..to {
+            let lf = l as f64;
+            let term = disc * (rho + lf * delta + 2.0 * lf * (lf - 1.0) * beta);
+            acc += term;
+            mag += term.abs();
+            out[l + 1] = acc + 1e-9 * (1.0 + mag);
+            disc *= GAMMA;
+        }
+    }
+
     /// Makes sure `values(x, need)` is answered from a table or a beam rooted at `x` or above it.
     fn ensure(&mut self, x: &[u16; 8], need: usize) {
-        if self.lookup(x, need).is_some() {
+        if self.flat.as_ref().is_some_and(|f| f.len() > need) || self.lookup(x, need).is_some() {
             return;
         }
         let g = self.pick.len();
@@ -385,6 +531,10 @@ impl CountPart {
     /// Best return over exactly m = 0..=need more steps from `x`, into `out`.
     fn values(&mut self, x: &[u16; 8], need: usize, out: &mut Vec<f64>) {
         out.clear();
+        if let Some(f) = self.flat.as_ref().filter(|f| f.len() > need) {
+            out.extend_from_slice(&f[..=need]);
+            return;
+        }
         let mut found = self.lookup(x, need);
         if found.is_none() {
             self.ensure(x, need);
@@ -409,7 +559,8 @@ impl CountPart {
     /// An optimal sequence of exactly `m` arms (dims) from `x`.
     fn path(&mut self, x: &[u16; 8], m: usize) -> Vec<usize> {
         self.ensure(x, m);
-        if self.lookup(x, m).is_none() {
+        let flat = self.flat.as_ref().is_some_and(|f| f.len() > m);
+        if !flat && self.lookup(x, m).is_none() {
             let run = &self.beams[&pack(x)];
             let mut out = vec![0; m];
             let mut i = 0usize;
@@ -613,6 +764,9 @@ pub struct Planner {
     group_ok: [bool; 8],
     variant_ok: [bool; 2],
     bufs: [Vec<f64>; 3],
+    /// Solve the group part only as deep as the answer needs (see [`Planner::bounded_groups`]);
+    /// off only in tests, which compare against full tables.
+    bounded: bool,
 }
 
 impl Planner {
@@ -669,15 +823,18 @@ impl Planner {
         w_dur.copy_from_slice(&wa[ACT_DUR..ACT_DUR + 4]);
         let mut w_t = [0.0; 11];
         w_t.copy_from_slice(&wa[T..T + 11]);
+        let max_need = activities_left(0.0, session_length_s);
         Ok(Planner {
             w: wa,
             length: session_length_s,
-            groups: CountPart::new(group_arms, (0..8).filter(|&g| group_ok[g]).collect(), opts),
+            groups: CountPart::new(group_arms, (0..8).filter(|&g| group_ok[g]).collect(), opts)
+                .with_flat(max_need),
             variants: CountPart::new(
                 variant_arms,
                 (0..2).filter(|&v| variant_ok[v]).collect(),
                 opts,
-            ),
+            )
+            .with_flat(max_need),
             durations: DurationPart {
                 w_dur,
                 w_t,
@@ -687,6 +844,7 @@ impl Planner {
             group_ok,
             variant_ok,
             bufs: [Vec::new(), Vec::new(), Vec::new()],
+            bounded: true,
         })
     }
 
@@ -713,9 +871,25 @@ impl Planner {
             return (0, 0.0);
         }
         let [g, v, d] = &mut self.bufs;
-        self.groups.values(&s.x, need, g);
         self.variants.values(&Self::v8(&s.v), need, v);
         self.durations.values(s.elapsed_s, need, d);
+        if self.bounded && self.groups.exact_for(need) {
+            let k: Vec<f64> = v.iter().zip(d.iter()).map(|(a, b)| a + b).collect();
+            let mut outs = [std::mem::take(g)];
+            Self::bounded_groups(
+                &mut self.groups,
+                &s.x,
+                false,
+                &[s.x],
+                need,
+                &[&k],
+                &mut outs,
+            );
+            let [o] = outs;
+            *g = o;
+        } else {
+            self.groups.values(&s.x, need, g);
+        }
         let mut best = (0, 0.0);
         for m in 1..=need {
             let val = g[m] + v[m] + d[m];
@@ -734,7 +908,10 @@ impl Planner {
     /// Immediate rewards and successor part values of every action kind from `s`.
     fn successors(&mut self, s: &Counts) -> Successors {
         let need0 = activities_left(s.elapsed_s, self.length);
-        self.groups.ensure(&s.x, need0);
+        let bounded = self.bounded && self.groups.exact_for(need0);
+        if !bounded {
+            self.groups.ensure(&s.x, need0);
+        }
         self.variants.ensure(&Self::v8(&s.v), need0);
         let need = activities_left(s.elapsed_s + MIN_ACTIVITY_S, self.length);
         let mut out = Successors::default();
@@ -743,10 +920,12 @@ impl Planner {
             if !self.group_ok[g] {
                 continue;
             }
-            let mut n = s.x;
-            n[g] += 1;
-            self.groups.values(&n, need, &mut out.g[g].1);
             out.g[g].0 = self.groups.step_reward_with(&s.x, g, gbase);
+            if !bounded {
+                let mut n = s.x;
+                n[g] += 1;
+                self.groups.values(&n, need, &mut out.g[g].1);
+            }
         }
         let v8 = Self::v8(&s.v);
         for v in 0..2 {
@@ -768,7 +947,101 @@ impl Planner {
                 self.durations.values(e, n, &mut slot.2);
             }
         }
+        if bounded {
+            // The continuations W + D each (variant, bucket) pairs with the groups' G.
+            let mut ks: Vec<Vec<f64>> = Vec::with_capacity(8);
+            for v in 0..2 {
+                if !self.variant_ok[v] {
+                    continue;
+                }
+                for (_, done, d) in &out.d {
+                    if !done {
+                        ks.push(d.iter().zip(&out.v[v].1).map(|(d, w)| w + d).collect());
+                    }
+                }
+            }
+            let k_refs: Vec<&[f64]> = ks.iter().map(|k| k.as_slice()).collect();
+            let ys: Vec<[u16; 8]> = (0..8)
+                .filter(|&g| self.group_ok[g])
+                .map(|g| {
+                    let mut n = s.x;
+                    n[g] += 1;
+                    n
+                })
+                .collect();
+            let mut outs: Vec<Vec<f64>> = ys.iter().map(|_| Vec::new()).collect();
+            Self::bounded_groups(&mut self.groups, &s.x, true, &ys, need, &k_refs, &mut outs);
+            let mut it = outs.into_iter();
+            for g in 0..8 {
+                if self.group_ok[g] {
+                    out.g[g].1 = it.next().expect("one per group");
+                }
+            }
+        }
         out
+    }
+
+    /// G(y, m) for every y of `ys` (the state `x` itself, or its successors when `succ`) and
+    /// m = 0..=need, into `outs`, exact wherever it can matter and −∞ where it cannot.
+    ///
+    /// The group part is solved exactly only as deep as needed: a table rooted at `x` gives
+    /// G(y, m) for m up to its depth, and for deeper m an upper bound
+    /// ([`CountPart::tail_bound`]) plus the continuation K(m) of every pairing in `ks` (W + D,
+    /// −∞ where infeasible) must fall short of the best exact m of that pairing (or of
+    /// stopping, worth 0); such an m can be neither the maximum nor the argmax of
+    /// G + K, so it is set to −∞. Otherwise the table is deepened. The values kept are those
+    /// of the full table (same kernel), so every V*, Q* and optimal continuation is exactly
+    /// what the full-depth table gives.
+    #[allow(clippy::too_many_arguments)]
+    fn bounded_groups(
+        part: &mut CountPart,
+        x: &[u16; 8],
+        succ: bool,
+        ys: &[[u16; 8]],
+        need: usize,
+        ks: &[&[f64]],
+        outs: &mut [Vec<f64>],
+    ) {
+        let off = usize::from(succ);
+        let mut ub = vec![0.0; need + 1];
+        loop {
+            let mut fail: Option<(usize, usize)> = None; // (smallest coverage, largest failing m)
+            for (y, out) in ys.iter().zip(outs.iter_mut()) {
+                let cov = part.coverage(y).min(need);
+                part.exact_values(y, cov, out);
+                if cov == need {
+                    continue;
+                }
+                part.tail_bound(y, cov, out[cov], need, &mut ub);
+                let mut worst = 0;
+                for k in ks {
+                    let top = k.len().min(need + 1);
+                    let mut best = 0.0f64;
+                    for m in 1..top.min(cov + 1) {
+                        best = best.max(out[m] + k[m]);
+                    }
+                    for m in cov + 1..top {
+                        let v = ub[m] + k[m];
+                        if v.is_finite() && v >= best - 1e-9 * (1.0 + best.abs() + k[m].abs()) {
+                            worst = worst.max(m);
+                        }
+                    }
+                }
+                if worst > 0 {
+                    let (c, w) = fail.unwrap_or((cov, worst));
+                    fail = Some((c.min(cov), w.max(worst)));
+                } else {
+                    out.resize(need + 1, f64::NEG_INFINITY);
+                }
+            }
+            let Some((c, w)) = fail else {
+                return;
+            };
+            // Deepen: to the largest failing m when that is near (it then passes for sure:
+            // a deeper exact anchor only tightens the bound), else by a few steps.
+            let depth = if w <= c + 4 { w } else { (c + 4).max(6) }.min(need);
+            part.ensure_exact(x, depth + off);
+        }
     }
 
     /// Q* of every action kind in state `s`.
@@ -1000,6 +1273,158 @@ mod tests {
                     let want = naive(&part, x, m, &mut memo);
                     assert_eq!(t.w[t.lat.value_index(p, m)], want, "{x:?} m={m}");
                 }
+            }
+        }
+    }
+
+    /// A small deterministic generator for the randomised checks.
+    struct Lcg(u64);
+    impl Lcg {
+        fn unit(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.unit()
+        }
+    }
+
+    fn random_arms(rng: &mut Lcg) -> Vec<Arm> {
+        (0..8)
+            .map(|_| Arm {
+                act: rng.range(-1.5, 1.5),
+                a: rng.range(-0.4, 0.4),
+                b: rng.range(-0.3, 0.15),
+                c: rng.range(-0.3, 0.15),
+            })
+            .collect()
+    }
+
+    /// Without count terms the per-m values equal every point's table values exactly.
+    #[test]
+    fn flat_values_equal_the_table_exactly() {
+        let mut rng = Lcg(3);
+        for pick in [(0..8).collect::<Vec<_>>(), vec![1, 4]] {
+            let arms: Vec<Arm> = (0..8)
+                .map(|i| Arm {
+                    act: if i % 3 == 0 {
+                        1.0
+                    } else {
+                        rng.range(-1.0, 1.0)
+                    },
+                    ..Arm::default()
+                })
+                .collect();
+            let part = CountPart::new(arms, pick.clone(), PlannerOptions::default());
+            let flat = part.flat_values(7);
+            let mut root = [0u16; 8];
+            root[pick[1]] = 2;
+            let t = part.build_table(&root, 7);
+            for p in 0..t.lat.delta.len() {
+                let layer = t.lat.layer_of(p);
+                for m in 1..=7 - layer {
+                    assert_eq!(t.w[t.lat.value_index(p, m)], flat[m]);
+                }
+            }
+            let flat_part =
+                CountPart::new(part.arms.clone(), pick, PlannerOptions::default()).with_flat(7);
+            assert!(flat_part.flat.is_some());
+        }
+    }
+
+    /// The tail bound is never below the exact value, whatever the anchor depth.
+    #[test]
+    fn tail_bound_is_an_upper_bound() {
+        let mut rng = Lcg(7);
+        for case in 0..12 {
+            let pick: Vec<usize> = if case % 3 == 2 {
+                vec![0, 2, 5]
+            } else {
+                (0..8).collect()
+            };
+            let part = CountPart::new(random_arms(&mut rng), pick, PlannerOptions::default());
+            let mut root = [0u16; 8];
+            if case % 2 == 1 {
+                root[part.pick[0]] = 2;
+                root[part.pick[1]] = 1;
+            }
+            let h = if part.pick.len() == 8 { 6 } else { 10 };
+            let t = part.build_table(&root, h);
+            let mut ub = vec![0.0; h + 1];
+            for p in 0..t.lat.delta.len() {
+                let layer = t.lat.layer_of(p);
+                let left = h - layer;
+                let mut x = root;
+                for (j, &d) in part.pick.iter().enumerate() {
+                    x[d] += t.lat.delta[p][j];
+                }
+                let g = |m: usize| {
+                    if m == 0 {
+                        0.0
+                    } else {
+                        t.w[t.lat.value_index(p, m)]
+                    }
+                };
+                for from in 0..left {
+                    part.tail_bound(&x, from, g(from), left, &mut ub);
+                    for m in from + 1..=left {
+                        assert!(ub[m] >= g(m), "case {case} {x:?} from {from} m {m}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Planning the group part only as deep as needed gives exactly (bit for bit) the values,
+    /// Q*, ψ and optimal continuations of the full-depth tables, along random sessions under
+    /// random and realistic rewards.
+    #[test]
+    fn bounded_planning_equals_full_tables_exactly() {
+        use crate::simulator::Traits;
+        let cat = Catalogue::prehab_rsi();
+        let mut rng = Lcg(11);
+        let mut rewards: Vec<Vec<f64>> = Vec::new();
+        for name in ["back_lover", "variety_seeker", "neck_fan", "average"] {
+            let mut w = Traits::preset(name).unwrap().theta().to_vec();
+            w[ACT_GROUP + 3] += 1.0;
+            rewards.push(w);
+        }
+        for _ in 0..6 {
+            let mut w = vec![0.0; N_FEATURES];
+            for (f, v) in w.iter_mut().enumerate() {
+                *v = match f {
+                    _ if (X2..XX + 8).contains(&f) => rng.range(-0.25, 0.1),
+                    _ if (X..X + 8).contains(&f) => rng.range(-0.3, 0.3),
+                    _ => rng.range(-1.5, 1.5),
+                };
+            }
+            rewards.push(w);
+        }
+        rewards.push(vec![0.0; N_FEATURES]);
+        for (i, w) in rewards.iter().enumerate() {
+            let length = if i % 4 == 3 { 300.0 } else { 600.0 };
+            let mut full = Planner::new(&cat, length, w, PlannerOptions::default()).unwrap();
+            full.bounded = false;
+            let mut fast = Planner::new(&cat, length, w, PlannerOptions::default()).unwrap();
+            let mut s = Counts::default();
+            loop {
+                assert_eq!(fast.value(&s), full.value(&s), "reward {i} {s:?}");
+                assert_eq!(fast.q_table(&s), full.q_table(&s), "reward {i} {s:?}");
+                assert_eq!(fast.optimal_steps(&s), full.optimal_steps(&s), "reward {i}");
+                assert_eq!(
+                    fast.action_features(&s),
+                    full.action_features(&s),
+                    "reward {i}"
+                );
+                if s.elapsed_s >= length {
+                    break;
+                }
+                let g = Group::ALL[(rng.unit() * 8.0) as usize % 8];
+                let v = Variant::ALL[(rng.unit() * 2.0) as usize % 2];
+                s = s.after(g, v, rng.range(20.0, 200.0).round());
             }
         }
     }
