@@ -84,7 +84,7 @@ pub struct Config {
     /// Diagnostics: cap the QP solver's iterations (1 makes every inference fail).
     #[arg(long, env = "ROBOTA_SOLVER_MAX_ITER", hide = true)]
     pub solver_max_iter: Option<u32>,
-    /// Most training prefixes the prediction experiment (thesis Fig. 5.3) runs per job.
+    /// Rungs of the prediction experiment's ladder of training sizes (thesis Fig. 5.3).
     #[arg(long, env = "ROBOTA_PREDICTION_POINTS", default_value_t = 24)]
     pub prediction_points: usize,
 }

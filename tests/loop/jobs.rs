@@ -73,10 +73,16 @@ async fn uploads_queue_one_coalesced_job_that_stores_a_current_model() {
             .unwrap()
             .is_empty()
     );
+    let trained: Vec<u64> = current["prediction"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["n"].as_u64().unwrap())
+        .collect();
     assert_eq!(
-        current["prediction"].as_array().unwrap().len(),
-        11,
-        "one prediction per n = 1 … 11"
+        trained,
+        vec![1, 2, 3, 4, 5, 6, 7, 8, 10],
+        "the ladder's rungs below 12 sessions"
     );
     assert_eq!(current["shadow"]["reason"], "first model of this patient");
     let list: Vec<Value> = app

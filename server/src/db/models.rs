@@ -105,6 +105,19 @@ pub async fn get(
     .await
 }
 
+/// The patient's newest version, current or not.
+pub async fn newest(
+    conn: &mut SqliteConnection,
+    patient_id: &str,
+) -> sqlx::Result<Option<ModelRow>> {
+    sqlx::query_as(sqlx::AssertSqlSafe(format!(
+        "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? ORDER BY version DESC LIMIT 1"
+    )))
+    .bind(patient_id)
+    .fetch_optional(conn)
+    .await
+}
+
 /// The current model, if the patient has one.
 pub async fn current(
     conn: &mut SqliteConnection,

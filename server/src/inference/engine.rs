@@ -117,11 +117,14 @@ pub fn settings(job: &JobSettings) -> anyhow::Result<Settings> {
     Ok(b.build()?)
 }
 
-/// One job: shadow-check a candidate against `previous`, fit on every session, run the
-/// prediction experiment. `progress(iteration, max)` is called as the final fit advances.
+/// One job: shadow-check a candidate against `previous` (the current model), fit on every
+/// session, run the prediction experiment, reusing the points of `newest` (the patient's newest
+/// model version) that the history still determines. `progress(iteration, max)` is called as
+/// the final fit advances.
 pub fn run(
     input: &EngineInput,
     previous: Option<&ModelRow>,
+    newest: Option<&ModelRow>,
     job: &JobSettings,
     progress: &mut dyn FnMut(usize, usize),
 ) -> anyhow::Result<EngineOutput> {
@@ -135,7 +138,14 @@ pub fn run(
         &observations,
         &mut |p| progress(p.iteration, p.max_iterations),
     )?;
-    let prediction = prediction_experiment(input, &settings, &observations, job.prediction_points)?;
+    let earlier = reusable_points(newest, input, result.estimator.as_str());
+    let prediction = prediction_experiment(
+        input,
+        &settings,
+        &observations,
+        job.prediction_points,
+        earlier,
+    )?;
     Ok(EngineOutput {
         estimator: result.estimator.as_str().to_string(),
         solver_status: result.solver_status.clone(),
@@ -220,34 +230,74 @@ fn shadow_check(
     Ok(scored(held, Some(c), Some(p), accepted, reason))
 }
 
+/// The prediction experiment's training sizes below `n_sessions`: every n up to 8, then each
+/// about 25 % above the last (10, 13, 17, 22, 28, 35, 44, …), at most `max_points` of them.
+///
+/// A fixed ladder, not points spread over the current history: point n learns from sessions
+/// 1 … n and predicts session n + 1, which later sessions do not change, so each job reuses the
+/// points an earlier version computed and fits only the rungs the history has newly reached
+/// (with 24 rungs the ladder ends at 337 sessions, long after the curve has flattened).
+pub fn ladder(n_sessions: usize, max_points: usize) -> Vec<usize> {
+    let mut out = Vec::with_capacity(max_points);
+    let mut n = 1;
+    while out.len() < max_points && n < n_sessions {
+        out.push(n);
+        n = if n < 8 { n + 1 } else { (n * 5).div_ceil(4) };
+    }
+    out
+}
+
+/// The points of `newest` that still hold: same estimator, and learned from sessions that are
+/// still the first ones of this history (sessions are in arrival order and never removed).
+fn reusable_points(
+    newest: Option<&ModelRow>,
+    input: &EngineInput,
+    estimator: &str,
+) -> BTreeMap<usize, PredictionPoint> {
+    let Some(row) = newest.filter(|r| r.estimator == estimator) else {
+        return BTreeMap::new();
+    };
+    let (Ok(ids), Ok(points)) = (
+        serde_json::from_str::<Vec<String>>(&row.session_ids),
+        serde_json::from_str::<Vec<PredictionPoint>>(&row.prediction_json),
+    ) else {
+        return BTreeMap::new();
+    };
+    let shared = ids
+        .iter()
+        .zip(&input.sessions)
+        .take_while(|(old, (new, _))| *old == new)
+        .count();
+    // Point n used sessions 1 … n + 1 (n learned, one predicted).
+    points
+        .into_iter()
+        .filter(|p| p.n < shared)
+        .map(|p| (p.n, p))
+        .collect()
+}
+
 fn prediction_experiment(
     input: &EngineInput,
     settings: &Settings,
     observations: &[Observation],
     max_points: usize,
+    mut earlier: BTreeMap<usize, PredictionPoint>,
 ) -> anyhow::Result<Vec<PredictionPoint>> {
-    let n = observations.len();
-    if n < 2 || max_points == 0 {
-        return Ok(vec![]);
-    }
-    let points: Vec<usize> = if n - 1 <= max_points {
-        (1..n).collect()
-    } else if max_points == 1 {
-        vec![n - 1]
-    } else {
-        let mut p: Vec<usize> = (0..max_points)
-            .map(|i| 1 + i * (n - 2) / (max_points - 1))
-            .collect();
-        p.dedup();
-        p
-    };
-    Ok(prediction_experiment_at(
+    let points = ladder(observations.len(), max_points);
+    let missing: Vec<usize> = points
+        .iter()
+        .copied()
+        .filter(|n| !earlier.contains_key(n))
+        .collect();
+    let fresh = prediction_experiment_at(
         settings,
         &input.catalogue,
         &input.tasks,
         observations,
-        &points,
-    )?)
+        &missing,
+    )?;
+    earlier.extend(fresh.into_iter().map(|p| (p.n, p)));
+    Ok(points.iter().filter_map(|n| earlier.remove(n)).collect())
 }
 
 #[cfg(test)]
@@ -294,7 +344,7 @@ mod tests {
             estimator: output.estimator.clone(),
             solver_status: output.solver_status.clone(),
             sessions_used: output.session_ids.len() as i64,
-            session_ids: "[]".into(),
+            session_ids: serde_json::to_string(&output.session_ids).unwrap(),
             result_json: output.result_json.clone(),
             prediction_json: output.prediction_json.clone(),
             shadow_json: output.shadow_json.clone(),
@@ -307,6 +357,7 @@ mod tests {
     fn a_first_model_becomes_current_and_records_why() {
         let out = run(
             &input(observations("back_lover", 8, 1)),
+            None,
             None,
             &JobSettings::default(),
             &mut |_, _| {},
@@ -331,28 +382,80 @@ mod tests {
     }
 
     #[test]
-    fn the_prediction_experiment_spreads_its_points_over_the_history() {
+    fn the_prediction_ladder_is_fixed_and_grows_by_a_quarter() {
+        assert_eq!(ladder(1, 24), Vec::<usize>::new());
+        assert_eq!(ladder(5, 24), vec![1, 2, 3, 4]);
+        assert_eq!(ladder(11, 4), vec![1, 2, 3, 4]);
+        let long = ladder(1000, 24);
+        assert_eq!(long.len(), 24);
+        assert_eq!(
+            &long[6..],
+            &[
+                7, 8, 10, 13, 17, 22, 28, 35, 44, 55, 69, 87, 109, 137, 172, 215, 269, 337
+            ]
+        );
+        // A longer history only adds rungs: the shorter one's ladder is its prefix.
+        assert!(long.starts_with(&ladder(100, 24)));
+    }
+
+    #[test]
+    fn prediction_points_the_history_still_determines_are_reused_and_the_rest_fitted() {
         let job = JobSettings {
-            prediction_points: 4,
+            prediction_points: 12,
             ..quick()
         };
-        let out = run(
-            &input(observations("average", 11, 8)),
+        let sessions = observations("average", 12, 8);
+        let first = run(
+            &input(sessions[..10].to_vec()),
+            None,
             None,
             &job,
             &mut |_, _| {},
         )
         .unwrap();
-        let prediction: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        let mut newest = row(1, &first);
+        // Mark the stored points so that a reused one can be told from a refitted one.
+        let mut marked: Vec<PredictionPoint> =
+            serde_json::from_str(&first.prediction_json).unwrap();
         assert_eq!(
-            prediction.iter().map(|p| p.n).collect::<Vec<_>>(),
-            vec![1, 4, 7, 10]
+            marked.iter().map(|p| p.n).collect::<Vec<_>>(),
+            (1..=8).collect::<Vec<_>>()
         );
-        assert!(
-            prediction
-                .iter()
-                .all(|p| (p.squared_error - (p.predicted_s - p.actual_s).powi(2)).abs() < 1e-6)
+        marked.iter_mut().for_each(|p| p.predicted_s = -1.0);
+        newest.prediction_json = serde_json::to_string(&marked).unwrap();
+
+        let out = run(
+            &input(sessions.clone()),
+            None,
+            Some(&newest),
+            &job,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let points: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        assert_eq!(
+            points.iter().map(|p| p.n).collect::<Vec<_>>(),
+            vec![1, 2, 3, 4, 5, 6, 7, 8, 10]
         );
+        // n = 1 … 8 used sessions 1 … 9, which are unchanged: reused. The rung 10 is new.
+        assert!(points[..8].iter().all(|p| p.predicted_s == -1.0));
+        assert!(points[8..].iter().all(|p| p.predicted_s > 0.0));
+        assert!(points.iter().all(
+            |p| (p.squared_error - (p.predicted_s - p.actual_s).powi(2)).abs() < 1e-6
+                || p.predicted_s == -1.0
+        ));
+
+        // A history whose fifth session differs keeps only the points learned before it.
+        let mut changed = sessions.clone();
+        changed[4].0 = "another".into();
+        let out = run(&input(changed), None, Some(&newest), &job, &mut |_, _| {}).unwrap();
+        let points: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        let reused: Vec<usize> = points
+            .iter()
+            .filter(|p| p.predicted_s == -1.0)
+            .map(|p| p.n)
+            .collect();
+        assert_eq!(reused, vec![1, 2, 3]);
     }
 
     #[test]
@@ -363,6 +466,7 @@ mod tests {
         let previous = run(
             &input(observations("back_lover", 30, 2)),
             None,
+            None,
             &quick(),
             &mut |_, _| {},
         )
@@ -372,6 +476,7 @@ mod tests {
         let out = run(
             &input(sessions),
             Some(&row(1, &previous)),
+            None,
             &quick(),
             &mut |_, _| {},
         )
@@ -393,6 +498,7 @@ mod tests {
         let previous = run(
             &input(observations("back_lover", 20, 5)),
             None,
+            None,
             &quick(),
             &mut |_, _| {},
         )
@@ -400,6 +506,7 @@ mod tests {
         let out = run(
             &input(observations("back_lover", 30, 6)),
             Some(&row(1, &previous)),
+            None,
             &quick(),
             &mut |_, _| {},
         )
@@ -417,6 +524,7 @@ mod tests {
         };
         let err = run(
             &input(observations("back_lover", 6, 7)),
+            None,
             None,
             &job,
             &mut |_, _| {},

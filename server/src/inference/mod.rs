@@ -36,8 +36,8 @@ impl JobQueue {
 pub struct JobSettings {
     /// Overrides the QP solver's iteration cap (a tiny cap forces solver failures in tests).
     pub solver_max_iter: Option<u32>,
-    /// The prediction experiment (thesis Fig. 5.3) trains at most this many prefixes, spread
-    /// evenly over n = 1 … N−1, so a long history does not make every job quadratic.
+    /// Rungs of the prediction experiment's ladder (thesis Fig. 5.3; see `engine::ladder`):
+    /// a fixed set of training sizes, so later jobs reuse earlier points.
     pub prediction_points: usize,
 }
 
@@ -141,6 +141,7 @@ async fn run_job(
     let mut conn = pool.acquire().await?;
     let input = engine::load_input(&mut conn, &job.patient_id).await?;
     let previous = db::models::current(&mut conn, &job.patient_id).await?;
+    let newest = db::models::newest(&mut conn, &job.patient_id).await?;
     drop(conn);
 
     let handle = tokio::runtime::Handle::current();
@@ -152,6 +153,7 @@ async fn run_job(
         engine::run(
             &input,
             previous.as_ref(),
+            newest.as_ref(),
             &settings,
             &mut |iteration, max| {
                 // Progress is advisory: write at most a few times a second, ignore failures.

@@ -1,0 +1,94 @@
+//! Times one patient's inference job on a copy of a real database, phase by phase: the final
+//! fit alone, then the whole job (shadow check + final fit + prediction experiment) without and
+//! with the previous version's prediction points to reuse.
+//!
+//! ```sh
+//! cargo run --release -p server --example profile_job -- <db file> <patient id> [points]
+//! ```
+use std::time::Instant;
+
+use server::inference::{JobSettings, engine};
+
+#[tokio::main(flavor = "current_thread")]
+async fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [db, patient, rest @ ..] = args.as_slice() else {
+        anyhow::bail!("usage: profile_job <db file> <patient id> [prediction points]");
+    };
+    let mut job = JobSettings::default();
+    if let Some(p) = rest.first() {
+        job.prediction_points = p.parse()?;
+    }
+    let pool = server::db::connect(std::path::Path::new(db)).await?;
+    let mut conn = pool.acquire().await?;
+    let t = Instant::now();
+    let input = engine::load_input(&mut conn, patient).await?;
+    let decisions: usize = input
+        .sessions
+        .iter()
+        .map(|(_, o)| o.trajectory.steps.len())
+        .sum();
+    println!(
+        "loaded {} sessions ({decisions} decisions, {} tasks) in {:.2?}",
+        input.sessions.len(),
+        input.tasks.len(),
+        t.elapsed()
+    );
+    let settings = engine::settings(&job)?;
+    let observations: Vec<_> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
+    let t = Instant::now();
+    let result = orirl::inference::infer(
+        &settings,
+        &input.catalogue,
+        &input.tasks,
+        &observations,
+        &mut |p| {
+            println!(
+                "  final fit: iteration {} of {} at {:.2?}",
+                p.iteration,
+                p.max_iterations,
+                t.elapsed()
+            )
+        },
+    )?;
+    println!(
+        "final fit alone: {:.2?} ({:?})",
+        t.elapsed(),
+        result.solver_status
+    );
+    // The job before this one saw every session but the newest; this one reuses its points.
+    let mut before = engine::EngineInput {
+        catalogue: input.catalogue.clone(),
+        tasks: input.tasks.clone(),
+        sessions: input.sessions.clone(),
+    };
+    before.sessions.pop();
+    let t = Instant::now();
+    let first = engine::run(&before, None, None, &job, &mut |_, _| {})?;
+    println!(
+        "whole job, nothing to reuse ({} sessions): {:.2?}",
+        before.sessions.len(),
+        t.elapsed()
+    );
+    let row = server::db::models::ModelRow {
+        patient_id: patient.clone(),
+        version: 1,
+        job_id: String::new(),
+        estimator: first.estimator.clone(),
+        solver_status: first.solver_status.clone(),
+        sessions_used: first.session_ids.len() as i64,
+        session_ids: serde_json::to_string(&first.session_ids)?,
+        result_json: first.result_json.clone(),
+        prediction_json: first.prediction_json.clone(),
+        shadow_json: first.shadow_json.clone(),
+        accepted: first.accepted,
+        created_at: String::new(),
+    };
+    let t = Instant::now();
+    engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
+    println!(
+        "whole job, one session later (reusing the points): {:.2?}",
+        t.elapsed()
+    );
+    Ok(())
+}
