@@ -51,7 +51,6 @@ pub(crate) fn lattice_size(g: usize, horizon: usize) -> f64 {
 /// The increment lattice of one shape.
 pub(crate) struct Lattice {
     /// Number of arms.
-    #[cfg_attr(not(test), allow(dead_code))]
     pub g: usize,
     /// Largest increment sum.
     pub horizon: usize,

@@ -573,21 +573,40 @@ impl CountPart {
         }
         let mut out = Vec::with_capacity(m);
         let mut cur = *x;
-        let mut buf = Vec::new();
+        // G(successor, left − 1): from the flat values, or by walking the table's successor
+        // links from x's point (the entries a lookup of each successor would read: a point's
+        // values are the same numbers in every table that holds it).
+        let mut at = if flat { None } else { self.lookup(x, m) };
         for left in (1..=m).rev() {
             let base = self.stationary(&cur);
-            let mut best = (f64::NEG_INFINITY, self.pick[0]);
-            for &d in &self.pick.clone() {
-                let mut n = cur;
-                n[d] += 1;
-                self.values(&n, left - 1, &mut buf);
-                let v = self.step_reward_with(&cur, d, base) + GAMMA * buf[left - 1];
+            let mut best = (f64::NEG_INFINITY, self.pick[0], 0usize);
+            for (j, &d) in self.pick.iter().enumerate() {
+                let (rest, q) = match at {
+                    None => (self.flat.as_ref().map_or(0.0, |f| f[left - 1]), 0),
+                    Some((ti, p)) => {
+                        let lat = &self.tables[ti].lat;
+                        let layer = lat.layer_of(p);
+                        let q = lat.layer_start[layer + 1] + lat.succ_local[p * lat.g + j] as usize;
+                        let rest = if left == 1 {
+                            0.0
+                        } else {
+                            let (lo, hi) = (lat.layer_start[layer + 1], lat.layer_start[layer + 2]);
+                            self.tables[ti].w
+                                [lat.layer_off[layer + 1] + (left - 2) * (hi - lo) + (q - lo)]
+                        };
+                        (rest, q)
+                    }
+                };
+                let v = self.step_reward_with(&cur, d, base) + GAMMA * rest;
                 if v > best.0 {
-                    best = (v, d);
+                    best = (v, d, q);
                 }
             }
             out.push(best.1);
             cur[best.1] += 1;
+            if let Some((ti, _)) = at {
+                at = Some((ti, best.2));
+            }
         }
         out
     }
