@@ -306,6 +306,59 @@ impl CountPart {
         self.tables.push(t);
     }
 
+    /// Tighter upper bounds than [`Self::tail_bound`] (each `out[m]` is lowered to them, never
+    /// raised), for m = from + 1 ..= to.
+    ///
+    /// A step from counts x + n (Σn = τ picks so far) earns S(x) + (S(x + n) − S(x)) + P_j(·).
+    /// The picks of any path are distinct candidates (i, k), k ∈ [x_i, x_i + to), so
+    /// S(x + n) − S(x) = Σ over the τ picks of Δs_i(k) is at most the sum of the τ largest
+    /// candidate Δs, and (rearrangement, γ^τ decreasing) the P_j(k) of picks at slots
+    /// τ₀, τ₀ + 1, … are worth at most the largest candidate P values in that order. With τ₀ = 0
+    /// this bounds whole paths; with τ₀ = `from` it bounds the steps after an m₀-step prefix
+    /// (worth at most G(x, m₀)). Unlike the plain bound, this sees that repeating an arm wears
+    /// out its P and that every pick moves S.
+    fn refined_bound(&self, x: &[u16; 8], from: usize, g_from: f64, to: usize, out: &mut [f64]) {
+        let base = self.stationary(x);
+        let mut p_c: Vec<f64> = Vec::with_capacity(self.pick.len() * to);
+        let mut d_c: Vec<f64> = Vec::with_capacity(self.pick.len() * to);
+        for &d in &self.pick {
+            let arm = &self.arms[d];
+            for k in 0..to {
+                let y = (x[d] as usize + k) as f64;
+                p_c.push(arm.act + arm.a + arm.b + (2.0 * arm.b + arm.c) * y);
+                d_c.push(arm.a + (arm.b + arm.c) * (2.0 * y + 1.0));
+            }
+        }
+        p_c.sort_by(|a, b| b.total_cmp(a));
+        d_c.sort_by(|a, b| b.total_cmp(a));
+        // S bound at slot τ: base + Σ_{r<τ} d_c[r].
+        let mut s_at = Vec::with_capacity(to);
+        let mut acc = base;
+        for tau in 0..to {
+            s_at.push(acc);
+            acc += d_c[tau];
+        }
+        let (mut whole, mut whole_mag) = (0.0f64, 0.0f64);
+        let (mut tail, mut tail_mag) = (g_from, g_from.abs());
+        let mut disc = 1.0;
+        for tau in 0..to {
+            let term = disc * (s_at[tau] + p_c[tau]);
+            whole += term;
+            whole_mag += term.abs() + disc * (s_at[tau].abs() + p_c[tau].abs());
+            if tau >= from {
+                let term = disc * (s_at[tau] + p_c[tau - from]);
+                tail += term;
+                tail_mag += term.abs() + disc * (s_at[tau].abs() + p_c[tau - from].abs());
+                let m = tau + 1;
+                let b = (whole + 1e-9 * (1.0 + whole_mag)).min(tail + 1e-9 * (1.0 + tail_mag));
+                if b < out[m] {
+                    out[m] = b;
+                }
+            }
+            disc *= GAMMA;
+        }
+    }
+
     /// Upper bounds on G(x, m) for m = from + 1 ..= to, given the exact G(x, from) = `g_from`,
     /// into `out[m]` (`out` must be long enough).
     ///
@@ -1032,19 +1085,28 @@ impl Planner {
                     continue;
                 }
                 part.tail_bound(y, cov, out[cov], need, &mut ub);
-                let mut worst = 0;
-                for k in ks {
-                    let top = k.len().min(need + 1);
-                    let mut best = 0.0f64;
-                    for m in 1..top.min(cov + 1) {
-                        best = best.max(out[m] + k[m]);
-                    }
-                    for m in cov + 1..top {
-                        let v = ub[m] + k[m];
-                        if v.is_finite() && v >= best - 1e-9 * (1.0 + best.abs() + k[m].abs()) {
-                            worst = worst.max(m);
+                let check = |ub: &[f64]| {
+                    let mut worst = 0;
+                    for k in ks {
+                        let top = k.len().min(need + 1);
+                        let mut best = 0.0f64;
+                        for m in 1..top.min(cov + 1) {
+                            best = best.max(out[m] + k[m]);
+                        }
+                        for m in cov + 1..top {
+                            let v = ub[m] + k[m];
+                            if v.is_finite() && v >= best - 1e-9 * (1.0 + best.abs() + k[m].abs()) {
+                                worst = worst.max(m);
+                            }
                         }
                     }
+                    worst
+                };
+                let mut worst = check(&ub);
+                if worst > 0 {
+                    // The plain bound is cheap; the refined one is tried only when it fails.
+                    part.refined_bound(y, cov, out[cov], need, &mut ub);
+                    worst = check(&ub);
                 }
                 if worst > 0 {
                     let (c, w) = fail.unwrap_or((cov, worst));
@@ -1354,7 +1416,7 @@ mod tests {
         }
     }
 
-    /// The tail bound is never below the exact value, whatever the anchor depth.
+    /// The tail bounds are never below the exact value, whatever the anchor depth.
     #[test]
     fn tail_bound_is_an_upper_bound() {
         let mut rng = Lcg(7);
@@ -1391,6 +1453,14 @@ mod tests {
                     part.tail_bound(&x, from, g(from), left, &mut ub);
                     for m in from + 1..=left {
                         assert!(ub[m] >= g(m), "case {case} {x:?} from {from} m {m}");
+                    }
+                    ub.iter_mut().for_each(|v| *v = f64::INFINITY);
+                    part.refined_bound(&x, from, g(from), left, &mut ub);
+                    for m in from + 1..=left {
+                        assert!(
+                            ub[m] >= g(m),
+                            "refined: case {case} {x:?} from {from} m {m}"
+                        );
                     }
                 }
             }
