@@ -1,5 +1,6 @@
 //! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|rank|rankvar|uncached] [n]`.
-//! Prints wall time and, via /proc/thread-self/schedstat, this thread's CPU time per run.
+//! Prints wall time and, via /proc/thread-self/schedstat, this thread's CPU time per run (up to
+//! 20 runs) and their mean over runs 1.. (run 0 also builds the shared lattices).
 use std::time::Instant;
 
 use orirl::catalogue::Catalogue;
@@ -38,6 +39,7 @@ fn main() {
             }
         })
         .collect();
+    let (mut wall_rest, mut cpu_rest) = (0.0f64, 0u64);
     for i in 0..n {
         let (w0, c0) = (Instant::now(), cpu_ns());
         match what {
@@ -81,10 +83,25 @@ fn main() {
                 std::hint::black_box(rank(&cat, &tasks[0], &th, 1.0, &Counts::default()).unwrap());
             }
         }
+        let (wall, cpu) = (w0.elapsed().as_secs_f64() * 1e3, cpu_ns() - c0);
+        if i > 0 {
+            wall_rest += wall;
+            cpu_rest += cpu;
+        }
+        if n <= 20 || i == 0 {
+            println!(
+                "{what} run {i}: wall {wall:.2} ms, thread cpu {:.2} ms",
+                cpu as f64 / 1e6
+            );
+        }
+    }
+    // schedstat advances in scheduler ticks, so one sub-millisecond run can read as 0: the
+    // mean over many runs is the figure to quote.
+    if n > 1 {
         println!(
-            "{what} run {i}: wall {:.2} ms, thread cpu {:.2} ms",
-            w0.elapsed().as_secs_f64() * 1e3,
-            (cpu_ns() - c0) as f64 / 1e6
+            "{what} mean of runs 1..{n}: wall {:.3} ms, thread cpu {:.3} ms",
+            wall_rest / (n - 1) as f64,
+            cpu_rest as f64 / 1e6 / (n - 1) as f64
         );
     }
 }
