@@ -692,13 +692,13 @@ pub fn infer(
                     rr.push(0.0);
                     let mut lm = log_mult.clone();
                     lm.push(0.0);
-                    data.push(MnlChoice {
-                        task: ti,
+                    data.push(MnlChoice::new(
+                        ti,
                         psi,
-                        r: rr,
-                        log_mult: lm,
-                        obs: kind_index(catalogue, &kind_list, &c.action),
-                    });
+                        rr,
+                        lm,
+                        kind_index(catalogue, &kind_list, &c.action),
+                    ));
                 }
             }
             job.timings.planning_ms += tp.elapsed().as_secs_f64() * 1e3;

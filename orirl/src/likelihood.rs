@@ -277,6 +277,38 @@ pub(crate) struct MnlChoice {
     pub r: Vec<f64>,
     pub log_mult: Vec<f64>,
     pub obs: usize,
+    /// ψ′ of kinds 4b … 4b + 3 interleaved by feature (`psi4[b][f][l]` = ψ′_{4b+l}[f]), so the
+    /// four sums of a block read one contiguous group of four per feature.
+    psi4: Vec<[[f64; 4]; N_FEATURES]>,
+}
+
+impl MnlChoice {
+    pub fn new(
+        task: usize,
+        psi: Vec<[f64; N_FEATURES]>,
+        r: Vec<f64>,
+        log_mult: Vec<f64>,
+        obs: usize,
+    ) -> MnlChoice {
+        let psi4 = psi
+            .chunks_exact(4)
+            .map(|c| {
+                let mut b = [[0.0; 4]; N_FEATURES];
+                for (f, v) in b.iter_mut().enumerate() {
+                    *v = [c[0][f], c[1][f], c[2][f], c[3][f]];
+                }
+                b
+            })
+            .collect();
+        MnlChoice {
+            task,
+            psi,
+            r,
+            log_mult,
+            obs,
+            psi4,
+        }
+    }
 }
 
 /// Negative log-likelihood plus ridge, and its gradient, over z = [θ′, K].
@@ -300,18 +332,16 @@ pub(crate) fn mnl_objective(
         // Utilities four kinds at a time: four independent dot products (each summed in
         // feature order, as one at a time would) keep the floating-point units busy.
         let mut j = 0;
-        while j + 4 <= nj {
-            let (p0, p1, p2, p3) = (&c.psi[j], &c.psi[j + 1], &c.psi[j + 2], &c.psi[j + 3]);
+        for blk in &c.psi4 {
             let mut s = [0.0; 4];
             for (l, v) in s.iter_mut().enumerate() {
                 *v = k * c.r[j + l] + c.log_mult[j + l];
             }
-            for f in 0..N_FEATURES {
-                let t = th[f];
-                s[0] += t * p0[f];
-                s[1] += t * p1[f];
-                s[2] += t * p2[f];
-                s[3] += t * p3[f];
+            for (&t, p) in th.iter().zip(blk) {
+                s[0] += t * p[0];
+                s[1] += t * p[1];
+                s[2] += t * p[2];
+                s[3] += t * p[3];
             }
             u[j..j + 4].copy_from_slice(&s);
             j += 4;
