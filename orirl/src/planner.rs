@@ -306,6 +306,59 @@ impl CountPart {
         self.tables.push(t);
     }
 
+    /// Upper bounds on G(x, m) for the m ≤ `to` whose bit is set in `open`, that see how each
+    /// pick moves every later step (each `out[m]` is lowered to them, never raised).
+    ///
+    /// Summing the stationary part by picks, an m-step path from x is worth exactly
+    ///   S(x)·(1 − γ^m)/(1 − γ) + Σ over its picks (i, k) at slots τ of γ^τ·u_i(k) − γ^m·v_i(k),
+    /// with v = Δs_i(k)/(1 − γ) (the pick raises S at every later slot) and u = P_i(k) + γ·v.
+    /// Its picks are m distinct candidates (i, k), k ∈ [x_i, x_i + to); for any m of them the
+    /// slots that maximise Σ γ^τ u are those in decreasing u (rearrangement), so the best
+    /// m-subset in that order, found by a knapsack-like pass over the candidates sorted by u,
+    /// bounds G(x, m). When every arm wears out (2b + c ≤ 0 and b + c ≤ 0) the best subset
+    /// takes each arm's picks in order and the bound is G(x, m) itself (up to the slack).
+    fn subset_bound(&self, x: &[u16; 8], open: u64, to: usize, out: &mut [f64]) {
+        let base = self.stationary(x);
+        let mut cand: Vec<(f64, f64, usize)> = Vec::with_capacity(self.pick.len() * to);
+        let mut mag = 0.0f64;
+        for &d in &self.pick {
+            let arm = &self.arms[d];
+            for k in 0..to {
+                let y = (x[d] as usize + k) as f64;
+                let p = arm.act + arm.a + arm.b + (2.0 * arm.b + arm.c) * y;
+                let v = (arm.a + (arm.b + arm.c) * (2.0 * y + 1.0)) / (1.0 - GAMMA);
+                let u = p + GAMMA * v;
+                mag = mag.max(u.abs() + v.abs());
+                cand.push((u, v, k));
+            }
+        }
+        cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        let mut pw = vec![1.0f64; to + 1];
+        for t in 1..=to {
+            pw[t] = pw[t - 1] * GAMMA;
+        }
+        let mut dp = vec![f64::NEG_INFINITY; to + 1];
+        for m in (1..=to).filter(|&m| open & (1 << m) != 0) {
+            dp.iter_mut().for_each(|v| *v = f64::NEG_INFINITY);
+            dp[0] = 0.0;
+            // An m-step path picks an arm at most m times: candidates with k ≥ m cannot occur.
+            for (n, &(u, v, _)) in cand.iter().filter(|c| c.2 < m).enumerate() {
+                // The (t + 1)-th candidate chosen takes slot t; t falls so each is used once.
+                for t in (0..m.min(n + 1)).rev() {
+                    let val = dp[t] + pw[t] * u - pw[m] * v;
+                    if val > dp[t + 1] {
+                        dp[t + 1] = val;
+                    }
+                }
+            }
+            let g0 = base * (1.0 - pw[m]) / (1.0 - GAMMA);
+            let b = g0 + dp[m] + 1e-9 * (1.0 + g0.abs() + 2.0 * m as f64 * mag);
+            if b < out[m] {
+                out[m] = b;
+            }
+        }
+    }
+
     /// Tighter upper bounds than [`Self::tail_bound`] (each `out[m]` is lowered to them, never
     /// raised), for m = from + 1 ..= to.
     ///
@@ -329,8 +382,8 @@ impl CountPart {
                 d_c.push(arm.a + (arm.b + arm.c) * (2.0 * y + 1.0));
             }
         }
-        p_c.sort_by(|a, b| b.total_cmp(a));
-        d_c.sort_by(|a, b| b.total_cmp(a));
+        p_c.sort_unstable_by(|a, b| b.total_cmp(a));
+        d_c.sort_unstable_by(|a, b| b.total_cmp(a));
         // S bound at slot τ: base + Σ_{r<τ} d_c[r].
         let mut s_at = Vec::with_capacity(to);
         let mut acc = base;
@@ -802,7 +855,7 @@ pub struct ActionFeatures {
 }
 
 /// Immediate part rewards and successor part values of each action kind.
-#[derive(Default)]
+#[derive(Default, Clone)]
 struct Successors {
     g: [(f64, Vec<f64>); 8],
     v: [(f64, Vec<f64>); 2],
@@ -839,6 +892,9 @@ pub struct Planner {
     /// Solve the group part only as deep as the answer needs (see [`Planner::bounded_groups`]);
     /// off only in tests, which compare against full tables.
     bounded: bool,
+    /// Successor data of recent states: the likelihood estimator asks for the Q-table and
+    /// then for ψ of every observed state, which need the same successors.
+    succ_cache: KeyMap<(u128, u32, u64), Successors>,
 }
 
 impl Planner {
@@ -917,6 +973,7 @@ impl Planner {
             variant_ok,
             bufs: [Vec::new(), Vec::new(), Vec::new()],
             bounded: true,
+            succ_cache: KeyMap::default(),
         })
     }
 
@@ -979,6 +1036,23 @@ impl Planner {
 
     /// Immediate rewards and successor part values of every action kind from `s`.
     fn successors(&mut self, s: &Counts) -> Successors {
+        let key = (
+            pack(&s.x),
+            s.v[0] as u32 | (s.v[1] as u32) << 16,
+            s.elapsed_s.to_bits(),
+        );
+        if let Some(hit) = self.succ_cache.get(&key) {
+            return hit.clone();
+        }
+        let out = self.compute_successors(s);
+        if self.succ_cache.len() >= 1024 {
+            self.succ_cache.clear();
+        }
+        self.succ_cache.insert(key, out.clone());
+        out
+    }
+
+    fn compute_successors(&mut self, s: &Counts) -> Successors {
         let need0 = activities_left(s.elapsed_s, self.length);
         let bounded = self.bounded && self.groups.exact_for(need0);
         if !bounded {
@@ -1085,8 +1159,9 @@ impl Planner {
                     continue;
                 }
                 part.tail_bound(y, cov, out[cov], need, &mut ub);
+                // The largest m not ruled out (0: none), and which m those are.
                 let check = |ub: &[f64]| {
-                    let mut worst = 0;
+                    let (mut worst, mut open) = (0, 0u64);
                     for k in ks {
                         let top = k.len().min(need + 1);
                         let mut best = 0.0f64;
@@ -1097,16 +1172,21 @@ impl Planner {
                             let v = ub[m] + k[m];
                             if v.is_finite() && v >= best - 1e-9 * (1.0 + best.abs() + k[m].abs()) {
                                 worst = worst.max(m);
+                                open |= 1 << m.min(63);
                             }
                         }
                     }
-                    worst
+                    (worst, open)
                 };
-                let mut worst = check(&ub);
+                // Cheapest bound first; the costlier ones only for the m still open.
+                let (mut worst, open) = check(&ub);
+                if worst > 0 && need < 64 {
+                    part.subset_bound(y, open, need, &mut ub);
+                    (worst, _) = check(&ub);
+                }
                 if worst > 0 {
-                    // The plain bound is cheap; the refined one is tried only when it fails.
                     part.refined_bound(y, cov, out[cov], need, &mut ub);
-                    worst = check(&ub);
+                    (worst, _) = check(&ub);
                 }
                 if worst > 0 {
                     let (c, w) = fail.unwrap_or((cov, worst));
@@ -1118,8 +1198,8 @@ impl Planner {
             let Some((c, w)) = fail else {
                 return;
             };
-            // Deepen: to the largest failing m when that is near (it then passes for sure:
-            // a deeper exact anchor only tightens the bound), else by a few steps.
+            // Deepen: to the largest failing m when that is near, else by a few steps (each
+            // round is deeper, so this ends at the full depth at the latest).
             let depth = if w <= c + 4 { w } else { (c + 4).max(6) }.min(need);
             part.ensure_exact(x, depth + off);
         }
@@ -1461,6 +1541,11 @@ mod tests {
                             ub[m] >= g(m),
                             "refined: case {case} {x:?} from {from} m {m}"
                         );
+                    }
+                    ub.iter_mut().for_each(|v| *v = f64::INFINITY);
+                    part.subset_bound(&x, !0u64 << (from + 1), left, &mut ub);
+                    for m in from + 1..=left {
+                        assert!(ub[m] >= g(m), "subset: case {case} {x:?} from {from} m {m}");
                     }
                 }
             }
