@@ -7,7 +7,7 @@
 //!   P(a|s) ∝ exp(Q*(s,a)), over θ and K (α is absorbed into their scale). Q* is convex and
 //!   piecewise linear in ω; with the optimal continuations held fixed, Q*(s,a) = ω·ψ(s,a) is
 //!   linear and the likelihood concave, so each round re-plans the continuations (ψ) under the
-//!   current ω and refits by L-BFGS; the first round, from θ = 0, uses the myopic ψ = φ(s′).
+//!   current ω and refits (L-BFGS, finished by Newton when it is slow); the first round, from θ = 0, uses the myopic ψ = φ(s′).
 //!   Rounds stop when the training NLL improves by less than 0.001 per action. The round with
 //!   the best training NLL (true Q*) is kept.
 //!
@@ -30,11 +30,15 @@ use crate::features::{CentredTheta, FEATURE_NAMES, N_FEATURES, add_phi, centre};
 use crate::likelihood::{
     ChoiceQ, MnlChoice, NllReport, choice_qs, fit_alpha, kind_index, kinds, mnl_objective, report,
 };
+use crate::newton::{mnl_objective_hessian, newton};
 use crate::optimize::lbfgs;
 use crate::planner::{Planner, PlannerOptions, dot};
 use crate::qp::{Constraint, solve};
 use crate::task::{Task, omega};
 use crate::trajectory::Trajectory;
+
+/// L-BFGS steps of a likelihood round before Newton takes over (see `infer`).
+const LBFGS_STEPS: usize = 100;
 
 /// Which estimator produced (or should produce) a model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -99,10 +103,10 @@ pub struct Settings {
     pub scale_features: bool,
     /// Planner options (exactness cap, beam width).
     pub planner: PlannerOptions,
-    /// Iteration cap of the numerical solver: Clarabel for the max-margin QP, L-BFGS for the
-    /// likelihood fit (which gets 5× this many of its cheaper steps) (default 200). A QP that stops
-    /// at the cap fails the job with [`Error::Solver`] `{ status: "MaxIterations", .. }`; an
-    /// L-BFGS fit that stops at it keeps its (improved) point and says so in `solver_status`,
+    /// Iteration cap of the numerical solver: Clarabel for the max-margin QP, the likelihood
+    /// fit's steps (at most 100 L-BFGS steps, then Newton steps up to the cap) (default 200). A
+    /// QP that stops at the cap fails the job with [`Error::Solver`] `{ status: "MaxIterations",
+    /// .. }`; a likelihood fit that stops at it keeps its (improved) point and says so in `solver_status`,
     /// except that a cap of 0 or 1 always fails. So `solver_max_iter(1)` deterministically
     /// makes any inference fail, whichever the estimator: the way to force a failed job.
     pub solver_max_iter: u32,
@@ -703,17 +707,24 @@ pub fn infer(
             }
             job.timings.planning_ms += tp.elapsed().as_secs_f64() * 1e3;
             let ridge = settings.ridge;
-            // L-BFGS steps are far cheaper than interior-point ones: it gets 5× the cap, except
-            // that a cap of 0 or 1 is kept as is so that it deterministically forces a failure.
+            // L-BFGS first: cheap steps, and enough on well-conditioned data. Where it has not
+            // converged within LBFGS_STEPS (long histories make the problem badly conditioned),
+            // Newton steps finish from its point. A cap of 0 or 1 is kept as is so that it
+            // deterministically forces a failure.
             let cap = settings.solver_max_iter as usize;
-            let lbfgs_cap = if cap <= 1 { cap } else { 5 * cap };
             let before = z.clone();
-            let (znew, ok) = lbfgs(
-                |x, g| mnl_objective(&data, nt, ridge, x, g),
-                z,
-                lbfgs_cap,
-                1e-5,
-            );
+            let objective = |x: &[f64], g: &mut [f64]| mnl_objective(&data, nt, ridge, x, g);
+            let (z1, converged) = lbfgs(objective, z, cap.min(LBFGS_STEPS), 1e-5);
+            let (znew, ok) = if converged || cap <= 1 {
+                (z1, converged)
+            } else {
+                newton(
+                    |x, g, h| mnl_objective_hessian(&data, nt, ridge, x, g, h),
+                    z1,
+                    cap,
+                    1e-10,
+                )
+            };
             if !ok && cap <= 1 {
                 return Err(Error::Solver {
                     status: "MaxIterations".into(),

@@ -31,6 +31,7 @@ pub mod features;
 pub mod inference;
 mod lattice;
 pub mod likelihood;
+mod newton;
 mod optimize;
 pub mod planner;
 pub mod prediction;
