@@ -38,7 +38,7 @@ use crate::task::{Task, omega};
 use crate::trajectory::Trajectory;
 
 /// L-BFGS steps of a likelihood round before Newton takes over (see `infer`).
-const LBFGS_STEPS: usize = 100;
+const LBFGS_STEPS: usize = 60;
 
 /// Which estimator produced (or should produce) a model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -104,7 +104,7 @@ pub struct Settings {
     /// Planner options (exactness cap, beam width).
     pub planner: PlannerOptions,
     /// Iteration cap of the numerical solver: Clarabel for the max-margin QP, the likelihood
-    /// fit's steps (at most 100 L-BFGS steps, then Newton steps up to the cap) (default 200). A
+    /// fit's steps (at most 60 L-BFGS steps, then Newton steps up to the cap) (default 200). A
     /// QP that stops at the cap fails the job with [`Error::Solver`] `{ status: "MaxIterations",
     /// .. }`; a likelihood fit that stops at it keeps its (improved) point and says so in `solver_status`,
     /// except that a cap of 0 or 1 always fails. So `solver_max_iter(1)` deterministically

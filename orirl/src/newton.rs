@@ -127,8 +127,9 @@ pub(crate) fn mnl_objective_hessian(
     // Per task, the lower triangle over (θ′, k_task).
     let mut acc = vec![vec![0.0; M * M]; n_tasks];
     let th = &z[..N_FEATURES];
-    let (mut p, mut xbar, mut dx) = (Vec::new(), [0.0; M], [0.0; M]);
-    let mut active: Vec<usize> = Vec::with_capacity(M);
+    let (mut p, mut xbar) = (Vec::new(), [0.0; M]);
+    let (mut active, mut row, mut local) =
+        (Vec::with_capacity(M), Vec::with_capacity(M), Vec::new());
     for c in data {
         let k = z[N_FEATURES + c.task];
         p.clear();
@@ -156,27 +157,31 @@ pub(crate) fn mnl_objective_hessian(
                 c.r.iter().any(|&r| r != c.r[0])
             }
         }));
-        let a = &mut acc[c.task];
+        let na = active.len();
+        // Σ_j p_j (x_j − x̄)(x_j − x̄)ᵀ over the active coordinates, as a sum of outer products
+        // of the compact rows √p_j (x_j − x̄): contiguous loops the compiler vectorises.
+        local.clear();
+        local.resize(na * na, 0.0);
         for (j, &pj) in p.iter().enumerate() {
             if pj == 0.0 {
                 continue;
             }
-            for &i in &active {
-                dx[i] = if i < N_FEATURES {
-                    c.psi[j][i] - xbar[i]
-                } else {
-                    c.r[j] - xbar[N_FEATURES]
-                };
+            let w = pj.sqrt();
+            row.clear();
+            row.extend(active.iter().map(|&i| {
+                let x = if i < N_FEATURES { c.psi[j][i] } else { c.r[j] };
+                w * (x - xbar[i])
+            }));
+            for (r, &v) in row.iter().enumerate() {
+                for (h, &u) in local[r * na..r * na + r + 1].iter_mut().zip(&row[..=r]) {
+                    *h += v * u;
+                }
             }
-            for (ai, &r) in active.iter().enumerate() {
-                let w = pj * dx[r];
-                if w == 0.0 {
-                    continue;
-                }
-                let row = &mut a[r * M..r * M + r + 1];
-                for &s in &active[..=ai] {
-                    row[s] += w * dx[s];
-                }
+        }
+        let a = &mut acc[c.task];
+        for (r, &ir) in active.iter().enumerate() {
+            for (s, &is) in active[..=r].iter().enumerate() {
+                a[ir * M + is] += local[r * na + s];
             }
         }
     }
