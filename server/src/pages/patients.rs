@@ -93,9 +93,7 @@ async fn robot_badges(
     now: time::OffsetDateTime,
 ) -> Result<Vec<RobotBadge>, PageError> {
     let robots = db::robots::list_for_patient(conn, patient_id).await?;
-    let latest = db::plans::latest(conn, patient_id)
-        .await?
-        .map(|(v, _)| v);
+    let latest = db::plans::latest(conn, patient_id).await?.map(|(v, _)| v);
     let fetched: Vec<(String, Option<i64>)> = db::plans::robot_fetches(conn, patient_id)
         .await?
         .into_iter()
