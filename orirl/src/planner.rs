@@ -222,17 +222,26 @@ impl CountPart {
         self.step_reward_with(x, dim, self.stationary(x))
     }
 
-    fn lookup(&self, x: &[u16; 8], need: usize) -> Option<(usize, usize)> {
-        'tables: for (ti, t) in self.tables.iter().enumerate() {
-            let mut delta = [0u16; 8];
-            let mut sum = 0usize;
-            for d in 0..8 {
-                let (c, r) = (x[d], t.root[d]);
-                if c < r || (c != r && !self.is_pick[d]) {
-                    continue 'tables;
-                }
-                sum += (c - r) as usize;
+    /// How many group activities lead from a table's `root` to `x`: `None` when `x` is not
+    /// below the root (a count fell, or a group the table does not pick changed).
+    fn steps_from(&self, root: &[u16; 8], x: &[u16; 8]) -> Option<usize> {
+        let mut sum = 0usize;
+        for d in 0..8 {
+            let (c, r) = (x[d], root[d]);
+            if c < r || (c != r && !self.is_pick[d]) {
+                return None;
             }
+            sum += (c - r) as usize;
+        }
+        Some(sum)
+    }
+
+    fn lookup(&self, x: &[u16; 8], need: usize) -> Option<(usize, usize)> {
+        for (ti, t) in self.tables.iter().enumerate() {
+            let mut delta = [0u16; 8];
+            let Some(sum) = self.steps_from(&t.root, x) else {
+                continue;
+            };
             if sum + need > t.lat.horizon {
                 continue;
             }
@@ -260,15 +269,10 @@ impl CountPart {
             return f.len() - 1;
         }
         let mut best = 0;
-        'tables: for t in &self.tables {
-            let mut sum = 0usize;
-            for d in 0..8 {
-                let (c, r) = (x[d], t.root[d]);
-                if c < r || (c != r && !self.is_pick[d]) {
-                    continue 'tables;
-                }
-                sum += (c - r) as usize;
-            }
+        for t in &self.tables {
+            let Some(sum) = self.steps_from(&t.root, x) else {
+                continue;
+            };
             if sum <= t.lat.horizon {
                 best = best.max(t.lat.horizon - sum);
             }
