@@ -176,21 +176,7 @@ async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
     upload_all(&app, &app.a.robot.token, &logs).await;
 
     let server = ServerProcess::start(&app.db_path, &["--workers", "1"]).await;
-    let mut saw_running = false;
-    for _ in 0..2000 {
-        let state: String =
-            sqlx::query_scalar("SELECT state FROM inference_jobs WHERE patient_id = ?")
-                .bind(&app.a.patient_id)
-                .fetch_one(&app.pool)
-                .await
-                .unwrap();
-        if state == "running" {
-            saw_running = true;
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
-    assert!(saw_running, "the job never started");
+    wait_until_running(&app).await;
     server.kill().await;
     assert_eq!(
         model_count(&app.pool, &app.a.patient_id).await,
@@ -208,6 +194,52 @@ async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
         .await
         .unwrap();
     assert_eq!(attempts, 2, "started once, cut off, started again");
+    assert_eq!(model_count(&app.pool, &app.a.patient_id).await, 1);
+    server.stop().await;
+}
+
+/// Waits until patient A's job is running (the real binary picked it up).
+async fn wait_until_running(app: &robota_e2e::TestApp) {
+    for _ in 0..2000 {
+        let running: i64 = sqlx::query_scalar(
+            "SELECT COUNT(*) FROM inference_jobs WHERE patient_id = ? AND state = 'running'",
+        )
+        .bind(&app.a.patient_id)
+        .fetch_one(&app.pool)
+        .await
+        .unwrap();
+        if running > 0 {
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    panic!("the job never started");
+}
+
+#[tokio::test]
+async fn a_cut_off_job_with_a_newer_one_queued_is_closed_as_superseded_not_run_twice() {
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
+    let logs = simulated_logs("back_lover", &app.a.goal_id, 41, 3);
+    upload_all(&app, &app.a.robot.token, &logs[..40]).await;
+    let server = ServerProcess::start(&app.db_path, &["--workers", "1"]).await;
+    wait_until_running(&app).await;
+    // A new session while the job runs queues a second job, which covers every session.
+    upload_all(&app, &app.a.robot.token, &logs[40..]).await;
+    server.kill().await;
+
+    let server = ServerProcess::start(&app.db_path, &["--workers", "1"]).await;
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert_eq!(jobs.len(), 2, "{jobs:?}");
+    let states: Vec<(String, Option<String>, i64)> = sqlx::query_as(
+        "SELECT state, outcome, attempts FROM inference_jobs WHERE patient_id = ? \
+         ORDER BY created_at, id",
+    )
+    .bind(&app.a.patient_id)
+    .fetch_all(&app.pool)
+    .await
+    .unwrap();
+    assert_eq!(states[0], ("failed".into(), Some("superseded".into()), 1));
+    assert_eq!(states[1], ("succeeded".into(), Some("current".into()), 1));
     assert_eq!(model_count(&app.pool, &app.a.patient_id).await, 1);
     server.stop().await;
 }

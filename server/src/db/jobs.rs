@@ -25,7 +25,8 @@ pub struct Job {
     pub error: Option<String>,
     /// The model version the job stored, when it succeeded.
     pub model_version: Option<i64>,
-    /// `current` (became current), `kept_previous` (shadow check failed) or none yet.
+    /// `current` (became current), `kept_previous` (shadow check failed), `superseded` (a
+    /// stop cut it off while a newer job for the patient was queued; state `failed`) or none yet.
     pub outcome: Option<String>,
     pub created_at: String,
     pub started_at: Option<String>,
@@ -78,7 +79,7 @@ pub async fn claim_next(conn: &mut SqliteConnection) -> sqlx::Result<Option<Job>
 /// cut-off one is failed with a note instead: the queued one will cover its sessions.
 pub async fn requeue_interrupted(conn: &mut SqliteConnection) -> sqlx::Result<u64> {
     let covered = sqlx::query(
-        "UPDATE inference_jobs SET state = 'failed', finished_at = ?, \
+        "UPDATE inference_jobs SET state = 'failed', outcome = 'superseded', finished_at = ?, \
          error = 'interrupted by a server stop; superseded by a queued job' \
          WHERE state = 'running' AND patient_id IN \
          (SELECT patient_id FROM inference_jobs WHERE state = 'queued')",
