@@ -59,28 +59,23 @@ pub async fn sessions_since(
 }
 
 /// Remember which plan version a robot fetched: written when the version changes or the last
-/// record is older than [`super::robots::SEEN_REFRESH`], so an unchanged poll only reads.
+/// record (as read with the robot's row) is older than [`super::robots::SEEN_REFRESH`], so an
+/// unchanged poll writes nothing.
 pub async fn record_fetch(
     conn: &mut SqliteConnection,
-    robot_id: &str,
+    robot: &super::robots::Robot,
     version: i64,
 ) -> sqlx::Result<()> {
     let now = time::OffsetDateTime::now_utc();
-    let last: Option<(Option<i64>, Option<String>)> =
-        sqlx::query_as("SELECT plan_fetched_version, plan_fetched_at FROM robots WHERE id = ?")
-            .bind(robot_id)
-            .fetch_optional(&mut *conn)
-            .await?;
-    if let Some((Some(v), at)) = &last
-        && *v == version
-        && !super::robots::seen_is_stale(at.as_deref(), now)
+    if robot.plan_fetched_version == Some(version)
+        && !super::robots::seen_is_stale(robot.plan_fetched_at.as_deref(), now)
     {
         return Ok(());
     }
     sqlx::query("UPDATE robots SET plan_fetched_version = ?, plan_fetched_at = ? WHERE id = ?")
         .bind(version)
         .bind(super::timestamp(now))
-        .bind(robot_id)
+        .bind(&robot.id)
         .execute(conn)
         .await?;
     Ok(())

@@ -14,10 +14,16 @@ pub struct Robot {
     pub agent_version: Option<String>,
     pub plan_version: Option<i64>,
     pub queued_sessions: Option<i64>,
+    /// The plan version it last fetched and when: read with the row so that a poll can tell
+    /// whether the record needs writing (`db::plans::record_fetch`); not part of the API.
+    #[serde(skip)]
+    pub plan_fetched_version: Option<i64>,
+    #[serde(skip)]
+    pub plan_fetched_at: Option<String>,
 }
 
 const COLUMNS: &str = "id, patient_id, name, created_at, revoked_at, last_seen_at, agent_version, \
-     plan_version, queued_sessions";
+     plan_version, queued_sessions, plan_fetched_version, plan_fetched_at";
 
 pub async fn insert(
     conn: &mut SqliteConnection,
@@ -35,6 +41,8 @@ pub async fn insert(
         agent_version: None,
         plan_version: None,
         queued_sessions: None,
+        plan_fetched_version: None,
+        plan_fetched_at: None,
     };
     sqlx::query(
         "INSERT INTO robots (id, patient_id, name, token_hash, created_at) VALUES (?, ?, ?, ?, ?)",

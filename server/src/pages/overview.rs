@@ -52,21 +52,18 @@ pub struct RobotBadge {
     pub fetched_version: Option<i64>,
 }
 
-/// Robot badges given the newest published plan version and each robot's fetched version.
+/// Robot badges given the newest published plan version (each robot's row carries the version
+/// it fetched).
 pub fn robot_badges(
     robots: Vec<Robot>,
     latest_plan: Option<i64>,
-    fetched: &[(String, Option<i64>)],
     now: OffsetDateTime,
 ) -> Vec<RobotBadge> {
     robots
         .into_iter()
         .map(|robot| {
             let state = robot_state(&robot, now);
-            let fetched_version = fetched
-                .iter()
-                .find(|(id, _)| *id == robot.id)
-                .and_then(|(_, v)| *v);
+            let fetched_version = robot.plan_fetched_version;
             RobotBadge {
                 stale: state != RobotState::Revoked
                     && latest_plan.is_some()
@@ -195,6 +192,8 @@ mod tests {
             agent_version: None,
             plan_version: None,
             queued_sessions: None,
+            plan_fetched_version: None,
+            plan_fetched_at: None,
         }
     }
 
@@ -215,9 +214,13 @@ mod tests {
     #[test]
     fn a_robot_behind_the_newest_plan_is_stale() {
         let now = db::parse_timestamp("2026-01-01T12:00:00Z").unwrap();
-        let b = robot_badges(vec![robot(None)], Some(3), &[("r1".into(), Some(2))], now);
+        let fetched = |v| Robot {
+            plan_fetched_version: Some(v),
+            ..robot(None)
+        };
+        let b = robot_badges(vec![fetched(2)], Some(3), now);
         assert!(b[0].stale);
-        let b = robot_badges(vec![robot(None)], Some(3), &[("r1".into(), Some(3))], now);
+        let b = robot_badges(vec![fetched(3)], Some(3), now);
         assert!(!b[0].stale);
     }
 }

@@ -94,12 +94,7 @@ async fn robot_badges(
 ) -> Result<Vec<RobotBadge>, PageError> {
     let robots = db::robots::list_for_patient(conn, patient_id).await?;
     let latest = db::plans::latest(conn, patient_id).await?.map(|(v, _)| v);
-    let fetched: Vec<(String, Option<i64>)> = db::plans::robot_fetches(conn, patient_id)
-        .await?
-        .into_iter()
-        .map(|(id, _, v, _, _)| (id, v))
-        .collect();
-    Ok(overview::robot_badges(robots, latest, &fetched, now))
+    Ok(overview::robot_badges(robots, latest, now))
 }
 
 async fn list_patients(

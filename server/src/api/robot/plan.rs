@@ -33,7 +33,7 @@ pub async fn get_plan(
 ) -> Result<Response> {
     let mut conn = state.db.acquire().await?;
     let published = plan::current_plan(&mut conn, &robot.patient_id).await?;
-    db::plans::record_fetch(&mut conn, &robot.id, published.plan.plan_version).await?;
+    db::plans::record_fetch(&mut conn, &robot, published.plan.plan_version).await?;
     let etag = HeaderValue::from_str(&published.etag).map_err(anyhow::Error::from)?;
     if matches(&headers, &published.etag) {
         return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response());
