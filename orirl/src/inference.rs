@@ -7,9 +7,9 @@
 //!   P(a|s) ∝ exp(Q*(s,a)), over θ and K (α is absorbed into their scale). Q* is convex and
 //!   piecewise linear in ω; with the optimal continuations held fixed, Q*(s,a) = ω·ψ(s,a) is
 //!   linear and the likelihood concave, so each round re-plans the continuations (ψ) under the
-//!   current ω and refits (L-BFGS, finished by Newton when it is slow); the first round, from θ = 0, uses the myopic ψ = φ(s′).
-//!   Rounds stop when the training NLL improves by less than 0.001 per action. The round with
-//!   the best training NLL (true Q*) is kept.
+//!   current ω and refits (L-BFGS, finished by Newton when it is slow); the first round, from
+//!   θ = 0, uses the myopic ψ = φ(s′). Rounds stop when the training NLL improves by less than
+//!   0.001 per action. The round with the best training NLL (true Q*) is kept.
 //!
 //! Both record per iteration θ, K, per-task NLL at the ML-fitted α, and MSE to the final θ.
 //!
@@ -106,8 +106,8 @@ pub struct Settings {
     /// Iteration cap of the numerical solver: Clarabel for the max-margin QP, the likelihood
     /// fit's steps (at most 60 L-BFGS steps, then Newton steps up to the cap) (default 200). A
     /// QP that stops at the cap fails the job with [`Error::Solver`] `{ status: "MaxIterations",
-    /// .. }`; a likelihood fit that stops at it keeps its (improved) point and says so in `solver_status`,
-    /// except that a cap of 0 or 1 always fails. So `solver_max_iter(1)` deterministically
+    /// .. }`; a likelihood fit that stops at it keeps its (improved) point and says so in
+    /// `solver_status`, except that a cap of 0 or 1 always fails. So `solver_max_iter(1)` deterministically
     /// makes any inference fail, whichever the estimator: the way to force a failed job.
     pub solver_max_iter: u32,
 }

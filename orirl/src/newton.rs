@@ -9,6 +9,7 @@
 //! the varying coordinates² / 2 multiply-adds) and a 55 × 55 Cholesky solve.
 use crate::features::N_FEATURES;
 use crate::likelihood::{MnlChoice, mnl_objective};
+use crate::planner::dot;
 
 /// Minimises `f` from `x0` by damped Newton steps. `f(x, grad, hess)` returns the value and
 /// writes the gradient and, when asked, the Hessian (row-major n × n, lower triangle read).
@@ -101,10 +102,6 @@ fn cholesky_solve(h: &mut [f64], g: &[f64]) -> Option<Vec<f64>> {
         y[i] /= h[i * n + i];
     }
     Some(y)
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// [`mnl_objective`] with, when `hess` is given, its Hessian over z = [θ′, K]: for every choice

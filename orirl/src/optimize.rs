@@ -1,4 +1,5 @@
 //! A small L-BFGS minimiser with Armijo backtracking, for the smooth likelihood objectives.
+use crate::planner::dot;
 
 /// Minimises `f` (which returns the value and writes the gradient) from `x0`.
 /// Stops when the gradient max-norm falls below `tol·(1 + |f|)` or no step improves `f` any
@@ -89,10 +90,6 @@ pub(crate) fn lbfgs(
     }
     let converged = g.iter().fold(0.0f64, |m, v| m.max(v.abs())) < tol * (1.0 + fx.abs());
     (x, converged)
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 fn axpy(a: f64, x: &[f64], y: &mut [f64]) {

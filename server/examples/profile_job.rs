@@ -57,11 +57,7 @@ async fn main() -> anyhow::Result<()> {
         result.solver_status
     );
     // The job before this one saw every session but the newest; this one reuses its points.
-    let mut before = engine::EngineInput {
-        catalogue: input.catalogue.clone(),
-        tasks: input.tasks.clone(),
-        sessions: input.sessions.clone(),
-    };
+    let mut before = input.clone();
     before.sessions.pop();
     let t = Instant::now();
     let first = engine::run(&before, None, None, &job, &mut |_, _| {})?;

@@ -27,6 +27,7 @@ const SHADOW_MAX_HELD_OUT: usize = 5;
 pub const SHADOW_TOLERANCE: f64 = 0.05;
 
 /// Everything a job needs, loaded from the database before the CPU work starts.
+#[derive(Clone)]
 pub struct EngineInput {
     pub catalogue: Catalogue,
     pub tasks: Vec<Task>,

@@ -111,29 +111,25 @@ struct Numbers {
 }
 
 fn numbers(f: &GoalForm, errors: &mut Errors) -> Numbers {
-    fn int(s: &str, field: &str, errors: &mut Errors) -> Option<i64> {
+    fn parse<T: std::str::FromStr>(
+        s: &str,
+        field: &str,
+        message: &str,
+        errors: &mut Errors,
+    ) -> Option<T> {
         let s = s.trim();
         if s.is_empty() {
             return None;
         }
-        s.parse()
-            .map_err(|_| errors.add(field, "enter a whole number"))
-            .ok()
+        s.parse().map_err(|_| errors.add(field, message)).ok()
     }
-    fn num(s: &str, field: &str, errors: &mut Errors) -> Option<f64> {
-        let s = s.trim();
-        if s.is_empty() {
-            return None;
-        }
-        s.parse()
-            .map_err(|_| errors.add(field, "enter a number of seconds"))
-            .ok()
-    }
+    const WHOLE: &str = "enter a whole number";
+    const SECONDS: &str = "enter a number of seconds";
     Numbers {
-        sessions_per_day: int(&f.sessions_per_day, "sessions_per_day", errors),
-        session_length_s: num(&f.session_length_s, "session_length_s", errors),
-        break_time_s: num(&f.break_time_s, "break_time_s", errors),
-        priority: int(&f.priority, "priority", errors),
+        sessions_per_day: parse(&f.sessions_per_day, "sessions_per_day", WHOLE, errors),
+        session_length_s: parse(&f.session_length_s, "session_length_s", SECONDS, errors),
+        break_time_s: parse(&f.break_time_s, "break_time_s", SECONDS, errors),
+        priority: parse(&f.priority, "priority", WHOLE, errors),
     }
 }
 
