@@ -19,6 +19,7 @@ async fn main() -> anyhow::Result<()> {
     if let Some(p) = rest.first() {
         job.prediction_points = p.parse()?;
     }
+    let patient: server::domain::PatientId = patient.parse()?;
     let pool = server::db::connect(std::path::Path::new(db)).await?;
     let mut conn = pool.acquire().await?;
     let t = Instant::now();
@@ -67,9 +68,9 @@ async fn main() -> anyhow::Result<()> {
         t.elapsed()
     );
     let row = server::db::models::ModelRow {
-        patient_id: patient.clone(),
+        patient_id: patient,
         version: 1,
-        job_id: String::new(),
+        job_id: server::domain::JobId::new(),
         estimator: first.estimator.clone(),
         solver_status: first.solver_status.clone(),
         sessions_used: first.session_ids.len() as i64,

@@ -6,8 +6,9 @@ use anyhow::Context;
 
 use crate::config::{Cli, Command, Config};
 use crate::domain::Role;
+use crate::service::users;
 use crate::startup::Application;
-use crate::{accounts, db, demo, demo_history};
+use crate::{db, demo, demo_history};
 
 /// Runs the parsed command line.
 pub async fn run(cli: Cli) -> anyhow::Result<()> {
@@ -22,7 +23,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             let pool = db::connect(&cli.config.db).await?;
             let mut conn = pool.acquire().await?;
             let (user, password) =
-                accounts::create_user(&mut conn, &username, display_name.as_deref(), role)
+                users::insert(&mut conn, &username, display_name.as_deref(), role)
                     .await
                     .map_err(|e| anyhow::anyhow!("{}", e.body().message))?;
             println!("created {} `{}`", user.role, user.username);
@@ -35,10 +36,10 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             let user = db::users::find_by_username(&mut conn, &username.to_ascii_lowercase())
                 .await?
                 .with_context(|| format!("no user `{username}`"))?;
-            let token = accounts::create_token(&mut conn, &user.id, &name)
+            let token = users::issue_token(&mut conn, user.id, &name)
                 .await
                 .map_err(|e| anyhow::anyhow!("{}", e.body().message))?;
-            println!("{token}");
+            println!("{}", token.token);
             Ok(())
         }
         Some(Command::Backup { file }) => {

@@ -7,8 +7,11 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use sqlx::SqlitePool;
 
+use crate::db;
+use crate::domain::{Action, Entity, UserId};
 use crate::domain::{GoalSettings, GoalStatus, Role};
-use crate::{accounts, db};
+use crate::service::audit::{self, Actor};
+use crate::service::{robots as robot_service, users};
 
 /// Everything `demo-credentials.json` holds.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -98,22 +101,23 @@ pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<De
         (Role::Therapist, "therapist", "Theo Therapist"),
         (Role::Caregiver, "caregiver", "Cora Caregiver"),
     ] {
-        let (user, password) = accounts::create_user(&mut tx, username, Some(display), role)
+        let (user, password) = users::insert(&mut tx, username, Some(display), role)
             .await
             .map_err(err)?;
-        let api_token = accounts::create_token(&mut tx, &user.id, "demo")
+        let api_token = users::issue_token(&mut tx, user.id, "demo")
             .await
-            .map_err(err)?;
+            .map_err(err)?
+            .token;
         staff.push(DemoStaff {
             role: role.as_str().into(),
             username: user.username,
             password,
             api_token,
-            user_id: user.id,
+            user_id: user.id.to_string(),
         });
     }
-    let therapist_id = staff[1].user_id.clone();
-    let caregiver_id = staff[2].user_id.clone();
+    let therapist_id: UserId = staff[1].user_id.parse()?;
+    let caregiver_id: UserId = staff[2].user_id.parse()?;
 
     let mut patients = Vec::new();
     let mut robots = Vec::new();
@@ -128,10 +132,10 @@ pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<De
             },
         )
         .await?;
-        db::patients::link(&mut tx, &patient.id, &therapist_id).await?;
+        db::patients::link(&mut tx, patient.id, therapist_id).await?;
         let caregiver_linked = i < 2;
         if caregiver_linked {
-            db::patients::link(&mut tx, &patient.id, &caregiver_id).await?;
+            db::patients::link(&mut tx, patient.id, caregiver_id).await?;
         }
         let mut goal_ids = Vec::new();
         for (j, key) in sets.iter().enumerate() {
@@ -153,36 +157,37 @@ pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<De
             } else {
                 GoalStatus::Paused
             };
-            let id = db::goals::insert(&mut tx, &patient.id, key, &settings, status, &therapist_id)
+            let id = db::goals::insert(&mut tx, patient.id, key, &settings, status, therapist_id)
                 .await?;
-            goal_ids.push(id);
+            goal_ids.push(id.to_string());
         }
-        let (robot, token) =
-            accounts::register_robot(&mut tx, &patient.id, &format!("robota-{}", i + 1))
-                .await
-                .map_err(err)?;
+        let registered = robot_service::insert(&mut tx, patient.id, &format!("robota-{}", i + 1))
+            .await
+            .map_err(err)?;
+        let (robot, token) = (registered.robot, registered.token);
         robots.push(DemoRobot {
-            robot_id: robot.id,
+            robot_id: robot.id.to_string(),
             name: robot.name,
-            patient_id: patient.id.clone(),
+            patient_id: patient.id.to_string(),
             token,
         });
         patients.push(DemoPatient {
-            patient_id: patient.id,
+            patient_id: patient.id.to_string(),
             display_name: patient.display_name,
             goal_ids,
             caregiver_linked,
         });
     }
-    db::audit::record(
+    audit::record(
         &mut tx,
-        db::audit::Actor::System,
-        "seed_demo",
+        Actor::System,
+        Action::SeedDemo,
         None,
-        "database",
+        Entity::Database,
         None,
     )
-    .await?;
+    .await
+    .map_err(err)?;
     tx.commit().await?;
     Ok(Some(DemoCredentials {
         base_url: base_url.into(),

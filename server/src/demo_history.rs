@@ -11,6 +11,7 @@ use time::{Duration, OffsetDateTime, Time};
 
 use crate::db;
 use crate::demo::DemoCredentials;
+use crate::domain::{GoalId, JobReason, PatientId, RobotId};
 use crate::inference::JobQueue;
 
 /// Days of history and sessions per day.
@@ -30,10 +31,13 @@ pub async fn simulate_week(
     let mut stored = 0;
     let mut tx = db::begin_write(pool).await?;
     for (i, (patient, robot)) in creds.patients.iter().zip(&creds.robots).enumerate() {
-        let goal_id = patient
+        let goal_id: GoalId = patient
             .goal_ids
             .first()
-            .context("demo patient without a goal")?;
+            .context("demo patient without a goal")?
+            .parse()?;
+        let patient_id: PatientId = patient.patient_id.parse()?;
+        let robot_id: RobotId = robot.robot_id.parse()?;
         let goal = db::goals::get(&mut tx, goal_id)
             .await?
             .context("demo goal")?;
@@ -51,21 +55,15 @@ pub async fn simulate_week(
         for day in (1..=DAYS).rev() {
             for hour in PER_DAY {
                 let at = today - Duration::days(day) + Duration::hours(hour.into());
-                let log = sim.run_session(&task, goal_id.parse()?, goal.current_version, 0, at);
-                if db::sessions::insert(
-                    &mut tx,
-                    &patient.patient_id,
-                    &robot.robot_id,
-                    &goal.advice_set,
-                    &log,
-                )
-                .await?
+                let log = sim.run_session(&task, goal_id.0, goal.current_version, 0, at);
+                if db::sessions::insert(&mut tx, patient_id, robot_id, &goal.advice_set, &log)
+                    .await?
                 {
                     stored += 1;
                 }
             }
         }
-        db::jobs::enqueue(&mut tx, &patient.patient_id, "demo", None).await?;
+        db::jobs::enqueue(&mut tx, patient_id, JobReason::Demo, None).await?;
     }
     tx.commit().await?;
     jobs.wake();

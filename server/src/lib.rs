@@ -2,7 +2,6 @@
 //!
 //! `main.rs` only parses the command line; everything lives here so tests can build the
 //! [`startup::Application`] in-process.
-pub mod accounts;
 pub mod api;
 pub mod auth;
 pub mod charts;
@@ -20,6 +19,7 @@ pub mod pages;
 pub mod plan;
 pub mod reports;
 pub mod routes;
+pub mod service;
 pub mod startup;
 pub mod state;
 

@@ -385,14 +385,16 @@ async fn logs_load_back_per_patient_in_upload_order() {
         .await;
     }
     let mut conn = app.pool.acquire().await.unwrap();
-    let logs = server::db::sessions::list_logs_for_patient(&mut conn, &app.a.patient_id)
-        .await
-        .unwrap();
+    let logs =
+        server::db::sessions::list_logs_for_patient(&mut conn, app.a.patient_id.parse().unwrap())
+            .await
+            .unwrap();
     let got: Vec<String> = logs.iter().map(|l| l.session_id.to_string()).collect();
     assert_eq!(got, ids);
-    let stored = server::db::sessions::list_stored_for_patient(&mut conn, &app.a.patient_id)
-        .await
-        .unwrap();
+    let stored =
+        server::db::sessions::list_stored_for_patient(&mut conn, app.a.patient_id.parse().unwrap())
+            .await
+            .unwrap();
     assert!(
         stored
             .iter()

@@ -9,9 +9,10 @@ use std::time::Duration;
 use reqwest::{Client, Response};
 use serde_json::{Value, json};
 use server::config::Config;
+use server::db;
 use server::domain::{GoalSettings, GoalStatus, Role};
+use server::service::{robots, users};
 use server::startup::Application;
-use server::{accounts, db};
 use sqlx::SqlitePool;
 use tempfile::TempDir;
 use tokio::io::{AsyncBufReadExt, BufReader};
@@ -122,14 +123,15 @@ async fn seed(pool: &SqlitePool) -> Fixtures {
         ("other-therapist", Role::Therapist),
         ("other-caregiver", Role::Caregiver),
     ] {
-        let (user, password) = accounts::create_user(&mut conn, name, None, role)
+        let (user, password) = users::insert(&mut conn, name, None, role)
             .await
             .expect("create user");
-        let token = accounts::create_token(&mut conn, &user.id, "test")
+        let token = users::issue_token(&mut conn, user.id, "test")
             .await
-            .expect("create token");
+            .expect("create token")
+            .token;
         staff.push(StaffCreds {
-            user_id: user.id,
+            user_id: user.id.to_string(),
             username: user.username,
             password,
             token,
@@ -152,13 +154,13 @@ async fn seed(pool: &SqlitePool) -> Fixtures {
         .await
         .expect("patient");
         for s in linked {
-            db::patients::link(&mut conn, &p.id, &s.user_id)
+            db::patients::link(&mut conn, p.id, s.user_id.parse().expect("user id"))
                 .await
                 .expect("link");
         }
         let goal_id = db::goals::insert(
             &mut conn,
-            &p.id,
+            p.id,
             "pelvic_tilt",
             &GoalSettings {
                 advice_text: "Stretch your back".into(),
@@ -170,20 +172,20 @@ async fn seed(pool: &SqlitePool) -> Fixtures {
                 priority: 0,
             },
             GoalStatus::Active,
-            &linked[0].user_id,
+            linked[0].user_id.parse().expect("user id"),
         )
         .await
         .expect("goal");
-        let (robot, token) = accounts::register_robot(&mut conn, &p.id, "robot")
+        let registered = robots::insert(&mut conn, p.id, "robot")
             .await
             .expect("robot");
         patients.push(PatientFixture {
-            patient_id: p.id.clone(),
-            goal_id,
+            patient_id: p.id.to_string(),
+            goal_id: goal_id.to_string(),
             robot: RobotCreds {
-                robot_id: robot.id,
-                patient_id: p.id,
-                token,
+                robot_id: registered.robot.id.to_string(),
+                patient_id: p.id.to_string(),
+                token: registered.token,
             },
         });
     }

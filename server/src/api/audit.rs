@@ -5,12 +5,11 @@ use axum::routing::get;
 use serde::Deserialize;
 
 use crate::auth::Staff;
-use crate::auth::access::require_role;
-use crate::db;
 use crate::db::audit::AuditEntry;
-use crate::domain::Role;
+use crate::domain::PatientId;
 use crate::error::Result;
 use crate::extract::ApiJson;
+use crate::service::audit as service;
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -20,7 +19,7 @@ pub fn router() -> Router<AppState> {
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 pub struct AuditQuery {
     #[serde(default)]
-    pub patient_id: Option<String>,
+    pub patient_id: Option<PatientId>,
     /// Default 200, max 5000.
     #[serde(default)]
     pub limit: Option<i64>,
@@ -33,10 +32,8 @@ pub async fn list_audit(
     Staff(user): Staff,
     Query(q): Query<AuditQuery>,
 ) -> Result<ApiJson<Vec<AuditEntry>>> {
-    require_role(&user, Role::Admin)?;
     let mut conn = state.db.acquire().await?;
-    let limit = q.limit.unwrap_or(200).clamp(1, 5000);
     Ok(ApiJson(
-        db::audit::list(&mut conn, q.patient_id.as_deref(), limit).await?,
+        service::list(&mut conn, &user, q.patient_id, q.limit).await?,
     ))
 }

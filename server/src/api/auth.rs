@@ -2,16 +2,17 @@
 use std::net::SocketAddr;
 
 use axum::Router;
-use axum::extract::{ConnectInfo, Path, State};
+use axum::extract::{ConnectInfo, State};
 use axum::http::StatusCode;
 use axum::routing::{delete, get, post};
 use serde::{Deserialize, Serialize};
 
-use crate::auth::{self, Staff, token};
-use crate::db;
+use crate::auth::{self, Staff};
 use crate::db::tokens::ApiToken;
-use crate::error::{ApiError, Result};
-use crate::extract::ApiJson;
+use crate::domain::{Role, TokenId, UserId};
+use crate::error::Result;
+use crate::extract::{ApiJson, ApiPath};
+use crate::service::users::{self, NewToken};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -32,21 +33,13 @@ pub struct LoginRequest {
     pub token_name: Option<String>,
 }
 
-/// A token, shown this once.
-#[derive(Debug, Serialize, utoipa::ToSchema)]
-pub struct NewToken {
-    pub token: String,
-    #[serde(flatten)]
-    pub record: ApiToken,
-}
-
 /// The caller, as the API sees them.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct Me {
-    pub id: String,
+    pub id: UserId,
     pub username: String,
     pub display_name: String,
-    pub role: String,
+    pub role: Role,
 }
 
 /// Creates a personal API token after checking username and password (rate limited).
@@ -60,29 +53,8 @@ pub async fn login(
     let user = auth::login(&state, &addr.ip().to_string(), &req.username, &req.password).await?;
     let name = req.token_name.unwrap_or_else(|| "login".into());
     let mut conn = state.db.acquire().await?;
-    let new = issue_token(&mut conn, &user.id, &name).await?;
+    let new = users::issue_token(&mut conn, user.id, &name).await?;
     Ok((StatusCode::CREATED, ApiJson(new)))
-}
-
-/// Creates a token for a user and returns it with its record (the only time it is shown).
-pub async fn issue_token(
-    conn: &mut sqlx::SqliteConnection,
-    user_id: &str,
-    name: &str,
-) -> Result<NewToken> {
-    let name = name.trim();
-    if name.is_empty() || name.len() > 100 {
-        return Err(ApiError::invalid(
-            "name",
-            "token name must be 1-100 characters",
-        ));
-    }
-    let secret = token::generate(token::STAFF_PREFIX);
-    let record = db::tokens::insert(conn, user_id, name, &token::hash(&secret)).await?;
-    Ok(NewToken {
-        token: secret,
-        record,
-    })
 }
 
 #[utoipa::path(get, path = "/api/v1/me", tag = "auth", responses((status = 200, body = Me), (status = 401)))]
@@ -101,9 +73,7 @@ pub async fn list_tokens(
     Staff(user): Staff,
 ) -> Result<ApiJson<Vec<ApiToken>>> {
     let mut conn = state.db.acquire().await?;
-    Ok(ApiJson(
-        db::tokens::list_for_user(&mut conn, &user.id).await?,
-    ))
+    Ok(ApiJson(users::tokens(&mut conn, &user).await?))
 }
 
 #[derive(Debug, Deserialize, utoipa::ToSchema)]
@@ -120,7 +90,7 @@ pub async fn create_token(
     ApiJson(req): ApiJson<CreateToken>,
 ) -> Result<(StatusCode, ApiJson<NewToken>)> {
     let mut conn = state.db.acquire().await?;
-    let new = issue_token(&mut conn, &user.id, &req.name).await?;
+    let new = users::issue_token(&mut conn, user.id, &req.name).await?;
     Ok((StatusCode::CREATED, ApiJson(new)))
 }
 
@@ -129,12 +99,9 @@ pub async fn create_token(
 pub async fn revoke_token(
     State(state): State<AppState>,
     Staff(user): Staff,
-    Path(token_id): Path<String>,
+    ApiPath(token_id): ApiPath<TokenId>,
 ) -> Result<StatusCode> {
     let mut conn = state.db.acquire().await?;
-    if db::tokens::revoke(&mut conn, &user.id, &token_id).await? {
-        Ok(StatusCode::NO_CONTENT)
-    } else {
-        Err(ApiError::NotFound)
-    }
+    users::revoke_token(&mut conn, &user, token_id).await?;
+    Ok(StatusCode::NO_CONTENT)
 }

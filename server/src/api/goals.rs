@@ -1,22 +1,18 @@
-//! `/patients/{patient_id}/goals`: therapist goal specifications. Every edit or status change
-//! appends a version; old versions stay readable. Linked therapists edit; linked caregivers read.
+//! `/patients/{patient_id}/goals`: therapist goal specifications and their versions. Thin
+//! adapters over [`crate::service::goals`].
 use axum::Router;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use axum::routing::{get, post};
 use serde::Deserialize;
-use sqlx::SqliteConnection;
-use time::Date;
 
+use super::StaffPatient;
 use crate::auth::Staff;
-use crate::auth::access::{PatientAction, authorize_patient};
-use crate::db;
-use crate::db::audit::Actor;
 use crate::db::goals::{Goal, GoalVersion};
-use crate::db::users::User;
-use crate::domain::{GoalSettings, GoalStatus};
-use crate::error::{ApiError, Result};
-use crate::extract::ApiJson;
+use crate::domain::{GoalId, GoalStatus, PatientId};
+use crate::error::Result;
+use crate::extract::{ApiJson, ApiPath};
+use crate::service::goals::{self as service, CreateGoal, UpdateGoal};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -43,85 +39,10 @@ pub fn router() -> Router<AppState> {
         )
 }
 
-fn parse_date(field: &str, s: &str) -> Result<Date> {
-    let fmt = time::macros::format_description!("[year]-[month]-[day]");
-    Date::parse(s, fmt).map_err(|_| ApiError::invalid(field, "date must be YYYY-MM-DD"))
-}
-
-fn check(s: GoalSettings) -> Result<GoalSettings> {
-    GoalSettings::parse(s).map_err(|(field, msg)| ApiError::invalid(field, msg))
-}
-
-/// The goal, if it belongs to the patient (else 404).
-async fn goal_of(conn: &mut SqliteConnection, patient_id: &str, goal_id: &str) -> Result<Goal> {
-    db::goals::get(conn, goal_id)
-        .await?
-        .filter(|g| g.patient_id == patient_id)
-        .ok_or(ApiError::NotFound)
-}
-
-async fn audit(
-    conn: &mut SqliteConnection,
-    user: &User,
-    action: &str,
-    patient_id: &str,
-    goal_id: Option<&str>,
-) -> Result<()> {
-    db::audit::record(
-        conn,
-        Actor::User(&user.id),
-        action,
-        Some(patient_id),
-        "goal",
-        goal_id,
-    )
-    .await?;
-    Ok(())
-}
-
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals", tag = "goals",
     responses((status = 200, body = [Goal]), (status = 403), (status = 404)))]
-pub async fn list_goals(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path(patient_id): Path<String>,
-) -> Result<ApiJson<Vec<Goal>>> {
-    let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    audit(&mut conn, &user, "list", &patient_id, None).await?;
-    Ok(ApiJson(
-        db::goals::list_for_patient(&mut conn, &patient_id).await?,
-    ))
-}
-
-#[derive(Debug, Deserialize, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct CreateGoal {
-    /// Advice set key; fixed for the life of the goal.
-    pub advice_set: String,
-    /// Default: the advice set's text.
-    #[serde(default)]
-    pub advice_text: Option<String>,
-    /// 1-10; default 1.
-    #[serde(default)]
-    pub sessions_per_day: Option<i64>,
-    /// 60-3600; default 600.
-    #[serde(default)]
-    pub session_length_s: Option<f64>,
-    /// Below the session length; default 300.
-    #[serde(default)]
-    pub break_time_s: Option<f64>,
-    /// `YYYY-MM-DD`; default today (UTC).
-    #[serde(default)]
-    pub start_date: Option<String>,
-    #[serde(default)]
-    pub end_date: Option<String>,
-    /// 0-100, larger is more important (decides today's goal); default 0.
-    #[serde(default)]
-    pub priority: Option<i64>,
-    /// Default `active`.
-    #[serde(default)]
-    pub status: Option<GoalStatus>,
+pub async fn list_goals(mut p: StaffPatient) -> Result<ApiJson<Vec<Goal>>> {
+    Ok(ApiJson(service::list(&mut p.conn, &p.guard).await?))
 }
 
 #[utoipa::path(post, path = "/api/v1/patients/{patient_id}/goals", tag = "goals", request_body = CreateGoal,
@@ -129,72 +50,20 @@ pub struct CreateGoal {
 pub async fn create_goal(
     State(state): State<AppState>,
     Staff(user): Staff,
-    Path(patient_id): Path<String>,
+    ApiPath(patient_id): ApiPath<PatientId>,
     ApiJson(req): ApiJson<CreateGoal>,
 ) -> Result<(StatusCode, ApiJson<Goal>)> {
-    let mut tx = db::begin_write(&state.db).await?;
-    authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
-    let set = db::advice_sets::get(&mut tx, &req.advice_set)
-        .await?
-        .ok_or_else(|| ApiError::invalid("advice_set", "no such advice set"))?;
-    let settings = check(GoalSettings {
-        advice_text: req.advice_text.unwrap_or(set.advice_text),
-        sessions_per_day: req.sessions_per_day.unwrap_or(1),
-        session_length_s: req.session_length_s.unwrap_or(600.0),
-        break_time_s: req.break_time_s.unwrap_or(300.0),
-        start_date: match &req.start_date {
-            Some(d) => parse_date("start_date", d)?,
-            None => time::OffsetDateTime::now_utc().date(),
-        },
-        end_date: req
-            .end_date
-            .as_deref()
-            .map(|d| parse_date("end_date", d))
-            .transpose()?,
-        priority: req.priority.unwrap_or(0),
-    })?;
-    let status = req.status.unwrap_or(GoalStatus::Active);
-    let id = db::goals::insert(&mut tx, &patient_id, &set.key, &settings, status, &user.id).await?;
-    audit(&mut tx, &user, "create", &patient_id, Some(&id)).await?;
-    let goal = goal_of(&mut tx, &patient_id, &id).await?;
-    tx.commit().await?;
+    let goal = service::create(&state.db, &user, patient_id, req).await?;
     Ok((StatusCode::CREATED, ApiJson(goal)))
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}", tag = "goals",
     responses((status = 200, body = Goal), (status = 403), (status = 404)))]
 pub async fn get_goal(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    mut p: StaffPatient,
+    ApiPath(path): ApiPath<(PatientId, GoalId)>,
 ) -> Result<ApiJson<Goal>> {
-    let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    let goal = goal_of(&mut conn, &patient_id, &goal_id).await?;
-    audit(&mut conn, &user, "read", &patient_id, Some(&goal_id)).await?;
-    Ok(ApiJson(goal))
-}
-
-#[derive(Debug, Deserialize, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct UpdateGoal {
-    #[serde(default)]
-    pub advice_text: Option<String>,
-    #[serde(default)]
-    pub sessions_per_day: Option<i64>,
-    #[serde(default)]
-    pub session_length_s: Option<f64>,
-    #[serde(default)]
-    pub break_time_s: Option<f64>,
-    #[serde(default)]
-    pub start_date: Option<String>,
-    /// `YYYY-MM-DD`; send `clear_end_date: true` to remove it.
-    #[serde(default)]
-    pub end_date: Option<String>,
-    #[serde(default)]
-    pub clear_end_date: bool,
-    #[serde(default)]
-    pub priority: Option<i64>,
+    Ok(ApiJson(service::get(&mut p.conn, &p.guard, path.1).await?))
 }
 
 #[utoipa::path(patch, path = "/api/v1/patients/{patient_id}/goals/{goal_id}", tag = "goals", request_body = UpdateGoal,
@@ -202,35 +71,12 @@ pub struct UpdateGoal {
 pub async fn update_goal(
     State(state): State<AppState>,
     Staff(user): Staff,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    ApiPath((patient_id, goal_id)): ApiPath<(PatientId, GoalId)>,
     ApiJson(req): ApiJson<UpdateGoal>,
 ) -> Result<ApiJson<Goal>> {
-    let mut tx = db::begin_write(&state.db).await?;
-    authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
-    let goal = goal_of(&mut tx, &patient_id, &goal_id).await?;
-    let old = goal.current.settings()?;
-    let settings = check(GoalSettings {
-        advice_text: req.advice_text.unwrap_or(old.advice_text),
-        sessions_per_day: req.sessions_per_day.unwrap_or(old.sessions_per_day),
-        session_length_s: req.session_length_s.unwrap_or(old.session_length_s),
-        break_time_s: req.break_time_s.unwrap_or(old.break_time_s),
-        start_date: match &req.start_date {
-            Some(d) => parse_date("start_date", d)?,
-            None => old.start_date,
-        },
-        end_date: match (&req.end_date, req.clear_end_date) {
-            (Some(d), _) => Some(parse_date("end_date", d)?),
-            (None, true) => None,
-            (None, false) => old.end_date,
-        },
-        priority: req.priority.unwrap_or(old.priority),
-    })?;
-    let status = GoalStatus::parse(&goal.status).map_err(anyhow::Error::msg)?;
-    db::goals::add_version(&mut tx, &goal_id, &settings, status, &user.id).await?;
-    audit(&mut tx, &user, "update", &patient_id, Some(&goal_id)).await?;
-    let goal = goal_of(&mut tx, &patient_id, &goal_id).await?;
-    tx.commit().await?;
-    Ok(ApiJson(goal))
+    Ok(ApiJson(
+        service::update(&state.db, &user, patient_id, goal_id, req).await?,
+    ))
 }
 
 #[derive(Debug, Deserialize, utoipa::ToSchema)]
@@ -244,65 +90,32 @@ pub struct SetGoalStatus {
 pub async fn set_goal_status(
     State(state): State<AppState>,
     Staff(user): Staff,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    ApiPath((patient_id, goal_id)): ApiPath<(PatientId, GoalId)>,
     ApiJson(req): ApiJson<SetGoalStatus>,
 ) -> Result<ApiJson<Goal>> {
-    let mut tx = db::begin_write(&state.db).await?;
-    authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
-    let goal = goal_of(&mut tx, &patient_id, &goal_id).await?;
-    if goal.status != req.status.as_str() {
-        let settings = goal.current.settings()?;
-        db::goals::add_version(&mut tx, &goal_id, &settings, req.status, &user.id).await?;
-        audit(&mut tx, &user, "update_status", &patient_id, Some(&goal_id)).await?;
-    }
-    let goal = goal_of(&mut tx, &patient_id, &goal_id).await?;
-    tx.commit().await?;
-    Ok(ApiJson(goal))
+    Ok(ApiJson(
+        service::set_status(&state.db, &user, patient_id, goal_id, req.status).await?,
+    ))
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/versions", tag = "goals",
     responses((status = 200, body = [GoalVersion]), (status = 403), (status = 404)))]
 pub async fn list_goal_versions(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    mut p: StaffPatient,
+    ApiPath(path): ApiPath<(PatientId, GoalId)>,
 ) -> Result<ApiJson<Vec<GoalVersion>>> {
-    let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    goal_of(&mut conn, &patient_id, &goal_id).await?;
-    audit(
-        &mut conn,
-        &user,
-        "read_versions",
-        &patient_id,
-        Some(&goal_id),
-    )
-    .await?;
     Ok(ApiJson(
-        db::goals::list_versions(&mut conn, &goal_id).await?,
+        service::versions(&mut p.conn, &p.guard, path.1).await?,
     ))
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/versions/{version}", tag = "goals",
     responses((status = 200, body = GoalVersion), (status = 403), (status = 404)))]
 pub async fn get_goal_version(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path((patient_id, goal_id, version)): Path<(String, String, i64)>,
+    mut p: StaffPatient,
+    ApiPath(path): ApiPath<(PatientId, GoalId, i64)>,
 ) -> Result<ApiJson<GoalVersion>> {
-    let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    goal_of(&mut conn, &patient_id, &goal_id).await?;
-    audit(
-        &mut conn,
-        &user,
-        "read_version",
-        &patient_id,
-        Some(&goal_id),
-    )
-    .await?;
-    db::goals::get_version(&mut conn, &goal_id, version)
-        .await?
-        .map(ApiJson)
-        .ok_or(ApiError::NotFound)
+    Ok(ApiJson(
+        service::version(&mut p.conn, &p.guard, path.1, path.2).await?,
+    ))
 }

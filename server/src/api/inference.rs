@@ -1,20 +1,22 @@
 //! Inference jobs and model versions: `POST /patients/{id}/inference`, `GET /jobs/{id}`,
-//! `GET /patients/{id}/jobs`, `GET /patients/{id}/models[/current|/{version}]`.
+//! `GET /patients/{id}/jobs`, `GET /patients/{id}/models[/current|/{version}]`. Thin adapters
+//! over [`crate::service::models`].
 use axum::Router;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use axum::routing::{get, post};
-use serde::Serialize;
 
+use super::StaffPatient;
 use crate::auth::Staff;
-use crate::auth::access::{PatientAction, authorize_patient, read_clinical};
-use crate::db;
-use crate::db::audit::Actor;
 use crate::db::jobs::Job;
-use crate::db::models::ModelRow;
-use crate::error::{ApiError, Result};
-use crate::extract::ApiJson;
+use crate::domain::{JobId, PatientId};
+use crate::error::Result;
+use crate::extract::{ApiJson, ApiPath};
+use crate::service::models::{self as service, ModelSummary, ModelView};
 use crate::state::AppState;
+
+/// How many jobs the job list shows.
+const JOBS_LISTED: i64 = 50;
 
 pub fn router() -> Router<AppState> {
     Router::new()
@@ -35,21 +37,9 @@ pub fn router() -> Router<AppState> {
 pub async fn request_inference(
     State(state): State<AppState>,
     Staff(user): Staff,
-    Path(patient_id): Path<String>,
+    ApiPath(patient_id): ApiPath<PatientId>,
 ) -> Result<(StatusCode, ApiJson<Job>)> {
-    let mut tx = db::begin_write(&state.db).await?;
-    authorize_patient(&mut tx, &user, &patient_id, PatientAction::EditGoals).await?;
-    let job = db::jobs::enqueue(&mut tx, &patient_id, "on_demand", Some(&user.id)).await?;
-    db::audit::record(
-        &mut tx,
-        Actor::User(&user.id),
-        "create",
-        Some(&patient_id),
-        "inference_job",
-        Some(&job.id),
-    )
-    .await?;
-    tx.commit().await?;
+    let job = service::request_job(&state.db, &user, patient_id).await?;
     state.jobs.wake();
     Ok((StatusCode::ACCEPTED, ApiJson(job)))
 }
@@ -60,170 +50,41 @@ pub async fn request_inference(
 pub async fn get_job(
     State(state): State<AppState>,
     Staff(user): Staff,
-    Path(job_id): Path<String>,
+    ApiPath(job_id): ApiPath<JobId>,
 ) -> Result<ApiJson<Job>> {
     let mut conn = state.db.acquire().await?;
-    let job = db::jobs::get(&mut conn, &job_id)
-        .await?
-        .ok_or(ApiError::NotFound)?;
-    read_clinical(
-        &mut conn,
-        &user,
-        &job.patient_id,
-        "read",
-        "inference_job",
-        Some(&job.id),
-    )
-    .await?;
-    Ok(ApiJson(job))
+    Ok(ApiJson(service::job(&mut conn, &user, job_id).await?))
 }
 
 /// The patient's latest 50 jobs, newest first.
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/jobs", tag = "inference",
     responses((status = 200, body = [Job]), (status = 404)))]
-pub async fn list_jobs(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path(patient_id): Path<String>,
-) -> Result<ApiJson<Vec<Job>>> {
-    let mut conn = state.db.acquire().await?;
-    read_clinical(&mut conn, &user, &patient_id, "list", "inference_job", None).await?;
+pub async fn list_jobs(mut p: StaffPatient) -> Result<ApiJson<Vec<Job>>> {
     Ok(ApiJson(
-        db::jobs::list_for_patient(&mut conn, &patient_id, 50).await?,
+        service::jobs(&mut p.conn, &p.guard, JOBS_LISTED).await?,
     ))
-}
-
-/// A model version as listed.
-#[derive(Debug, Serialize, utoipa::ToSchema)]
-pub struct ModelSummary {
-    pub version: i64,
-    pub job_id: String,
-    pub estimator: String,
-    pub solver_status: String,
-    pub sessions_used: i64,
-    /// Whether the shadow check let it become current when it was made.
-    pub accepted: bool,
-    /// Whether it is the current model now.
-    pub current: bool,
-    pub created_at: String,
-    /// The shadow check: both scores and the decision.
-    pub shadow: serde_json::Value,
-}
-
-/// A model version in full.
-#[derive(Debug, Serialize, utoipa::ToSchema)]
-pub struct ModelView {
-    #[serde(flatten)]
-    pub summary: ModelSummary,
-    pub session_ids: Vec<String>,
-    /// The engine's result: θ (by name, raw and block-centred), K by advice set, α, the
-    /// per-iteration θ, K, NLL and MSE, the max-margin solution, solver status and timings.
-    pub result: serde_json::Value,
-    /// Prediction experiment (thesis Fig. 5.3): squared duration error by sessions seen.
-    pub prediction: serde_json::Value,
-}
-
-fn summary(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelSummary> {
-    Ok(ModelSummary {
-        version: row.version,
-        job_id: row.job_id.clone(),
-        estimator: row.estimator.clone(),
-        solver_status: row.solver_status.clone(),
-        sessions_used: row.sessions_used,
-        accepted: row.accepted,
-        current: current == Some(row.version),
-        created_at: row.created_at.clone(),
-        shadow: serde_json::from_str(&row.shadow_json)?,
-    })
-}
-
-pub fn model_view(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelView> {
-    Ok(ModelView {
-        summary: summary(row, current)?,
-        session_ids: serde_json::from_str(&row.session_ids)?,
-        result: serde_json::from_str(&row.result_json)?,
-        prediction: serde_json::from_str(&row.prediction_json)?,
-    })
-}
-
-async fn current_version(
-    conn: &mut sqlx::SqliteConnection,
-    patient_id: &str,
-) -> sqlx::Result<Option<i64>> {
-    Ok(db::models::current(conn, patient_id)
-        .await?
-        .map(|m| m.version))
 }
 
 /// Every model version of the patient, newest first.
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models", tag = "inference",
     responses((status = 200, body = [ModelSummary]), (status = 404)))]
-pub async fn list_models(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path(patient_id): Path<String>,
-) -> Result<ApiJson<Vec<ModelSummary>>> {
-    let mut conn = state.db.acquire().await?;
-    read_clinical(&mut conn, &user, &patient_id, "list", "model", None).await?;
-    let current = current_version(&mut conn, &patient_id).await?;
-    let rows = db::models::list_for_patient(&mut conn, &patient_id).await?;
-    Ok(ApiJson(
-        rows.iter()
-            .map(|r| summary(r, current))
-            .collect::<anyhow::Result<_>>()?,
-    ))
+pub async fn list_models(mut p: StaffPatient) -> Result<ApiJson<Vec<ModelSummary>>> {
+    Ok(ApiJson(service::list(&mut p.conn, &p.guard).await?))
 }
 
 /// The model rankings and reports use now; 404 before the first.
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models/current", tag = "inference",
     responses((status = 200, body = ModelView), (status = 404)))]
-pub async fn get_current_model(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path(patient_id): Path<String>,
-) -> Result<ApiJson<ModelView>> {
-    let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    let row = db::models::current(&mut conn, &patient_id)
-        .await?
-        .ok_or(ApiError::NotFound)?;
-    db::audit::record(
-        &mut conn,
-        Actor::User(&user.id),
-        "read",
-        Some(&patient_id),
-        "model",
-        Some(&row.version.to_string()),
-    )
-    .await?;
-    Ok(ApiJson(model_view(&row, Some(row.version))?))
+pub async fn get_current_model(mut p: StaffPatient) -> Result<ApiJson<ModelView>> {
+    Ok(ApiJson(service::current(&mut p.conn, &p.guard).await?))
 }
 
 /// One model version.
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models/{version}", tag = "inference",
     responses((status = 200, body = ModelView), (status = 404)))]
 pub async fn get_model(
-    State(state): State<AppState>,
-    Staff(user): Staff,
-    Path((patient_id, version)): Path<(String, String)>,
+    mut p: StaffPatient,
+    ApiPath(path): ApiPath<(PatientId, i64)>,
 ) -> Result<ApiJson<ModelView>> {
-    let version: i64 = version
-        .parse()
-        .map_err(|_| ApiError::invalid("version", "a model version is a positive whole number"))?;
-    let mut conn = state.db.acquire().await?;
-    authorize_patient(&mut conn, &user, &patient_id, PatientAction::ReadClinical).await?;
-    let row = db::models::get(&mut conn, &patient_id, version)
-        .await?
-        .ok_or(ApiError::NotFound)?;
-    db::audit::record(
-        &mut conn,
-        Actor::User(&user.id),
-        "read",
-        Some(&patient_id),
-        "model",
-        Some(&version.to_string()),
-    )
-    .await?;
-    let current = current_version(&mut conn, &patient_id).await?;
-    Ok(ApiJson(model_view(&row, current)?))
+    Ok(ApiJson(service::get(&mut p.conn, &p.guard, path.1).await?))
 }

@@ -14,11 +14,46 @@ pub mod robots;
 pub mod sessions;
 pub mod users;
 
-use axum::Router;
-use axum::routing::get;
+use std::collections::HashMap;
 
-use crate::extract::ApiJson;
+use axum::Router;
+use axum::extract::FromRequestParts;
+use axum::http::request::Parts;
+use axum::routing::get;
+use sqlx::Sqlite;
+use sqlx::pool::PoolConnection;
+
+use crate::auth::Staff;
+use crate::domain::PatientId;
+use crate::error::ApiError;
+use crate::extract::{ApiJson, ApiPath};
+use crate::service::PatientGuard;
 use crate::state::AppState;
+
+/// The opening of every `/patients/{patient_id}/…` read: the staff caller (401 first), a
+/// connection, and the guard of the patient in the path (404 when unknown or not linked). The
+/// handler then calls one service function with `&mut conn` and `&guard`.
+pub struct StaffPatient {
+    pub conn: PoolConnection<Sqlite>,
+    pub guard: PatientGuard,
+}
+
+impl FromRequestParts<AppState> for StaffPatient {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
+        let Staff(user) = Staff::from_request_parts(parts, state).await?;
+        let ApiPath(params) =
+            ApiPath::<HashMap<String, String>>::from_request_parts(parts, state).await?;
+        let patient: PatientId = params
+            .get("patient_id")
+            .and_then(|s| s.parse().ok())
+            .ok_or(ApiError::NotFound)?;
+        let mut conn = state.db.acquire().await?;
+        let guard = PatientGuard::staff(&mut conn, &user, patient).await?;
+        Ok(StaffPatient { conn, guard })
+    }
+}
 
 /// Every `/api/v1` route (paths relative to `/api/v1`).
 pub fn router() -> Router<AppState> {

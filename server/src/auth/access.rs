@@ -3,10 +3,9 @@
 //! Therapists and caregivers see only patients linked to them; for any other patient they get
 //! 404, so they cannot learn it exists. Admins manage patients' records, staff links and robots
 //! but do not read clinical data (goals, sessions): they get 403 there.
-use sqlx::SqliteConnection;
-
-use crate::db;
-use crate::db::patients::Patient;
+//!
+//! This module holds the rule table; [`crate::service::PatientGuard`] applies it to a caller
+//! and a patient.
 use crate::db::users::User;
 use crate::domain::Role;
 use crate::error::{ApiError, Result};
@@ -28,6 +27,8 @@ pub enum PatientAction {
     ReadRobots,
     /// Register or revoke robots.
     ManageRobots,
+    /// Fetch the plan and upload sessions: robots only, never staff.
+    RunSessions,
 }
 
 /// Whether a role may do an action to a patient it is allowed to see.
@@ -44,53 +45,6 @@ pub fn role_allows(role: Role, action: PatientAction) -> bool {
         ),
         Role::Caregiver => matches!(action, ReadRecord | ReadClinical | ReadRobots),
     }
-}
-
-/// The patient, if `user` may do `action` to it: 404 when unknown or not linked, 403 when the
-/// role may not.
-pub async fn authorize_patient(
-    conn: &mut SqliteConnection,
-    user: &User,
-    patient_id: &str,
-    action: PatientAction,
-) -> Result<Patient> {
-    let patient = db::patients::get(conn, patient_id)
-        .await?
-        .ok_or(ApiError::NotFound)?;
-    let role = user.role();
-    if role != Role::Admin && !db::patients::is_linked(conn, patient_id, &user.id).await? {
-        return Err(ApiError::NotFound);
-    }
-    if !role_allows(role, action) {
-        return Err(ApiError::forbidden(format!(
-            "a {} may not do this",
-            role.as_str()
-        )));
-    }
-    Ok(patient)
-}
-
-/// Authorise a read of a patient's clinical data and write its audit row: the opening of every
-/// clinical read. `action` is `read` or `list`; `entity` what was read.
-pub async fn read_clinical(
-    conn: &mut SqliteConnection,
-    user: &User,
-    patient_id: &str,
-    action: &str,
-    entity: &str,
-    entity_id: Option<&str>,
-) -> Result<Patient> {
-    let patient = authorize_patient(conn, user, patient_id, PatientAction::ReadClinical).await?;
-    db::audit::record(
-        conn,
-        db::audit::Actor::User(&user.id),
-        action,
-        Some(patient_id),
-        entity,
-        entity_id,
-    )
-    .await?;
-    Ok(patient)
 }
 
 /// 403 unless the user has the role.

@@ -44,7 +44,7 @@ pub async fn start_session(state: &AppState, user: &User) -> anyhow::Result<Cook
     let hours = state.config.session_hours;
     let expires = db::timestamp(time::OffsetDateTime::now_utc() + Duration::hours(hours));
     let mut conn = state.db.acquire().await?;
-    db::web_sessions::insert(&mut conn, &token::hash(&value), &user.id, &csrf, &expires).await?;
+    db::web_sessions::insert(&mut conn, &token::hash(&value), user.id, &csrf, &expires).await?;
     Ok(cookie(state, SESSION_COOKIE, value, Duration::hours(hours)))
 }
 

@@ -2,6 +2,8 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
+use crate::domain::UserId;
+
 /// An advice set with its target groups.
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct AdviceSet {
@@ -75,7 +77,7 @@ pub async fn get(conn: &mut SqliteConnection, key: &str) -> sqlx::Result<Option<
 pub async fn insert(
     conn: &mut SqliteConnection,
     set: &AdviceSet,
-    created_by: &str,
+    created_by: UserId,
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO advice_sets (key, catalogue, title, advice_text, builtin, created_by, created_at) \

@@ -1,50 +1,40 @@
-//! The audit log: who read or changed which patient's data, and when.
+//! The audit log's SQL: who read or changed which patient's data, and when. Rows are written
+//! only through [`crate::service::audit`], which builds them from typed actors and enums.
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-/// Who acted.
-#[derive(Debug, Clone, Copy)]
-pub enum Actor<'a> {
-    User(&'a str),
-    Robot(&'a str),
-    System,
-}
+use crate::domain::{Action, ActorKind, Entity, PatientId};
 
 /// One audit entry.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct AuditEntry {
     pub id: String,
     pub at: String,
-    pub actor_kind: String,
+    pub actor_kind: ActorKind,
     pub actor_id: Option<String>,
-    pub action: String,
-    pub patient_id: Option<String>,
-    pub entity: String,
+    pub action: Action,
+    pub patient_id: Option<PatientId>,
+    pub entity: Entity,
     pub entity_id: Option<String>,
 }
 
-/// Records that `actor` did `action` (`read`, `create`, `update`, …) to `entity`.
-pub async fn record(
+/// Appends an entry (its id and time are set here).
+pub async fn insert(
     conn: &mut SqliteConnection,
-    actor: Actor<'_>,
-    action: &str,
-    patient_id: Option<&str>,
-    entity: &str,
-    entity_id: Option<&str>,
+    actor: (ActorKind, Option<String>),
+    action: Action,
+    patient_id: Option<PatientId>,
+    entity: Entity,
+    entity_id: Option<String>,
 ) -> sqlx::Result<()> {
-    let (kind, id) = match actor {
-        Actor::User(id) => ("user", Some(id)),
-        Actor::Robot(id) => ("robot", Some(id)),
-        Actor::System => ("system", None),
-    };
     sqlx::query(
         "INSERT INTO audit_log (id, at, actor_kind, actor_id, action, patient_id, entity, entity_id) \
          VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
     )
     .bind(super::new_id())
     .bind(super::now())
-    .bind(kind)
-    .bind(id)
+    .bind(actor.0)
+    .bind(actor.1)
     .bind(action)
     .bind(patient_id)
     .bind(entity)
@@ -57,7 +47,7 @@ pub async fn record(
 /// The latest entries, newest first, optionally for one patient.
 pub async fn list(
     conn: &mut SqliteConnection,
-    patient_id: Option<&str>,
+    patient_id: Option<PatientId>,
     limit: i64,
 ) -> sqlx::Result<Vec<AuditEntry>> {
     sqlx::query_as(

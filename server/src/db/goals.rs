@@ -2,12 +2,12 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{GoalSettings, GoalStatus};
+use crate::domain::{GoalId, GoalSettings, GoalStatus, PatientId, UserId};
 
 /// One version of a goal.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct GoalVersion {
-    pub goal_id: String,
+    pub goal_id: GoalId,
     pub version: i64,
     pub advice_text: String,
     pub sessions_per_day: i64,
@@ -16,19 +16,19 @@ pub struct GoalVersion {
     pub start_date: String,
     pub end_date: Option<String>,
     pub priority: i64,
-    pub status: String,
-    pub created_by: String,
+    pub status: GoalStatus,
+    pub created_by: UserId,
     pub created_at: String,
 }
 
 /// A goal with its current version.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct Goal {
-    pub id: String,
-    pub patient_id: String,
+    pub id: GoalId,
+    pub patient_id: PatientId,
     pub advice_set: String,
     #[sqlx(rename = "goal_status")]
-    pub status: String,
+    pub status: GoalStatus,
     pub current_version: i64,
     #[sqlx(rename = "goal_created_at")]
     pub created_at: String,
@@ -48,11 +48,11 @@ const VERSION_COLUMNS: &str = "goal_id, version, advice_text, sessions_per_day, 
 
 async fn insert_version(
     conn: &mut SqliteConnection,
-    goal_id: &str,
+    goal_id: GoalId,
     version: i64,
     s: &GoalSettings,
     status: GoalStatus,
-    created_by: &str,
+    created_by: UserId,
     at: &str,
 ) -> sqlx::Result<()> {
     sqlx::query(
@@ -69,7 +69,7 @@ async fn insert_version(
     .bind(s.start_date.to_string())
     .bind(s.end_date.map(|d| d.to_string()))
     .bind(s.priority)
-    .bind(status.as_str())
+    .bind(status)
     .bind(created_by)
     .bind(at)
     .execute(conn)
@@ -80,44 +80,44 @@ async fn insert_version(
 /// Creates a goal at version 1.
 pub async fn insert(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
     advice_set: &str,
     s: &GoalSettings,
     status: GoalStatus,
-    created_by: &str,
-) -> sqlx::Result<String> {
-    let id = super::new_id();
+    created_by: UserId,
+) -> sqlx::Result<GoalId> {
+    let id = GoalId::new();
     let now = super::now();
     sqlx::query(
         "INSERT INTO goals (id, patient_id, advice_set, current_version, status, created_at, \
          updated_at) VALUES (?, ?, ?, 1, ?, ?, ?)",
     )
-    .bind(&id)
+    .bind(id)
     .bind(patient_id)
     .bind(advice_set)
-    .bind(status.as_str())
+    .bind(status)
     .bind(&now)
     .bind(&now)
     .execute(&mut *conn)
     .await?;
-    insert_version(conn, &id, 1, s, status, created_by, &now).await?;
+    insert_version(conn, id, 1, s, status, created_by, &now).await?;
     Ok(id)
 }
 
 /// Appends a version and makes it current; returns the new version number.
 pub async fn add_version(
     conn: &mut SqliteConnection,
-    goal_id: &str,
+    goal_id: GoalId,
     s: &GoalSettings,
     status: GoalStatus,
-    created_by: &str,
+    created_by: UserId,
 ) -> sqlx::Result<i64> {
     let now = super::now();
     let version: i64 = sqlx::query_scalar(
         "UPDATE goals SET current_version = current_version + 1, status = ?, updated_at = ? \
          WHERE id = ? RETURNING current_version",
     )
-    .bind(status.as_str())
+    .bind(status)
     .bind(&now)
     .bind(goal_id)
     .fetch_one(&mut *conn)
@@ -126,7 +126,7 @@ pub async fn add_version(
     Ok(version)
 }
 
-pub async fn get(conn: &mut SqliteConnection, goal_id: &str) -> sqlx::Result<Option<Goal>> {
+pub async fn get(conn: &mut SqliteConnection, goal_id: GoalId) -> sqlx::Result<Option<Goal>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {GOAL_COLUMNS} FROM goals g JOIN goal_versions v \
          ON v.goal_id = g.id AND v.version = g.current_version WHERE g.id = ?"
@@ -138,7 +138,7 @@ pub async fn get(conn: &mut SqliteConnection, goal_id: &str) -> sqlx::Result<Opt
 
 pub async fn list_for_patient(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> sqlx::Result<Vec<Goal>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {GOAL_COLUMNS} FROM goals g JOIN goal_versions v \
@@ -152,7 +152,7 @@ pub async fn list_for_patient(
 
 pub async fn list_versions(
     conn: &mut SqliteConnection,
-    goal_id: &str,
+    goal_id: GoalId,
 ) -> sqlx::Result<Vec<GoalVersion>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {VERSION_COLUMNS} FROM goal_versions WHERE goal_id = ? ORDER BY version"
@@ -164,7 +164,7 @@ pub async fn list_versions(
 
 pub async fn get_version(
     conn: &mut SqliteConnection,
-    goal_id: &str,
+    goal_id: GoalId,
     version: i64,
 ) -> sqlx::Result<Option<GoalVersion>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(

@@ -7,16 +7,16 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
+use crate::domain::{JobId, JobOutcome, JobReason, JobState, PatientId, UserId};
+
 /// A job as listed and polled.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct Job {
-    pub id: String,
-    pub patient_id: String,
-    /// `queued`, `running`, `succeeded` or `failed`.
-    pub state: String,
-    /// `sessions` (new uploads), `on_demand` (staff) or `demo`.
-    pub reason: String,
-    pub requested_by: Option<String>,
+    pub id: JobId,
+    pub patient_id: PatientId,
+    pub state: JobState,
+    pub reason: JobReason,
+    pub requested_by: Option<UserId>,
     /// Constraint-generation iteration reached (progress: `iteration` of `max_iterations`).
     pub iteration: i64,
     pub max_iterations: i64,
@@ -27,7 +27,7 @@ pub struct Job {
     pub model_version: Option<i64>,
     /// `current` (became current), `kept_previous` (shadow check failed), `superseded` (a
     /// stop cut it off while a newer job for the patient was queued; state `failed`) or none yet.
-    pub outcome: Option<String>,
+    pub outcome: Option<JobOutcome>,
     pub created_at: String,
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
@@ -39,15 +39,15 @@ const COLUMNS: &str = "id, patient_id, state, reason, requested_by, iteration, m
 /// Queue a job for the patient unless one is already queued; returns the queued job either way.
 pub async fn enqueue(
     conn: &mut SqliteConnection,
-    patient_id: &str,
-    reason: &str,
-    requested_by: Option<&str>,
+    patient_id: PatientId,
+    reason: JobReason,
+    requested_by: Option<UserId>,
 ) -> sqlx::Result<Job> {
     sqlx::query(
         "INSERT INTO inference_jobs (id, patient_id, state, reason, requested_by, created_at) \
          VALUES (?, ?, 'queued', ?, ?, ?) ON CONFLICT DO NOTHING",
     )
-    .bind(super::new_id())
+    .bind(JobId::new())
     .bind(patient_id)
     .bind(reason)
     .bind(requested_by)
@@ -96,7 +96,7 @@ pub async fn requeue_interrupted(conn: &mut SqliteConnection) -> sqlx::Result<u6
 
 pub async fn set_progress(
     conn: &mut SqliteConnection,
-    id: &str,
+    id: JobId,
     iteration: i64,
     max_iterations: i64,
 ) -> sqlx::Result<()> {
@@ -112,9 +112,9 @@ pub async fn set_progress(
 /// Mark a running job succeeded (within the transaction that stores its model).
 pub async fn succeed(
     conn: &mut SqliteConnection,
-    id: &str,
+    id: JobId,
     model_version: i64,
-    outcome: &str,
+    outcome: JobOutcome,
 ) -> sqlx::Result<()> {
     sqlx::query(
         "UPDATE inference_jobs SET state = 'succeeded', model_version = ?, outcome = ?, \
@@ -129,7 +129,7 @@ pub async fn succeed(
     Ok(())
 }
 
-pub async fn fail(conn: &mut SqliteConnection, id: &str, error: &str) -> sqlx::Result<()> {
+pub async fn fail(conn: &mut SqliteConnection, id: JobId, error: &str) -> sqlx::Result<()> {
     sqlx::query(
         "UPDATE inference_jobs SET state = 'failed', error = ?, finished_at = ? WHERE id = ?",
     )
@@ -141,7 +141,7 @@ pub async fn fail(conn: &mut SqliteConnection, id: &str, error: &str) -> sqlx::R
     Ok(())
 }
 
-pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<Job>> {
+pub async fn get(conn: &mut SqliteConnection, id: JobId) -> sqlx::Result<Option<Job>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM inference_jobs WHERE id = ?"
     )))
@@ -153,7 +153,7 @@ pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<J
 /// A patient's jobs, newest first.
 pub async fn list_for_patient(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
     limit: i64,
 ) -> sqlx::Result<Vec<Job>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(

@@ -74,15 +74,21 @@ pub async fn backup(conn: &mut SqliteConnection, dest: &Path) -> anyhow::Result<
     Ok(())
 }
 
-/// Now, as stored: RFC 3339 in UTC.
+/// Now, as stored: fixed-width RFC 3339 in UTC.
 pub fn now() -> String {
     timestamp(OffsetDateTime::now_utc())
 }
 
-/// A time as stored: RFC 3339 in UTC.
+/// How times are stored: RFC 3339 in UTC with all nine digits of the second's fraction, so
+/// every stored time has the same width and text order is time order (`ORDER BY at`, `>=`).
+const STORED: &[time::format_description::BorrowedFormatItem<'static>] = time::macros::format_description!(
+    "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:9]Z"
+);
+
+/// A time as stored (see [`STORED`]).
 pub fn timestamp(t: OffsetDateTime) -> String {
     t.to_offset(time::UtcOffset::UTC)
-        .format(&Rfc3339)
+        .format(STORED)
         .expect("every UTC time formats as RFC 3339")
 }
 
@@ -91,7 +97,22 @@ pub fn parse_timestamp(s: &str) -> anyhow::Result<OffsetDateTime> {
     OffsetDateTime::parse(s, &Rfc3339).with_context(|| format!("stored timestamp `{s}`"))
 }
 
-/// A fresh random id.
+/// A fresh random id, for rows whose id no caller names (audit entries, web sessions).
 pub fn new_id() -> String {
     uuid::Uuid::new_v4().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stored_times_have_one_width_so_text_order_is_time_order() {
+        let a = OffsetDateTime::parse("2026-12-15T10:00:00Z", &Rfc3339).unwrap();
+        let b = a + time::Duration::milliseconds(500);
+        let (ta, tb) = (timestamp(a), timestamp(b));
+        assert_eq!(ta.len(), tb.len());
+        assert!(ta < tb, "{ta} < {tb}");
+        assert_eq!(parse_timestamp(&tb).unwrap(), b);
+    }
 }

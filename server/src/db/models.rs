@@ -2,12 +2,14 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
+use crate::domain::{JobId, PatientId};
+
 /// A stored model version. The JSON columns are kept as text and parsed by the API layer.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize)]
 pub struct ModelRow {
-    pub patient_id: String,
+    pub patient_id: PatientId,
     pub version: i64,
-    pub job_id: String,
+    pub job_id: JobId,
     pub estimator: String,
     pub solver_status: String,
     pub sessions_used: i64,
@@ -21,8 +23,8 @@ pub struct ModelRow {
 
 /// What a new version carries.
 pub struct NewModel<'a> {
-    pub patient_id: &'a str,
-    pub job_id: &'a str,
+    pub patient_id: PatientId,
+    pub job_id: JobId,
     pub estimator: &'a str,
     pub solver_status: &'a str,
     pub session_ids: &'a [String],
@@ -81,7 +83,7 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
 /// A patient's versions, newest first.
 pub async fn list_for_patient(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> sqlx::Result<Vec<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? ORDER BY version DESC"
@@ -93,7 +95,7 @@ pub async fn list_for_patient(
 
 pub async fn get(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
     version: i64,
 ) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
@@ -108,7 +110,7 @@ pub async fn get(
 /// The patient's newest version, current or not.
 pub async fn newest(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? ORDER BY version DESC LIMIT 1"
@@ -121,7 +123,7 @@ pub async fn newest(
 /// The current model, if the patient has one.
 pub async fn current(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {} FROM model_versions m JOIN current_models c \
@@ -137,7 +139,10 @@ pub async fn current(
     .await
 }
 
-pub async fn count_for_patient(conn: &mut SqliteConnection, patient_id: &str) -> sqlx::Result<i64> {
+pub async fn count_for_patient(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+) -> sqlx::Result<i64> {
     sqlx::query_scalar("SELECT COUNT(*) FROM model_versions WHERE patient_id = ?")
         .bind(patient_id)
         .fetch_one(conn)

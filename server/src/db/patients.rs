@@ -2,10 +2,12 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
+use crate::domain::{PatientId, Role, UserId};
+
 /// A patient record.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct Patient {
-    pub id: String,
+    pub id: PatientId,
     pub display_name: String,
     pub date_of_birth: Option<String>,
     pub notes: String,
@@ -29,7 +31,7 @@ const COLUMNS: &str = "p.id, p.display_name, p.date_of_birth, p.notes, p.timezon
 pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Result<Patient> {
     let now = super::now();
     let p = Patient {
-        id: super::new_id(),
+        id: PatientId::new(),
         display_name: f.display_name.clone(),
         date_of_birth: f.date_of_birth.clone(),
         notes: f.notes.clone(),
@@ -54,7 +56,7 @@ pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Res
     Ok(p)
 }
 
-pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<Patient>> {
+pub async fn get(conn: &mut SqliteConnection, id: PatientId) -> sqlx::Result<Option<Patient>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM patients p WHERE p.id = ?"
     )))
@@ -80,7 +82,7 @@ pub async fn list_all(
 /// The patients linked to a staff user.
 pub async fn list_for_user(
     conn: &mut SqliteConnection,
-    user_id: &str,
+    user_id: UserId,
     include_archived: bool,
 ) -> sqlx::Result<Vec<Patient>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
@@ -93,7 +95,11 @@ pub async fn list_for_user(
     .await
 }
 
-pub async fn update(conn: &mut SqliteConnection, id: &str, f: &PatientFields) -> sqlx::Result<()> {
+pub async fn update(
+    conn: &mut SqliteConnection,
+    id: PatientId,
+    f: &PatientFields,
+) -> sqlx::Result<()> {
     sqlx::query(
         "UPDATE patients SET display_name = ?, date_of_birth = ?, notes = ?, timezone = ?, \
          updated_at = ? WHERE id = ?",
@@ -110,7 +116,7 @@ pub async fn update(conn: &mut SqliteConnection, id: &str, f: &PatientFields) ->
 }
 
 /// Archives (never deletes) a patient; true if it was live.
-pub async fn archive(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<bool> {
+pub async fn archive(conn: &mut SqliteConnection, id: PatientId) -> sqlx::Result<bool> {
     let now = super::now();
     let done = sqlx::query(
         "UPDATE patients SET archived_at = ?, updated_at = ? WHERE id = ? AND archived_at IS NULL",
@@ -125,8 +131,8 @@ pub async fn archive(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<bool
 
 pub async fn is_linked(
     conn: &mut SqliteConnection,
-    patient_id: &str,
-    user_id: &str,
+    patient_id: PatientId,
+    user_id: UserId,
 ) -> sqlx::Result<bool> {
     let n: i64 = sqlx::query_scalar(
         "SELECT COUNT(*) FROM patient_staff WHERE patient_id = ? AND user_id = ?",
@@ -140,8 +146,8 @@ pub async fn is_linked(
 
 pub async fn link(
     conn: &mut SqliteConnection,
-    patient_id: &str,
-    user_id: &str,
+    patient_id: PatientId,
+    user_id: UserId,
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO patient_staff (patient_id, user_id, created_at) VALUES (?, ?, ?) \
@@ -157,8 +163,8 @@ pub async fn link(
 
 pub async fn unlink(
     conn: &mut SqliteConnection,
-    patient_id: &str,
-    user_id: &str,
+    patient_id: PatientId,
+    user_id: UserId,
 ) -> sqlx::Result<bool> {
     let done = sqlx::query("DELETE FROM patient_staff WHERE patient_id = ? AND user_id = ?")
         .bind(patient_id)
@@ -171,16 +177,16 @@ pub async fn unlink(
 /// A staff member linked to a patient.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct LinkedStaff {
-    pub user_id: String,
+    pub user_id: UserId,
     pub username: String,
     pub display_name: String,
-    pub role: String,
+    pub role: Role,
     pub linked_at: String,
 }
 
 pub async fn list_staff(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> sqlx::Result<Vec<LinkedStaff>> {
     sqlx::query_as(
         "SELECT u.id AS user_id, u.username, u.display_name, u.role, l.created_at AS linked_at \

@@ -1,11 +1,13 @@
 //! Published plan versions and what robots last fetched.
 use sqlx::SqliteConnection;
 
+use crate::domain::{GoalId, PatientId, RobotId};
+
 /// The newest published plan of a patient: `(version, content_hash)` (not its JSON: every poll
 /// asks this).
 pub async fn latest(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> sqlx::Result<Option<(i64, String)>> {
     sqlx::query_as(
         "SELECT version, content_hash FROM plan_versions WHERE patient_id = ? \
@@ -18,10 +20,10 @@ pub async fn latest(
 
 /// What a new plan version records.
 pub struct NewPlan<'a> {
-    pub patient_id: &'a str,
+    pub patient_id: PatientId,
     pub version: i64,
     pub content_hash: &'a str,
-    pub goal: Option<(&'a str, i64)>,
+    pub goal: Option<(GoalId, i64)>,
     pub model_version: Option<i64>,
     pub plan_json: &'a str,
 }
@@ -48,7 +50,7 @@ pub async fn insert(conn: &mut SqliteConnection, p: &NewPlan<'_>) -> sqlx::Resul
 /// Sessions stored under a goal that started at or after `since` (RFC 3339, UTC).
 pub async fn sessions_since(
     conn: &mut SqliteConnection,
-    goal_id: &str,
+    goal_id: GoalId,
     since: &str,
 ) -> sqlx::Result<i64> {
     sqlx::query_scalar("SELECT COUNT(*) FROM session_logs WHERE goal_id = ? AND started_at >= ?")
@@ -85,8 +87,8 @@ pub async fn record_fetch(
 /// `(robot_id, name, fetched_version, fetched_at, running_version)`.
 pub async fn robot_fetches(
     conn: &mut SqliteConnection,
-    patient_id: &str,
-) -> sqlx::Result<Vec<(String, String, Option<i64>, Option<String>, Option<i64>)>> {
+    patient_id: PatientId,
+) -> sqlx::Result<Vec<(RobotId, String, Option<i64>, Option<String>, Option<i64>)>> {
     sqlx::query_as(
         "SELECT id, name, plan_fetched_version, plan_fetched_at, plan_version FROM robots \
          WHERE patient_id = ? AND revoked_at IS NULL ORDER BY created_at, id",

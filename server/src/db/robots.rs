@@ -2,11 +2,13 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
+use crate::domain::{PatientId, RobotId};
+
 /// A robot's record (never its token).
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct Robot {
-    pub id: String,
-    pub patient_id: String,
+    pub id: RobotId,
+    pub patient_id: PatientId,
     pub name: String,
     pub created_at: String,
     pub revoked_at: Option<String>,
@@ -27,13 +29,13 @@ const COLUMNS: &str = "id, patient_id, name, created_at, revoked_at, last_seen_a
 
 pub async fn insert(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
     name: &str,
     token_hash: &str,
 ) -> sqlx::Result<Robot> {
     let robot = Robot {
-        id: super::new_id(),
-        patient_id: patient_id.into(),
+        id: RobotId::new(),
+        patient_id,
         name: name.into(),
         created_at: super::now(),
         revoked_at: None,
@@ -98,7 +100,7 @@ pub async fn authenticate(
     Ok(Some(robot))
 }
 
-pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<Robot>> {
+pub async fn get(conn: &mut SqliteConnection, id: RobotId) -> sqlx::Result<Option<Robot>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM robots WHERE id = ?"
     )))
@@ -109,7 +111,7 @@ pub async fn get(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<R
 
 pub async fn list_for_patient(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> sqlx::Result<Vec<Robot>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM robots WHERE patient_id = ? ORDER BY created_at, id"
@@ -128,7 +130,7 @@ pub async fn list_all(conn: &mut SqliteConnection) -> sqlx::Result<Vec<Robot>> {
 }
 
 /// Revokes a robot's token; true if it was live.
-pub async fn revoke(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<bool> {
+pub async fn revoke(conn: &mut SqliteConnection, id: RobotId) -> sqlx::Result<bool> {
     let done = sqlx::query("UPDATE robots SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL")
         .bind(super::now())
         .bind(id)
@@ -139,7 +141,7 @@ pub async fn revoke(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<bool>
 
 pub async fn record_heartbeat(
     conn: &mut SqliteConnection,
-    id: &str,
+    id: RobotId,
     beat: &protocol::Heartbeat,
 ) -> sqlx::Result<()> {
     sqlx::query(

@@ -6,14 +6,16 @@ use protocol::{ActivityRecord, EndReason, EventKind, SessionEvent, SessionLog};
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
+use crate::domain::{GoalId, PatientId, RobotId, SessionId};
+
 use super::{parse_timestamp, timestamp};
 
 /// A stored session: the log as uploaded plus what the server knows about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StoredSession {
     pub log: SessionLog,
-    pub patient_id: String,
-    pub robot_id: String,
+    pub patient_id: PatientId,
+    pub robot_id: RobotId,
     /// The goal's advice set: the task the session ran under.
     pub advice_set: String,
     /// Position in the order of upload, increasing across the whole database.
@@ -24,10 +26,10 @@ pub struct StoredSession {
 /// A session's header, as listed to staff.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct SessionSummary {
-    pub session_id: String,
-    pub patient_id: String,
-    pub robot_id: String,
-    pub goal_id: String,
+    pub session_id: SessionId,
+    pub patient_id: PatientId,
+    pub robot_id: RobotId,
+    pub goal_id: GoalId,
     pub goal_version: i64,
     pub advice_set: String,
     pub plan_version: i64,
@@ -40,7 +42,10 @@ pub struct SessionSummary {
 }
 
 /// Who stored a session id, if anyone: `(patient_id)`.
-pub async fn owner(conn: &mut SqliteConnection, session_id: &str) -> sqlx::Result<Option<String>> {
+pub async fn owner(
+    conn: &mut SqliteConnection,
+    session_id: SessionId,
+) -> sqlx::Result<Option<PatientId>> {
     sqlx::query_scalar("SELECT patient_id FROM session_logs WHERE id = ?")
         .bind(session_id)
         .fetch_optional(conn)
@@ -51,8 +56,8 @@ pub async fn owner(conn: &mut SqliteConnection, session_id: &str) -> sqlx::Resul
 /// Run it inside a transaction so the header, activities and events land together.
 pub async fn insert(
     conn: &mut SqliteConnection,
-    patient_id: &str,
-    robot_id: &str,
+    patient_id: PatientId,
+    robot_id: RobotId,
     advice_set: &str,
     log: &SessionLog,
 ) -> sqlx::Result<bool> {
@@ -116,7 +121,7 @@ fn event_kind_name(kind: EventKind) -> String {
 /// Session headers of a patient, newest first.
 pub async fn list_for_patient(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
     limit: i64,
 ) -> sqlx::Result<Vec<SessionSummary>> {
     sqlx::query_as(
@@ -137,9 +142,9 @@ pub async fn list_for_patient(
 struct HeaderRow {
     id: String,
     upload_seq: i64,
-    patient_id: String,
-    robot_id: String,
-    goal_id: String,
+    patient_id: PatientId,
+    robot_id: RobotId,
+    goal_id: GoalId,
     goal_version: i64,
     advice_set: String,
     plan_version: i64,
@@ -198,7 +203,7 @@ fn assemble(
             Ok(StoredSession {
                 log: SessionLog {
                     session_id: h.id.parse()?,
-                    goal_id: h.goal_id.parse()?,
+                    goal_id: h.goal_id.0,
                     goal_version: h.goal_version,
                     plan_version: h.plan_version,
                     started_at: parse_timestamp(&h.started_at)?,
@@ -220,7 +225,7 @@ fn assemble(
 /// Every stored session of a patient, in upload order (oldest first), for inference.
 pub async fn list_stored_for_patient(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> anyhow::Result<Vec<StoredSession>> {
     let headers: Vec<HeaderRow> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {HEADER_COLUMNS} FROM session_logs WHERE patient_id = ? ORDER BY upload_seq"
@@ -250,7 +255,7 @@ pub async fn list_stored_for_patient(
 /// Every session log of a patient, in upload order (oldest first).
 pub async fn list_logs_for_patient(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> anyhow::Result<Vec<SessionLog>> {
     Ok(list_stored_for_patient(conn, patient_id)
         .await?
@@ -262,7 +267,7 @@ pub async fn list_logs_for_patient(
 /// One stored session.
 pub async fn get(
     conn: &mut SqliteConnection,
-    session_id: &str,
+    session_id: SessionId,
 ) -> anyhow::Result<Option<StoredSession>> {
     let headers: Vec<HeaderRow> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {HEADER_COLUMNS} FROM session_logs WHERE id = ?"

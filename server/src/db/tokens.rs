@@ -2,12 +2,13 @@
 use sqlx::SqliteConnection;
 
 use super::users::User;
+use crate::domain::{TokenId, UserId};
 
 /// A token's record (never the token itself).
 #[derive(Debug, Clone, sqlx::FromRow, serde::Serialize, utoipa::ToSchema)]
 pub struct ApiToken {
-    pub id: String,
-    pub user_id: String,
+    pub id: TokenId,
+    pub user_id: UserId,
     pub name: String,
     pub created_at: String,
     pub last_used_at: Option<String>,
@@ -16,13 +17,13 @@ pub struct ApiToken {
 
 pub async fn insert(
     conn: &mut SqliteConnection,
-    user_id: &str,
+    user_id: UserId,
     name: &str,
     token_hash: &str,
 ) -> sqlx::Result<ApiToken> {
     let token = ApiToken {
-        id: super::new_id(),
-        user_id: user_id.into(),
+        id: TokenId::new(),
+        user_id,
         name: name.into(),
         created_at: super::now(),
         last_used_at: None,
@@ -66,7 +67,7 @@ pub async fn authenticate(
 
 pub async fn list_for_user(
     conn: &mut SqliteConnection,
-    user_id: &str,
+    user_id: UserId,
 ) -> sqlx::Result<Vec<ApiToken>> {
     sqlx::query_as(
         "SELECT id, user_id, name, created_at, last_used_at, revoked_at FROM api_tokens \
@@ -78,7 +79,11 @@ pub async fn list_for_user(
 }
 
 /// Revokes one of the user's tokens; false when there is no such live token.
-pub async fn revoke(conn: &mut SqliteConnection, user_id: &str, id: &str) -> sqlx::Result<bool> {
+pub async fn revoke(
+    conn: &mut SqliteConnection,
+    user_id: UserId,
+    id: TokenId,
+) -> sqlx::Result<bool> {
     let done = sqlx::query(
         "UPDATE api_tokens SET revoked_at = ? WHERE id = ? AND user_id = ? AND revoked_at IS NULL",
     )

@@ -1,24 +1,24 @@
 //! Staff users.
 use sqlx::SqliteConnection;
 
-use crate::domain::Role;
+use crate::domain::{Role, UserId};
 
 /// A staff user as stored.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct User {
-    pub id: String,
+    pub id: UserId,
     pub username: String,
     pub display_name: String,
-    pub role: String,
+    pub role: Role,
     pub password_hash: String,
     pub disabled: bool,
     pub created_at: String,
 }
 
 impl User {
-    /// The parsed role (the column is constrained to the three names).
+    /// The role.
     pub fn role(&self) -> Role {
-        Role::parse(&self.role).unwrap_or(Role::Caregiver)
+        self.role
     }
 }
 
@@ -32,10 +32,10 @@ pub async fn insert(
     password_hash: &str,
 ) -> sqlx::Result<User> {
     let user = User {
-        id: super::new_id(),
+        id: UserId::new(),
         username: username.into(),
         display_name: display_name.into(),
-        role: role.as_str().into(),
+        role,
         password_hash: password_hash.into(),
         disabled: false,
         created_at: super::now(),
@@ -68,7 +68,7 @@ pub async fn find_by_username(
     .await
 }
 
-pub async fn find_by_id(conn: &mut SqliteConnection, id: &str) -> sqlx::Result<Option<User>> {
+pub async fn find_by_id(conn: &mut SqliteConnection, id: UserId) -> sqlx::Result<Option<User>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM users WHERE id = ?"
     )))
@@ -93,7 +93,7 @@ pub async fn count(conn: &mut SqliteConnection) -> sqlx::Result<i64> {
 
 pub async fn update(
     conn: &mut SqliteConnection,
-    id: &str,
+    id: UserId,
     display_name: Option<&str>,
     disabled: Option<bool>,
 ) -> sqlx::Result<u64> {
@@ -111,7 +111,7 @@ pub async fn update(
 
 pub async fn set_password_hash(
     conn: &mut SqliteConnection,
-    id: &str,
+    id: UserId,
     password_hash: &str,
 ) -> sqlx::Result<()> {
     sqlx::query("UPDATE users SET password_hash = ? WHERE id = ?")

@@ -1,12 +1,14 @@
 //! Browser sessions behind the login cookie.
 use sqlx::SqliteConnection;
 
+use crate::domain::UserId;
+
 use super::users::User;
 
 pub async fn insert(
     conn: &mut SqliteConnection,
     token_hash: &str,
-    user_id: &str,
+    user_id: UserId,
     csrf_token: &str,
     expires_at: &str,
 ) -> sqlx::Result<()> {

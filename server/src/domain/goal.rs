@@ -3,8 +3,11 @@ use serde::{Deserialize, Serialize};
 use time::Date;
 
 /// Where a goal stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, sqlx::Type, utoipa::ToSchema,
+)]
 #[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
 pub enum GoalStatus {
     /// The robot runs it.
     Active,
@@ -14,6 +17,12 @@ pub enum GoalStatus {
     Achieved,
     /// Dropped; not run.
     Cancelled,
+}
+
+impl std::fmt::Display for GoalStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 impl GoalStatus {

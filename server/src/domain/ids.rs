@@ -1,5 +1,151 @@
-//! Identifier-like strings: activity option ids and usernames.
+//! Identifiers: the typed ids of stored records (a patient's id is a [`PatientId`], never a
+//! bare string), activity option ids and usernames.
+//!
+//! Record ids are UUIDs stored as hyphenated text, so the database and the wire keep the form
+//! they always had; a path segment that is not a UUID names no record (404, see
+//! [`crate::extract::ApiPath`]).
 use std::fmt;
+use std::str::FromStr;
+
+use sqlx::encode::IsNull;
+use sqlx::error::BoxDynError;
+use sqlx::sqlite::{Sqlite, SqliteArgumentsBuffer, SqliteTypeInfo, SqliteValueRef};
+use uuid::Uuid;
+use uuid::fmt::Hyphenated;
+
+/// Declares a UUID newtype that serialises, binds and parses as hyphenated text.
+macro_rules! record_id {
+    ($(#[$doc:meta])* $name:ident) => {
+        $(#[$doc])*
+        #[derive(
+            Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord,
+            serde::Serialize, serde::Deserialize, utoipa::ToSchema,
+        )]
+        #[serde(transparent)]
+        pub struct $name(pub Uuid);
+
+        impl $name {
+            /// A fresh random id.
+            pub fn new() -> Self {
+                $name(Uuid::new_v4())
+            }
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self::new()
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                fmt::Display::fmt(&self.0.hyphenated(), f)
+            }
+        }
+
+        impl FromStr for $name {
+            type Err = uuid::Error;
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                Uuid::parse_str(s).map($name)
+            }
+        }
+
+        impl From<Uuid> for $name {
+            fn from(u: Uuid) -> Self {
+                $name(u)
+            }
+        }
+
+        impl sqlx::Type<Sqlite> for $name {
+            fn type_info() -> SqliteTypeInfo {
+                <Hyphenated as sqlx::Type<Sqlite>>::type_info()
+            }
+            fn compatible(ty: &SqliteTypeInfo) -> bool {
+                <Hyphenated as sqlx::Type<Sqlite>>::compatible(ty)
+            }
+        }
+
+        impl sqlx::Encode<'_, Sqlite> for $name {
+            fn encode_by_ref(
+                &self,
+                buf: &mut SqliteArgumentsBuffer,
+            ) -> Result<IsNull, BoxDynError> {
+                <Hyphenated as sqlx::Encode<Sqlite>>::encode(self.0.hyphenated(), buf)
+            }
+        }
+
+        impl sqlx::Decode<'_, Sqlite> for $name {
+            fn decode(value: SqliteValueRef<'_>) -> Result<Self, BoxDynError> {
+                <Hyphenated as sqlx::Decode<Sqlite>>::decode(value).map(|h| $name(h.into_uuid()))
+            }
+        }
+    };
+}
+
+record_id!(
+    /// A patient.
+    PatientId
+);
+record_id!(
+    /// A goal (all its versions share it).
+    GoalId
+);
+record_id!(
+    /// An uploaded session (chosen by the robot, unique across the clinic).
+    SessionId
+);
+record_id!(
+    /// A registered robot.
+    RobotId
+);
+record_id!(
+    /// An inference job.
+    JobId
+);
+record_id!(
+    /// A staff user.
+    UserId
+);
+record_id!(
+    /// A personal API token (its id, not its secret).
+    TokenId
+);
+
+/// Declares a string key newtype for names chosen by people (catalogue names, advice set keys).
+macro_rules! name_key {
+    ($(#[$doc:meta])* $name:ident) => {
+        $(#[$doc])*
+        #[derive(
+            Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord,
+            serde::Serialize, serde::Deserialize, sqlx::Type,
+        )]
+        #[serde(transparent)]
+        #[sqlx(transparent)]
+        pub struct $name(pub String);
+
+        impl $name {
+            /// The key as text.
+            pub fn as_str(&self) -> &str {
+                &self.0
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(&self.0)
+            }
+        }
+    };
+}
+
+name_key!(
+    /// A catalogue's name (`prehab-rsi`).
+    CatalogueName
+);
+name_key!(
+    /// An advice set's key.
+    AdviceSetKey
+);
 
 /// Option variants, in feature order.
 pub const VARIANTS: [&str; 2] = ["standing", "non_standing"];
@@ -88,6 +234,17 @@ impl Username {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_record_id_is_hyphenated_text_on_the_wire() {
+        let id: PatientId = "00000000-0000-4000-8000-00000000002a".parse().unwrap();
+        assert_eq!(id.to_string(), "00000000-0000-4000-8000-00000000002a");
+        assert_eq!(
+            serde_json::to_string(&id).unwrap(),
+            "\"00000000-0000-4000-8000-00000000002a\""
+        );
+        assert!("not-a-uuid".parse::<PatientId>().is_err());
+    }
 
     #[test]
     fn an_option_id_splits_into_group_and_variant() {

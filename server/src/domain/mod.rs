@@ -1,8 +1,15 @@
 //! Domain newtypes parsed at the boundary, so handlers and the database see only valid values.
+mod audit;
 mod goal;
 mod ids;
+mod job;
 mod role;
 
+pub use audit::{Action, ActorKind, Entity};
 pub use goal::{GoalSettings, GoalStatus};
-pub use ids::{OptionId, Username};
+pub use ids::{
+    AdviceSetKey, CatalogueName, GoalId, JobId, OptionId, PatientId, RobotId, SessionId, TokenId,
+    UserId, Username,
+};
+pub use job::{JobOutcome, JobReason, JobState};
 pub use role::Role;

@@ -17,6 +17,7 @@ use sqlx::SqliteConnection;
 use super::JobSettings;
 use crate::db;
 use crate::db::models::ModelRow;
+use crate::domain::{GoalId, PatientId};
 
 /// The catalogue every built-in advice set uses.
 pub const CATALOGUE: &str = protocol::CATALOGUE_PREHAB_RSI;
@@ -66,7 +67,7 @@ pub struct ShadowCheck {
 /// Load a patient's sessions, tasks and catalogue.
 pub async fn load_input(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> anyhow::Result<EngineInput> {
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
     let catalogue = Catalogue::from_protocol(&entries).context("building the catalogue")?;
@@ -74,7 +75,7 @@ pub async fn load_input(
     let mut lengths: BTreeMap<String, f64> = BTreeMap::new();
     let mut sessions = Vec::with_capacity(stored.len());
     for s in &stored {
-        let goal = db::goals::get_version(conn, &s.log.goal_id.to_string(), s.log.goal_version)
+        let goal = db::goals::get_version(conn, GoalId(s.log.goal_id), s.log.goal_version)
             .await?
             .with_context(|| format!("session {}: goal version missing", s.log.session_id))?;
         // The task's session length is the latest one its goals asked for.
@@ -339,9 +340,9 @@ mod tests {
 
     fn row(version: i64, output: &EngineOutput) -> ModelRow {
         ModelRow {
-            patient_id: "p".into(),
+            patient_id: PatientId::new(),
             version,
-            job_id: "j".into(),
+            job_id: crate::domain::JobId::new(),
             estimator: output.estimator.clone(),
             solver_status: output.solver_status.clone(),
             sessions_used: output.session_ids.len() as i64,

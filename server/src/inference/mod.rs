@@ -16,6 +16,7 @@ use tokio::sync::Notify;
 
 use crate::db;
 use crate::db::jobs::Job;
+use crate::domain::{JobId, JobOutcome};
 
 /// Handle to wake the workers when a job is queued. Cheap to clone.
 #[derive(Clone, Default)]
@@ -87,12 +88,12 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
                 let id = job.id.clone();
                 let result = run_job(&pool, &settings, job).await;
                 crate::ops::metrics::job_finished(
-                    result.as_ref().unwrap_or(&"failed"),
+                    result.as_ref().map_or("failed", |o| o.as_str()),
                     started.elapsed(),
                 );
                 match result {
                     Ok(outcome) => tracing::info!(
-                        worker, job = %id, outcome, ms = started.elapsed().as_millis() as u64,
+                        worker, job = %id, outcome = outcome.as_str(), ms = started.elapsed().as_millis() as u64,
                         "inference job finished"
                     ),
                     // The server is stopping: the job stays `running` in the database and
@@ -103,7 +104,7 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
                     }
                     Err(e) => {
                         tracing::warn!(worker, job = %id, error = %format!("{e:#}"), "inference job failed");
-                        if let Err(e) = mark_failed(&pool, &id, &format!("{e:#}")).await {
+                        if let Err(e) = mark_failed(&pool, id, &format!("{e:#}")).await {
                             tracing::error!(job = %id, error = %e, "could not record job failure");
                         }
                     }
@@ -127,7 +128,7 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
     }
 }
 
-async fn mark_failed(pool: &SqlitePool, id: &str, error: &str) -> sqlx::Result<()> {
+async fn mark_failed(pool: &SqlitePool, id: JobId, error: &str) -> sqlx::Result<()> {
     let mut conn = pool.acquire().await?;
     db::jobs::fail(&mut conn, id, error).await
 }
@@ -137,16 +138,16 @@ async fn run_job(
     pool: &SqlitePool,
     settings: &JobSettings,
     job: Job,
-) -> anyhow::Result<&'static str> {
+) -> anyhow::Result<JobOutcome> {
     let mut conn = pool.acquire().await?;
-    let input = engine::load_input(&mut conn, &job.patient_id).await?;
-    let previous = db::models::current(&mut conn, &job.patient_id).await?;
-    let newest = db::models::newest(&mut conn, &job.patient_id).await?;
+    let input = engine::load_input(&mut conn, job.patient_id).await?;
+    let previous = db::models::current(&mut conn, job.patient_id).await?;
+    let newest = db::models::newest(&mut conn, job.patient_id).await?;
     drop(conn);
 
     let handle = tokio::runtime::Handle::current();
     let progress_pool = pool.clone();
-    let job_id = job.id.clone();
+    let job_id = job.id;
     let settings = settings.clone();
     let output = tokio::task::spawn_blocking(move || {
         let mut last_written = std::time::Instant::now() - Duration::from_secs(1);
@@ -160,10 +161,10 @@ async fn run_job(
                 if last_written.elapsed() >= Duration::from_millis(200) || iteration == max {
                     last_written = std::time::Instant::now();
                     let pool = progress_pool.clone();
-                    let id = job_id.clone();
+                    let id = job_id;
                     let _ = handle.block_on(async move {
                         let mut conn = pool.acquire().await?;
-                        db::jobs::set_progress(&mut conn, &id, iteration as i64, max as i64).await
+                        db::jobs::set_progress(&mut conn, id, iteration as i64, max as i64).await
                     });
                 }
             },
@@ -176,8 +177,8 @@ async fn run_job(
     let version = db::models::insert(
         &mut tx,
         &db::models::NewModel {
-            patient_id: &job.patient_id,
-            job_id: &job.id,
+            patient_id: job.patient_id,
+            job_id: job.id,
             estimator: &output.estimator,
             solver_status: &output.solver_status,
             session_ids: &output.session_ids,
@@ -189,11 +190,11 @@ async fn run_job(
     )
     .await?;
     let outcome = if output.accepted {
-        "current"
+        JobOutcome::Current
     } else {
-        "kept_previous"
+        JobOutcome::KeptPrevious
     };
-    db::jobs::succeed(&mut tx, &job.id, version, outcome).await?;
+    db::jobs::succeed(&mut tx, job.id, version, outcome).await?;
     tx.commit().await?;
     Ok(outcome)
 }

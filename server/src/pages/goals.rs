@@ -1,27 +1,24 @@
 //! The goal editor: `/patients/{id}/goals/new`, `/patients/{id}/goals/{goal}` (current settings,
 //! status, versions and the diff between any two) and `/patients/{id}/goals/{goal}/edit`.
-//! Every read and write goes through the goals API handlers, so validation messages are the
+//! Every read and write is a goals service call, as in the API, so validation messages are the
 //! API's own (`domain::GoalSettings::parse`), shown beside the field they name.
 use askama::Template;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Query, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::{get, post};
 use axum::{Form, Router};
 use serde::Deserialize;
 
-use super::patients::Nav;
-use super::via_api::{args, body, field_error, may, require_csrf};
+use super::layout::{Errors, Nav, PagePath, field_error, open, require_csrf};
 use super::{HtmlTemplate, PageError};
-use crate::api::goals::{self as api, CreateGoal, SetGoalStatus, UpdateGoal};
-use crate::api::patients as api_patients;
 use crate::auth::access::PatientAction;
 use crate::auth::web::PageUser;
-use crate::db;
 use crate::db::goals::{Goal, GoalVersion};
 use crate::db::patients::Patient;
-use crate::domain::GoalStatus;
-use crate::extract::ApiJson;
+use crate::domain::{GoalId, GoalStatus, PatientId};
+use crate::service::goals::{self as service, CreateGoal, UpdateGoal};
+use crate::service::{PatientGuard, catalogue, patients};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -39,28 +36,6 @@ pub fn router() -> Router<AppState> {
             "/patients/{patient_id}/goals/{goal_id}/status",
             post(set_goal_status),
         )
-}
-
-/// Validation messages by field name.
-#[derive(Default)]
-pub struct Errors(Vec<(String, String)>);
-
-impl Errors {
-    /// The message for `field`, if any.
-    pub fn of(&self, field: &str) -> Option<&str> {
-        self.0
-            .iter()
-            .find(|(f, _)| f == field)
-            .map(|(_, m)| m.as_str())
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
-    }
-
-    pub fn add(&mut self, field: &str, message: &str) {
-        self.0.push((field.into(), message.into()));
-    }
 }
 
 /// The goal form as typed (strings, so a bad value can be shown back with its message).
@@ -152,33 +127,38 @@ struct GoalFormPage {
     errors: Errors,
 }
 
-async fn patient_for(
-    state: &AppState,
-    user: &PageUser,
-    patient_id: &str,
-) -> Result<Patient, PageError> {
-    let (s, staff, p) = args(state, user, patient_id.to_string());
-    body(api_patients::get_patient(s, staff, p).await)
-}
-
 async fn advice_sets(state: &AppState) -> Result<Vec<(String, String)>, PageError> {
     let mut conn = state.db.acquire().await?;
-    Ok(db::advice_sets::list(&mut conn)
+    Ok(catalogue::advice_sets(&mut conn)
         .await?
         .into_iter()
         .map(|a| (a.key, a.title))
         .collect())
 }
 
+/// The patient record and (to edit it) the goal, read under one guard.
+async fn patient_and_goal(
+    state: &AppState,
+    user: &PageUser,
+    patient_id: PatientId,
+    goal_id: Option<GoalId>,
+) -> Result<(PatientGuard, Patient, Option<Goal>), PageError> {
+    let (mut conn, guard) = open(state, user, patient_id).await?;
+    let patient = patients::get(&mut conn, &guard).await?;
+    let goal = match goal_id {
+        Some(id) => Some(service::get(&mut conn, &guard, id).await?),
+        None => None,
+    };
+    Ok((guard, patient, goal))
+}
+
 async fn new_goal(
     State(state): State<AppState>,
     user: PageUser,
-    Path(patient_id): Path<String>,
+    PagePath(patient_id): PagePath<PatientId>,
 ) -> Result<Response, PageError> {
-    let patient = patient_for(&state, &user, &patient_id).await?;
-    if !may(&user, PatientAction::EditGoals) {
-        return Err(PageError::Forbidden);
-    }
+    let (guard, patient, _) = patient_and_goal(&state, &user, patient_id, None).await?;
+    guard.allow(PatientAction::EditGoals)?;
     let form = GoalForm {
         sessions_per_day: "1".into(),
         session_length_s: "600".into(),
@@ -203,7 +183,7 @@ async fn new_goal(
 async fn create_goal(
     State(state): State<AppState>,
     user: PageUser,
-    Path(patient_id): Path<String>,
+    PagePath(patient_id): PagePath<PatientId>,
     Form(form): Form<GoalForm>,
 ) -> Result<Response, PageError> {
     require_csrf(&user, &form.csrf)?;
@@ -221,9 +201,8 @@ async fn create_goal(
             priority: n.priority,
             status: None,
         };
-        let (s, staff, p) = args(&state, &user, patient_id.clone());
-        match api::create_goal(s, staff, p, ApiJson(req)).await {
-            Ok((_, ApiJson(goal))) => {
+        match service::create(&state.db, &user.user, patient_id, req).await {
+            Ok(goal) => {
                 return Ok(
                     Redirect::to(&format!("/patients/{patient_id}/goals/{}", goal.id))
                         .into_response(),
@@ -235,7 +214,7 @@ async fn create_goal(
             }
         }
     }
-    let patient = patient_for(&state, &user, &patient_id).await?;
+    let (_, patient, _) = patient_and_goal(&state, &user, patient_id, None).await?;
     let page = GoalFormPage {
         title: format!("New goal · {}", patient.display_name),
         nav: Nav::from(&user),
@@ -249,26 +228,14 @@ async fn create_goal(
     Ok((StatusCode::UNPROCESSABLE_ENTITY, HtmlTemplate(page)).into_response())
 }
 
-async fn goal_for(
-    state: &AppState,
-    user: &PageUser,
-    patient_id: &str,
-    goal_id: &str,
-) -> Result<Goal, PageError> {
-    let (s, staff, p) = args(state, user, (patient_id.to_string(), goal_id.to_string()));
-    body(api::get_goal(s, staff, p).await)
-}
-
 async fn edit_goal(
     State(state): State<AppState>,
     user: PageUser,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    PagePath((patient_id, goal_id)): PagePath<(PatientId, GoalId)>,
 ) -> Result<Response, PageError> {
-    let patient = patient_for(&state, &user, &patient_id).await?;
-    let goal = goal_for(&state, &user, &patient_id, &goal_id).await?;
-    if !may(&user, PatientAction::EditGoals) {
-        return Err(PageError::Forbidden);
-    }
+    let (guard, patient, goal) = patient_and_goal(&state, &user, patient_id, Some(goal_id)).await?;
+    let goal = goal.ok_or(PageError::NotFound)?;
+    guard.allow(PatientAction::EditGoals)?;
     let page = GoalFormPage {
         title: format!("Edit goal · {}", patient.display_name),
         nav: Nav::from(&user),
@@ -285,7 +252,7 @@ async fn edit_goal(
 async fn update_goal(
     State(state): State<AppState>,
     user: PageUser,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    PagePath((patient_id, goal_id)): PagePath<(PatientId, GoalId)>,
     Form(form): Form<GoalForm>,
 ) -> Result<Response, PageError> {
     require_csrf(&user, &form.csrf)?;
@@ -303,8 +270,7 @@ async fn update_goal(
             end_date,
             priority: n.priority,
         };
-        let (s, staff, p) = args(&state, &user, (patient_id.clone(), goal_id.clone()));
-        match api::update_goal(s, staff, p, ApiJson(req)).await {
+        match service::update(&state.db, &user.user, patient_id, goal_id, req).await {
             Ok(_) => {
                 return Ok(
                     Redirect::to(&format!("/patients/{patient_id}/goals/{goal_id}"))
@@ -317,8 +283,8 @@ async fn update_goal(
             }
         }
     }
-    let patient = patient_for(&state, &user, &patient_id).await?;
-    let goal = goal_for(&state, &user, &patient_id, &goal_id).await?;
+    let (_, patient, goal) = patient_and_goal(&state, &user, patient_id, Some(goal_id)).await?;
+    let goal = goal.ok_or(PageError::NotFound)?;
     let page = GoalFormPage {
         title: format!("Edit goal · {}", patient.display_name),
         nav: Nav::from(&user),
@@ -344,7 +310,7 @@ pub struct DiffRow {
 pub fn diff(a: &GoalVersion, b: &GoalVersion) -> Vec<DiffRow> {
     let opt = |d: &Option<String>| d.clone().unwrap_or_else(|| "none".into());
     let rows: [(&'static str, String, String); 8] = [
-        ("Status", a.status.clone(), b.status.clone()),
+        ("Status", a.status.to_string(), b.status.to_string()),
         ("Advice text", a.advice_text.clone(), b.advice_text.clone()),
         (
             "Sessions per day",
@@ -399,13 +365,14 @@ struct GoalPage {
 async fn show_goal(
     State(state): State<AppState>,
     user: PageUser,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    PagePath((patient_id, goal_id)): PagePath<(PatientId, GoalId)>,
     Query(q): Query<DiffQuery>,
 ) -> Result<HtmlTemplate<GoalPage>, PageError> {
-    let patient = patient_for(&state, &user, &patient_id).await?;
-    let goal = goal_for(&state, &user, &patient_id, &goal_id).await?;
-    let (s, staff, p) = args(&state, &user, (patient_id.clone(), goal_id.clone()));
-    let versions = body(api::list_goal_versions(s, staff, p).await)?;
+    let (mut conn, guard) = open(&state, &user, patient_id).await?;
+    let patient = patients::get(&mut conn, &guard).await?;
+    let goal = service::get(&mut conn, &guard, goal_id).await?;
+    let versions = service::versions(&mut conn, &guard, goal_id).await?;
+    drop(conn);
     let last = goal.current_version;
     let to = q.to.filter(|v| (1..=last).contains(v)).unwrap_or(last);
     let from = q
@@ -425,12 +392,12 @@ async fn show_goal(
     ]
     .into_iter()
     .map(GoalStatus::as_str)
-    .filter(|s| *s != goal.status)
+    .filter(|s| *s != goal.status.as_str())
     .collect();
     Ok(HtmlTemplate(GoalPage {
         title: format!("{} · {}", goal.advice_set, patient.display_name),
         nav: Nav::from(&user),
-        can_edit: may(&user, PatientAction::EditGoals),
+        can_edit: guard.may(PatientAction::EditGoals),
         patient,
         goal,
         versions,
@@ -451,13 +418,12 @@ struct StatusForm {
 async fn set_goal_status(
     State(state): State<AppState>,
     user: PageUser,
-    Path((patient_id, goal_id)): Path<(String, String)>,
+    PagePath((patient_id, goal_id)): PagePath<(PatientId, GoalId)>,
     Form(form): Form<StatusForm>,
 ) -> Result<Response, PageError> {
     require_csrf(&user, &form.csrf)?;
     let status =
         GoalStatus::parse(&form.status).map_err(|_| PageError::Status(StatusCode::BAD_REQUEST))?;
-    let (s, staff, p) = args(&state, &user, (patient_id.clone(), goal_id.clone()));
-    body(api::set_goal_status(s, staff, p, ApiJson(SetGoalStatus { status })).await)?;
+    service::set_status(&state.db, &user.user, patient_id, goal_id, status).await?;
     Ok(Redirect::to(&format!("/patients/{patient_id}/goals/{goal_id}")).into_response())
 }

@@ -2,20 +2,19 @@
 //! refreshed by a `<noscript>` meta refresh without JavaScript, or in place by `/static/app.js`
 //! polling `GET /jobs/{id}/progress`, the cookie-authenticated twin of `GET /api/v1/jobs/{id}`).
 use askama::Template;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::{get, post};
 use axum::{Form, Json, Router};
 use serde::Deserialize;
 
-use super::patients::Nav;
-use super::via_api::{args, body, require_csrf};
+use super::layout::{Nav, PagePath, open, require_csrf};
 use super::{HtmlTemplate, PageError};
-use crate::api::inference as api;
-use crate::api::patients as api_patients;
 use crate::auth::web::PageUser;
 use crate::db::jobs::Job;
 use crate::db::patients::Patient;
+use crate::domain::{JobId, JobState, PatientId};
+use crate::service::{models, patients};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -34,21 +33,19 @@ struct CsrfForm {
 async fn request_inference(
     State(state): State<AppState>,
     user: PageUser,
-    Path(patient_id): Path<String>,
+    PagePath(patient_id): PagePath<PatientId>,
     Form(form): Form<CsrfForm>,
 ) -> Result<Response, PageError> {
     require_csrf(&user, &form.csrf)?;
-    let (s, staff, p) = args(&state, &user, patient_id);
-    let (_, crate::extract::ApiJson(job)) = api::request_inference(s, staff, p)
-        .await
-        .map_err(PageError::from)?;
+    let job = models::request_job(&state.db, &user.user, patient_id).await?;
+    state.jobs.wake();
     Ok(Redirect::to(&format!("/jobs/{}", job.id)).into_response())
 }
 
 /// Progress in percent, for the bar.
 pub fn percent(job: &Job) -> i64 {
-    match job.state.as_str() {
-        "succeeded" => 100,
+    match job.state {
+        JobState::Succeeded => 100,
         _ if job.max_iterations > 0 => (job.iteration * 100 / job.max_iterations).clamp(0, 100),
         _ => 0,
     }
@@ -56,7 +53,7 @@ pub fn percent(job: &Job) -> i64 {
 
 /// Whether the job may still change.
 pub fn live(job: &Job) -> bool {
-    matches!(job.state.as_str(), "queued" | "running")
+    !job.state.is_finished()
 }
 
 #[derive(Template)]
@@ -73,12 +70,13 @@ struct JobPage {
 async fn show_job(
     State(state): State<AppState>,
     user: PageUser,
-    Path(job_id): Path<String>,
+    PagePath(job_id): PagePath<JobId>,
 ) -> Result<HtmlTemplate<JobPage>, PageError> {
-    let (s, staff, p) = args(&state, &user, job_id);
-    let job = body(api::get_job(s, staff, p).await)?;
-    let (s, staff, p) = args(&state, &user, job.patient_id.clone());
-    let patient = body(api_patients::get_patient(s, staff, p).await)?;
+    let mut conn = state.db.acquire().await?;
+    let job = models::job(&mut conn, &user.user, job_id).await?;
+    drop(conn);
+    let (mut conn, guard) = open(&state, &user, job.patient_id).await?;
+    let patient = patients::get(&mut conn, &guard).await?;
     Ok(HtmlTemplate(JobPage {
         title: format!("Inference job · {}", patient.display_name),
         nav: Nav::from(&user),
@@ -92,8 +90,8 @@ async fn show_job(
 async fn job_progress(
     State(state): State<AppState>,
     user: PageUser,
-    Path(job_id): Path<String>,
+    PagePath(job_id): PagePath<JobId>,
 ) -> Result<Json<Job>, PageError> {
-    let (s, staff, p) = args(&state, &user, job_id);
-    Ok(Json(body(api::get_job(s, staff, p).await)?))
+    let mut conn = state.db.acquire().await?;
+    Ok(Json(models::job(&mut conn, &user.user, job_id).await?))
 }

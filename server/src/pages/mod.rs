@@ -1,9 +1,11 @@
 //! Server-rendered pages (askama): login, patient list, patient page, goal editor, robot
 //! plan, inference jobs and the caregiver report. They work without JavaScript; every form
-//! carries the session's CSRF token; patient data is read through the API's handlers
-//! ([`via_api`]) so pages authorise and audit exactly as the API does.
+//! carries the session's CSRF token; patient data is read through the same service functions
+//! as the API's ([`crate::service`]), so pages authorise, validate and audit exactly as the
+//! API does. Shared pieces (navigation, form errors, CSRF, path ids) are in [`layout`].
 mod goals;
 mod jobs;
+mod layout;
 mod login;
 mod overview;
 mod patients;
@@ -11,7 +13,6 @@ mod plan;
 mod reports;
 mod robots;
 mod template;
-mod via_api;
 
 use askama::Template;
 use axum::Router;

@@ -103,7 +103,7 @@ pub fn week_progress(
         .count();
     let target = goals
         .iter()
-        .filter(|g| g.status == "active")
+        .filter(|g| g.status == crate::domain::GoalStatus::Active)
         .map(|g| g.current.sessions_per_day * 7)
         .sum();
     WeekProgress { done, target }
@@ -156,7 +156,7 @@ pub fn timeline(goals: &[Goal], sessions: &[SessionSummary], now: OffsetDateTime
                 })
                 .collect();
             TimelineRow {
-                goal_id: g.id.clone(),
+                goal_id: g.id.to_string(),
                 advice_set: g.advice_set.clone(),
                 per_day: g.current.sessions_per_day,
                 cells,
@@ -183,8 +183,8 @@ mod tests {
 
     fn robot(last_seen: Option<&str>) -> Robot {
         Robot {
-            id: "r1".into(),
-            patient_id: "p".into(),
+            id: crate::domain::RobotId::new(),
+            patient_id: crate::domain::PatientId::new(),
             name: "Robbie".into(),
             created_at: "2026-01-01T00:00:00Z".into(),
             revoked_at: None,

@@ -1,52 +1,36 @@
 //! `/patients` (the staff member's patients with search and badges), `/patients/new`, and
 //! `/patients/{id}`: one patient's goals, sessions timeline, robots, inference jobs and models.
 use askama::Template;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Query, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::get;
 use axum::{Form, Router};
 use serde::Deserialize;
 
+use super::layout::{Errors, Nav, PagePath, field_error, open, require_csrf};
 use super::overview::{self, RobotBadge, Timeline, WeekProgress};
-use super::via_api::{args, body, field_error, may, require_csrf};
 use super::{HtmlTemplate, PageError};
-use crate::api::inference::{self as api_inference, ModelSummary};
-use crate::api::patients::{self as api_patients, CreatePatient};
-use crate::auth::access::{self, PatientAction};
+use crate::auth::access::PatientAction;
 use crate::auth::web::PageUser;
-use crate::db;
-use crate::db::audit::Actor;
 use crate::db::goals::Goal;
 use crate::db::jobs::Job;
 use crate::db::patients::Patient;
 use crate::db::sessions::SessionSummary;
-use crate::domain::Role;
-use crate::extract::ApiJson;
+use crate::domain::PatientId;
+use crate::service::models::ModelSummary;
+use crate::service::patients::{self as service, CreatePatient};
+use crate::service::{PatientGuard, goals, models, plan, robots, sessions};
 use crate::state::AppState;
+
+/// How many jobs the patient page lists.
+const JOBS_SHOWN: i64 = 8;
 
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/patients", get(list_patients).post(create_patient))
         .route("/patients/new", get(new_patient))
         .route("/patients/{patient_id}", get(show_patient))
-}
-
-/// What the base layout needs to show the signed-in user.
-pub struct Nav {
-    pub display_name: String,
-    pub role: String,
-    pub csrf: String,
-}
-
-impl From<&PageUser> for Nav {
-    fn from(u: &PageUser) -> Self {
-        Nav {
-            display_name: u.user.display_name.clone(),
-            role: u.user.role.clone(),
-            csrf: u.csrf.clone(),
-        }
-    }
 }
 
 /// A patient in the list with its badges (`None` where the role may not read clinical data).
@@ -89,12 +73,12 @@ struct ListQuery {
 /// The robots of a patient with online/stale badges (reads no clinical data).
 async fn robot_badges(
     conn: &mut sqlx::SqliteConnection,
-    patient_id: &str,
+    guard: &PatientGuard,
     now: time::OffsetDateTime,
 ) -> Result<Vec<RobotBadge>, PageError> {
-    let robots = db::robots::list_for_patient(conn, patient_id).await?;
-    let latest = db::plans::latest(conn, patient_id).await?.map(|(v, _)| v);
-    Ok(overview::robot_badges(robots, latest, now))
+    let list = robots::list(conn, guard).await?;
+    let latest = plan::latest_version(conn, guard).await?;
+    Ok(overview::robot_badges(list, latest, now))
 }
 
 async fn list_patients(
@@ -103,37 +87,21 @@ async fn list_patients(
     Query(query): Query<ListQuery>,
 ) -> Result<HtmlTemplate<PatientsPage>, PageError> {
     let mut conn = state.db.acquire().await?;
-    let patients = if user.user.role() == Role::Admin {
-        db::patients::list_all(&mut conn, false).await?
-    } else {
-        db::patients::list_for_user(&mut conn, &user.user.id, false).await?
-    };
-    db::audit::record(
-        &mut conn,
-        Actor::User(&user.user.id),
-        "list",
-        None,
-        "patient",
-        None,
-    )
-    .await?;
+    let patients = service::list(&mut conn, &user.user, false).await?;
     let total = patients.len();
     let needle = query.q.trim().to_lowercase();
-    let clinical = access::role_allows(user.user.role(), PatientAction::ReadClinical);
     let now = time::OffsetDateTime::now_utc();
     let mut rows = vec![];
     for patient in patients {
         if !needle.is_empty() && !patient.display_name.to_lowercase().contains(&needle) {
             continue;
         }
-        let robots = robot_badges(&mut conn, &patient.id, now).await?;
-        let (last_session, week) = if clinical {
-            // The badges summarise goals and sessions: audited like the API's lists of them.
-            let actor = Actor::User(&user.user.id);
-            db::audit::record(&mut conn, actor, "list", Some(&patient.id), "goal", None).await?;
-            db::audit::record(&mut conn, actor, "list", Some(&patient.id), "session", None).await?;
-            let goals = db::goals::list_for_patient(&mut conn, &patient.id).await?;
-            let sessions = db::sessions::list_for_patient(&mut conn, &patient.id, 200).await?;
+        let guard = PatientGuard::staff(&mut conn, &user.user, patient.id).await?;
+        let robots = robot_badges(&mut conn, &guard, now).await?;
+        // The badges summarise goals and sessions: read (and audited) as the API's lists.
+        let (last_session, week) = if guard.may(PatientAction::ReadClinical) {
+            let goals = goals::list(&mut conn, &guard).await?;
+            let sessions = sessions::list(&mut conn, &guard, Some(200)).await?;
             (
                 sessions
                     .first()
@@ -156,7 +124,7 @@ async fn list_patients(
         rows,
         total,
         q: query.q,
-        can_add: matches!(user.user.role(), Role::Admin | Role::Therapist),
+        can_add: service::may_create(&user.user),
     }))
 }
 
@@ -180,11 +148,11 @@ struct PatientFormPage {
     title: String,
     nav: Nav,
     form: PatientForm,
-    errors: super::goals::Errors,
+    errors: Errors,
 }
 
 async fn new_patient(user: PageUser) -> Result<HtmlTemplate<PatientFormPage>, PageError> {
-    if !matches!(user.user.role(), Role::Admin | Role::Therapist) {
+    if !service::may_create(&user.user) {
         return Err(PageError::Forbidden);
     }
     Ok(HtmlTemplate(PatientFormPage {
@@ -211,12 +179,11 @@ async fn create_patient(
         notes: opt(&form.notes),
         timezone: opt(&form.timezone),
     };
-    let staff = super::via_api::staff(&user);
-    match api_patients::create_patient(State(state), staff, ApiJson(req)).await {
-        Ok((_, ApiJson(p))) => Ok(Redirect::to(&format!("/patients/{}", p.id)).into_response()),
+    match service::create(&state.db, &user.user, req).await {
+        Ok(p) => Ok(Redirect::to(&format!("/patients/{}", p.id)).into_response()),
         Err(e) => {
             let (field, message) = field_error(e)?;
-            let mut errors = super::goals::Errors::default();
+            let mut errors = Errors::default();
             errors.add(&field, &message);
             let page = PatientFormPage {
                 title: "New patient".into(),
@@ -262,49 +229,25 @@ impl PatientPage {
 async fn show_patient(
     State(state): State<AppState>,
     user: PageUser,
-    Path(patient_id): Path<String>,
+    PagePath(patient_id): PagePath<PatientId>,
 ) -> Result<HtmlTemplate<PatientPage>, PageError> {
-    let mut conn = state.db.acquire().await?;
-    let patient = access::authorize_patient(
-        &mut conn,
-        &user.user,
-        &patient_id,
-        PatientAction::ReadRecord,
-    )
-    .await?;
-    let clinical = access::role_allows(user.user.role(), PatientAction::ReadClinical);
-    let actor = Actor::User(&user.user.id);
-    let (goals, sessions) = if clinical {
-        db::audit::record(&mut conn, actor, "read", Some(&patient.id), "goal", None).await?;
-        db::audit::record(&mut conn, actor, "read", Some(&patient.id), "session", None).await?;
+    // One connection and one guard; each thing shown is one service read with its audit row.
+    let (mut conn, guard) = open(&state, &user, patient_id).await?;
+    let patient = service::get(&mut conn, &guard).await?;
+    let clinical = guard.may(PatientAction::ReadClinical);
+    let (goals, sessions, jobs, models) = if clinical {
         (
-            db::goals::list_for_patient(&mut conn, &patient.id).await?,
-            db::sessions::list_for_patient(&mut conn, &patient.id, 500).await?,
+            goals::list(&mut conn, &guard).await?,
+            sessions::list(&mut conn, &guard, Some(500)).await?,
+            models::jobs(&mut conn, &guard, JOBS_SHOWN).await?,
+            models::list(&mut conn, &guard).await?,
         )
     } else {
-        (Vec::new(), Vec::new())
+        (vec![], vec![], vec![], vec![])
     };
-    db::audit::record(
-        &mut conn,
-        actor,
-        "read",
-        Some(&patient.id),
-        "patient",
-        Some(&patient.id),
-    )
-    .await?;
     let now = time::OffsetDateTime::now_utc();
-    let robots = robot_badges(&mut conn, &patient.id, now).await?;
+    let robots = robot_badges(&mut conn, &guard, now).await?;
     drop(conn);
-    let (jobs, models) = if clinical {
-        let (s, staff, p) = args(&state, &user, patient.id.clone());
-        let jobs = body(api_inference::list_jobs(s, staff, p).await)?;
-        let (s, staff, p) = args(&state, &user, patient.id.clone());
-        let models = body(api_inference::list_models(s, staff, p).await)?;
-        (jobs.into_iter().take(8).collect(), models)
-    } else {
-        (vec![], vec![])
-    };
     let timeline = overview::timeline(&goals, &sessions, now);
     let week = overview::week_progress(&goals, &sessions, now);
     let mut sessions = sessions;
@@ -312,8 +255,8 @@ async fn show_patient(
     Ok(HtmlTemplate(PatientPage {
         title: patient.display_name.clone(),
         nav: Nav::from(&user),
-        can_edit_goals: may(&user, PatientAction::EditGoals),
-        can_manage_robots: may(&user, PatientAction::ManageRobots),
+        can_edit_goals: guard.may(PatientAction::EditGoals),
+        can_manage_robots: guard.may(PatientAction::ManageRobots),
         patient,
         clinical,
         goals,

@@ -1,19 +1,19 @@
 //! `/patients/{id}/plan`: what the robots run now — today's goal, the compiled execution graph
 //! drawn as a diagram, the top of the option ranking and which plan version each robot has.
-//! Data from `GET /api/v1/patients/{id}/plan`'s handler.
+//! The same service call as `GET /api/v1/patients/{id}/plan`.
 use askama::Template;
 use axum::Router;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::routing::get;
 
-use super::patients::Nav;
-use super::via_api::{args, body};
+use super::layout::{Nav, PagePath, open};
 use super::{HtmlTemplate, PageError};
-use crate::api::patients as api_patients;
-use crate::api::plans::{self as api, PatientPlan};
 use crate::auth::web::PageUser;
 use crate::charts::graph::{graph_diagram, guard_words, node_title};
 use crate::db::patients::Patient;
+use crate::domain::PatientId;
+use crate::service::patients;
+use crate::service::plan::{self as service, PatientPlan};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -48,12 +48,11 @@ struct PlanPage {
 async fn show_plan(
     State(state): State<AppState>,
     user: PageUser,
-    Path(patient_id): Path<String>,
+    PagePath(patient_id): PagePath<PatientId>,
 ) -> Result<HtmlTemplate<PlanPage>, PageError> {
-    let (s, staff, p) = args(&state, &user, patient_id.clone());
-    let patient = body(api_patients::get_patient(s, staff, p).await)?;
-    let (s, staff, p) = args(&state, &user, patient_id);
-    let plan = body(api::get_patient_plan(s, staff, p).await)?;
+    let (mut conn, guard) = open(&state, &user, patient_id).await?;
+    let patient = patients::get(&mut conn, &guard).await?;
+    let plan = service::for_staff(&mut conn, &guard).await?;
     let (diagram, nodes, edges) = match &plan.plan.graph {
         Some(g) => (
             graph_diagram(g),

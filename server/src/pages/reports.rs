@@ -1,22 +1,22 @@
 //! `/patients/{id}/report`: the caregiver's printable report — preferences in words with a bar
 //! chart of the strongest weights, motivation per goal (K), capability per body-part group with
 //! weekly trend charts and flags, and the three model-quality plots. The data comes from the
-//! reports API handlers (same authorisation, same audit rows); the charts are server-side SVG.
+//! reports service (the API's own calls: same authorisation, same audit rows); the charts are server-side SVG.
 use askama::Template;
 use axum::Router;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::routing::get;
 
-use super::patients::Nav;
-use super::via_api::{args, body};
+use super::layout::{Nav, PagePath, open};
 use super::{HtmlTemplate, PageError};
-use crate::api::patients as api_patients;
-use crate::api::reports::{self as api, MotivationView, PreferencesView, QualityView};
 use crate::auth::web::PageUser;
 use crate::charts::bars::{Bar, bar_chart};
 use crate::charts::line::{LineChart, Series, line_chart};
 use crate::db::patients::Patient;
+use crate::domain::PatientId;
 use crate::reports::capability::{CapabilityReport, GroupCapability};
+use crate::service::patients;
+use crate::service::reports::{self as service, MotivationView, PreferencesView, QualityView};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -181,19 +181,16 @@ fn quality_charts(q: &QualityView) -> (String, String, String) {
 async fn show_report(
     State(state): State<AppState>,
     user: PageUser,
-    Path(patient_id): Path<String>,
+    PagePath(patient_id): PagePath<PatientId>,
 ) -> Result<HtmlTemplate<ReportPage>, PageError> {
-    let a = || args(&state, &user, patient_id.clone());
-    let (s, staff, p) = a();
-    let patient = body(api_patients::get_patient(s, staff, p).await)?;
-    let (s, staff, p) = a();
-    let prefs = body(api::get_preferences(s, staff, p).await)?;
-    let (s, staff, p) = a();
-    let motivation = body(api::get_motivation(s, staff, p).await)?;
-    let (s, staff, p) = a();
-    let mut capability = body(api::get_capability(s, staff, p).await)?;
-    let (s, staff, p) = a();
-    let quality = body(api::get_quality(s, staff, p).await)?;
+    // One connection, one authorisation, one audit row per thing shown.
+    let (mut conn, guard) = open(&state, &user, patient_id).await?;
+    let patient = patients::get(&mut conn, &guard).await?;
+    let prefs = service::preferences(&mut conn, &guard).await?;
+    let motivation = service::motivation(&mut conn, &guard).await?;
+    let mut capability = service::capability(&mut conn, &guard).await?;
+    let quality = service::quality(&mut conn, &guard).await?;
+    drop(conn);
     let groups = std::mem::take(&mut capability.groups)
         .into_iter()
         .map(|g| group_card(&capability.weeks, g))

@@ -1,20 +1,19 @@
 //! Robot registration and revocation from the patient page: `POST /patients/{id}/robots` shows
-//! the new robot's token once; `POST /robots/{id}/revoke` stops it. Both go through the robots
-//! API handlers, so only the roles the API allows may do them.
+//! the new robot's token once; `POST /robots/{id}/revoke` stops it. Both call the robots service,
+//! as the API does, so only the roles the API allows may do them.
 use askama::Template;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::post;
 use axum::{Form, Router};
 use serde::Deserialize;
 
-use super::patients::Nav;
-use super::via_api::{args, body, require_csrf};
+use super::layout::{Nav, PagePath, require_csrf};
 use super::{HtmlTemplate, PageError};
-use crate::api::robots::{self as api, RegisterRobot};
 use crate::auth::web::PageUser;
 use crate::db::robots::Robot;
-use crate::extract::ApiJson;
+use crate::domain::{PatientId, RobotId};
+use crate::service::robots as service;
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -43,17 +42,11 @@ struct TokenPage {
 async fn register_robot(
     State(state): State<AppState>,
     user: PageUser,
-    Path(patient_id): Path<String>,
+    PagePath(patient_id): PagePath<PatientId>,
     Form(form): Form<RegisterForm>,
 ) -> Result<Response, PageError> {
     require_csrf(&user, &form.csrf)?;
-    let (s, staff, p) = args(&state, &user, patient_id);
-    let req = RegisterRobot {
-        name: form.name.trim().to_string(),
-    };
-    let (_, ApiJson(reg)) = api::register_robot(s, staff, p, ApiJson(req))
-        .await
-        .map_err(PageError::from)?;
+    let reg = service::register(&state.db, &user.user, patient_id, &form.name).await?;
     let page = TokenPage {
         title: format!("Robot {} registered", reg.robot.name),
         nav: Nav::from(&user),
@@ -77,11 +70,10 @@ struct RevokeForm {
 async fn revoke_robot(
     State(state): State<AppState>,
     user: PageUser,
-    Path(robot_id): Path<String>,
+    PagePath(robot_id): PagePath<RobotId>,
     Form(form): Form<RevokeForm>,
 ) -> Result<Response, PageError> {
     require_csrf(&user, &form.csrf)?;
-    let (s, staff, p) = args(&state, &user, robot_id);
-    let robot = body(api::revoke_robot(s, staff, p).await)?;
+    let robot = service::revoke(&state.db, &user.user, robot_id).await?;
     Ok(Redirect::to(&format!("/patients/{}#robots", robot.patient_id)).into_response())
 }

@@ -16,6 +16,7 @@ use sqlx::SqliteConnection;
 use time::OffsetDateTime;
 
 use crate::db;
+use crate::domain::{GoalId, GoalStatus, PatientId};
 use crate::inference::engine::{CATALOGUE, stored_result};
 
 /// A published plan with its strong ETag.
@@ -27,7 +28,7 @@ pub struct PublishedPlan {
 /// The current plan of a patient, publishing a new version when its content changed.
 pub async fn current_plan(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
 ) -> anyhow::Result<PublishedPlan> {
     let mut plan = compute(conn, patient_id, OffsetDateTime::now_utc()).await?;
     let content = serde_json::to_vec(&plan)?;
@@ -35,7 +36,7 @@ pub async fn current_plan(
     let goal_key = plan
         .goal
         .as_ref()
-        .map(|g| (g.goal_id.to_string(), g.goal_version));
+        .map(|g| (GoalId(g.goal_id), g.goal_version));
     for _ in 0..3 {
         let latest = db::plans::latest(conn, patient_id).await?;
         let version = match &latest {
@@ -48,7 +49,7 @@ pub async fn current_plan(
                         patient_id,
                         version: next,
                         content_hash: &hash,
-                        goal: goal_key.as_ref().map(|(id, v)| (id.as_str(), *v)),
+                        goal: goal_key,
                         model_version: plan.model.as_ref().map(|m| m.model_version),
                         plan_json: std::str::from_utf8(&content)?,
                     },
@@ -91,7 +92,7 @@ pub fn local_day(
 /// The plan's content at `now` (version 0: `current_plan` numbers it).
 async fn compute(
     conn: &mut SqliteConnection,
-    patient_id: &str,
+    patient_id: PatientId,
     now: OffsetDateTime,
 ) -> anyhow::Result<Plan> {
     let patient = db::patients::get(conn, patient_id)
@@ -106,13 +107,13 @@ async fn compute(
     } else {
         db::goals::list_for_patient(conn, patient_id).await?
     };
-    for g in goals.iter().filter(|g| g.status == "active") {
+    for g in goals.iter().filter(|g| g.status == GoalStatus::Active) {
         let s = g.current.settings()?;
         candidates.push(today::GoalForToday {
-            id: g.id.clone(),
+            id: g.id,
             priority: s.priority,
             sessions_per_day: s.sessions_per_day,
-            done_today: db::plans::sessions_since(conn, &g.id, &midnight).await?,
+            done_today: db::plans::sessions_since(conn, g.id, &midnight).await?,
             starts_on: s.start_date,
             ends_on: s.end_date,
         });
@@ -159,7 +160,7 @@ async fn compute(
             });
         }
         goal = Some(PlanGoal {
-            goal_id: g.id.parse()?,
+            goal_id: g.id.0,
             goal_version: g.current_version,
             advice_set: g.advice_set.clone(),
             target_groups: set.target_groups.clone(),
@@ -172,7 +173,7 @@ async fn compute(
     }
     Ok(Plan {
         plan_version: 0,
-        patient_id: patient.id.parse()?,
+        patient_id: patient.id.0,
         goal,
         graph,
         ranking,

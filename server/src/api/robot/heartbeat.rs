@@ -4,16 +4,17 @@ use protocol::Heartbeat;
 use serde::Serialize;
 
 use crate::auth::RobotAuth;
-use crate::db;
-use crate::error::{ApiError, Result};
+use crate::domain::{PatientId, RobotId};
+use crate::error::Result;
 use crate::extract::ApiJson;
+use crate::service::robots;
 use crate::state::AppState;
 
 /// What a robot learns about itself.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct RobotMe {
-    pub robot_id: String,
-    pub patient_id: String,
+    pub robot_id: RobotId,
+    pub patient_id: PatientId,
     pub name: String,
     pub last_seen_at: Option<String>,
 }
@@ -26,23 +27,8 @@ pub async fn post_heartbeat(
     RobotAuth(robot): RobotAuth,
     ApiJson(beat): ApiJson<Heartbeat>,
 ) -> Result<ApiJson<RobotMe>> {
-    if beat.agent_version.trim().is_empty() || beat.agent_version.len() > 100 {
-        return Err(ApiError::invalid(
-            "agent_version",
-            "agent version must be 1-100 characters",
-        ));
-    }
-    if beat.plan_version.is_some_and(|v| v < 0) {
-        return Err(ApiError::invalid(
-            "plan_version",
-            "plan version is negative",
-        ));
-    }
     let mut conn = state.db.acquire().await?;
-    db::robots::record_heartbeat(&mut conn, &robot.id, &beat).await?;
-    let robot = db::robots::get(&mut conn, &robot.id)
-        .await?
-        .ok_or(ApiError::Unauthorized)?;
+    let robot = robots::heartbeat(&mut conn, &robot, &beat).await?;
     Ok(ApiJson(RobotMe {
         robot_id: robot.id,
         patient_id: robot.patient_id,

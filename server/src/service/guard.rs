@@ -1,0 +1,131 @@
+//! The authorised patient guard: the one place where "may this caller touch this patient's
+//! data" is decided (SPEC §7) and where reads and changes of it are audited.
+//!
+//! A request obtains a guard once, from its caller and the patient: [`PatientGuard::staff`]
+//! answers 404 for a patient that does not exist or is not linked to a therapist or caregiver
+//! (so they cannot learn it exists); [`PatientGuard::robot`] is a robot's own patient. Service
+//! functions then take `&PatientGuard`, check the role rule for what they do
+//! ([`PatientGuard::allow`], 403) and write the audit row themselves
+//! ([`PatientGuard::audit`]), so no handler or page can forget or misname one.
+use sqlx::SqliteConnection;
+
+use super::audit::{self, Actor};
+use crate::auth::access::{PatientAction, role_allows};
+use crate::db;
+use crate::db::patients::Patient;
+use crate::db::robots::Robot;
+use crate::db::users::User;
+use crate::domain::{Action, Entity, PatientId, Role};
+use crate::error::{ApiError, Result};
+
+/// A caller's access to one patient, checked.
+#[derive(Debug, Clone)]
+pub struct PatientGuard {
+    actor: Actor,
+    /// `None` for a robot.
+    role: Option<Role>,
+    patient_id: PatientId,
+    /// The record, loaded for staff (robots never read it).
+    patient: Option<Patient>,
+}
+
+impl PatientGuard {
+    /// A staff user's access: 404 when the patient is unknown, or (for a therapist or
+    /// caregiver) not linked to them.
+    pub async fn staff(
+        conn: &mut SqliteConnection,
+        user: &User,
+        patient_id: PatientId,
+    ) -> Result<PatientGuard> {
+        let patient = db::patients::get(conn, patient_id)
+            .await?
+            .ok_or(ApiError::NotFound)?;
+        if user.role != Role::Admin && !db::patients::is_linked(conn, patient_id, user.id).await? {
+            return Err(ApiError::NotFound);
+        }
+        Ok(PatientGuard {
+            actor: Actor::User(user.id),
+            role: Some(user.role),
+            patient_id,
+            patient: Some(patient),
+        })
+    }
+
+    /// A robot's access to its own patient (authentication already tied the two).
+    pub fn robot(robot: &Robot) -> PatientGuard {
+        PatientGuard {
+            actor: Actor::Robot(robot.id),
+            role: None,
+            patient_id: robot.patient_id,
+            patient: None,
+        }
+    }
+
+    /// Whose data this is.
+    pub fn patient_id(&self) -> PatientId {
+        self.patient_id
+    }
+
+    /// The patient record (staff guards).
+    pub fn patient(&self) -> Result<&Patient> {
+        self.patient
+            .as_ref()
+            .ok_or_else(|| ApiError::forbidden("robots do not read patient records"))
+    }
+
+    /// Who is acting.
+    pub fn actor(&self) -> Actor {
+        self.actor
+    }
+
+    /// Whether the caller may do `action` to this patient.
+    pub fn may(&self, action: PatientAction) -> bool {
+        match self.role {
+            Some(role) => role_allows(role, action),
+            None => action == PatientAction::RunSessions,
+        }
+    }
+
+    /// 403 unless the caller may do `action` to this patient.
+    pub fn allow(&self, action: PatientAction) -> Result<()> {
+        if self.may(action) {
+            return Ok(());
+        }
+        Err(match self.role {
+            Some(role) => ApiError::forbidden(format!("a {} may not do this", role.as_str())),
+            None => ApiError::forbidden("robots may only run sessions"),
+        })
+    }
+
+    /// Writes the audit row for `action` on `entity` of this patient.
+    pub async fn audit(
+        &self,
+        conn: &mut SqliteConnection,
+        action: Action,
+        entity: Entity,
+        entity_id: Option<String>,
+    ) -> Result<()> {
+        audit::record(
+            conn,
+            self.actor,
+            action,
+            Some(self.patient_id),
+            entity,
+            entity_id,
+        )
+        .await
+    }
+
+    /// The opening of a read: the role rule, then the audit row.
+    pub async fn read(
+        &self,
+        conn: &mut SqliteConnection,
+        need: PatientAction,
+        action: Action,
+        entity: Entity,
+        entity_id: Option<String>,
+    ) -> Result<()> {
+        self.allow(need)?;
+        self.audit(conn, action, entity, entity_id).await
+    }
+}

@@ -1,0 +1,175 @@
+//! Inference jobs and model versions: therapists queue a job; linked staff follow its progress
+//! and read the model versions it stored.
+use serde::Serialize;
+use sqlx::{SqliteConnection, SqlitePool};
+
+use super::PatientGuard;
+use crate::auth::access::PatientAction;
+use crate::db;
+use crate::db::jobs::Job;
+use crate::db::models::ModelRow;
+use crate::db::users::User;
+use crate::domain::{Action, Entity, JobId, JobReason, PatientId, SessionId};
+use crate::error::{ApiError, Result};
+
+/// A model version as listed.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct ModelSummary {
+    pub version: i64,
+    pub job_id: JobId,
+    pub estimator: String,
+    pub solver_status: String,
+    pub sessions_used: i64,
+    /// Whether the shadow check let it become current when it was made.
+    pub accepted: bool,
+    /// Whether it is the current model now.
+    pub current: bool,
+    pub created_at: String,
+    /// The shadow check: both scores and the decision.
+    pub shadow: serde_json::Value,
+}
+
+/// A model version in full.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct ModelView {
+    #[serde(flatten)]
+    pub summary: ModelSummary,
+    pub session_ids: Vec<SessionId>,
+    /// The engine's result: θ (by name, raw and block-centred), K by advice set, α, the
+    /// per-iteration θ, K, NLL and MSE, the max-margin solution, solver status and timings.
+    pub result: serde_json::Value,
+    /// Prediction experiment (thesis Fig. 5.3): squared duration error by sessions seen.
+    pub prediction: serde_json::Value,
+}
+
+fn summary(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelSummary> {
+    Ok(ModelSummary {
+        version: row.version,
+        job_id: row.job_id,
+        estimator: row.estimator.clone(),
+        solver_status: row.solver_status.clone(),
+        sessions_used: row.sessions_used,
+        accepted: row.accepted,
+        current: current == Some(row.version),
+        created_at: row.created_at.clone(),
+        shadow: serde_json::from_str(&row.shadow_json)?,
+    })
+}
+
+fn view(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelView> {
+    Ok(ModelView {
+        summary: summary(row, current)?,
+        session_ids: serde_json::from_str(&row.session_ids)?,
+        result: serde_json::from_str(&row.result_json)?,
+        prediction: serde_json::from_str(&row.prediction_json)?,
+    })
+}
+
+async fn current_version(conn: &mut SqliteConnection, patient: PatientId) -> Result<Option<i64>> {
+    Ok(db::models::current(conn, patient).await?.map(|m| m.version))
+}
+
+/// Queues an inference job for the patient (coalesced with one already queued; therapists).
+pub async fn request_job(pool: &SqlitePool, caller: &User, patient: PatientId) -> Result<Job> {
+    let mut tx = db::begin_write(pool).await?;
+    let guard = PatientGuard::staff(&mut tx, caller, patient).await?;
+    guard.allow(PatientAction::EditGoals)?;
+    let job = db::jobs::enqueue(&mut tx, patient, JobReason::OnDemand, Some(caller.id)).await?;
+    guard
+        .audit(
+            &mut tx,
+            Action::Create,
+            Entity::InferenceJob,
+            Some(job.id.to_string()),
+        )
+        .await?;
+    tx.commit().await?;
+    Ok(job)
+}
+
+/// A job's state and progress (its patient's linked staff).
+pub async fn job(conn: &mut SqliteConnection, caller: &User, id: JobId) -> Result<Job> {
+    let job = db::jobs::get(conn, id).await?.ok_or(ApiError::NotFound)?;
+    let guard = PatientGuard::staff(conn, caller, job.patient_id).await?;
+    guard
+        .read(
+            conn,
+            PatientAction::ReadClinical,
+            Action::Read,
+            Entity::InferenceJob,
+            Some(id.to_string()),
+        )
+        .await?;
+    Ok(job)
+}
+
+/// The patient's latest jobs, newest first.
+pub async fn jobs(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+    limit: i64,
+) -> Result<Vec<Job>> {
+    guard
+        .read(
+            conn,
+            PatientAction::ReadClinical,
+            Action::List,
+            Entity::InferenceJob,
+            None,
+        )
+        .await?;
+    Ok(db::jobs::list_for_patient(conn, guard.patient_id(), limit).await?)
+}
+
+/// Every model version of the patient, newest first.
+pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Vec<ModelSummary>> {
+    guard
+        .read(
+            conn,
+            PatientAction::ReadClinical,
+            Action::List,
+            Entity::Model,
+            None,
+        )
+        .await?;
+    let current = current_version(conn, guard.patient_id()).await?;
+    let rows = db::models::list_for_patient(conn, guard.patient_id()).await?;
+    Ok(rows
+        .iter()
+        .map(|r| summary(r, current))
+        .collect::<anyhow::Result<_>>()?)
+}
+
+/// The model rankings and reports use now; 404 before the first.
+pub async fn current(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<ModelView> {
+    guard.allow(PatientAction::ReadClinical)?;
+    let row = db::models::current(conn, guard.patient_id())
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    guard
+        .audit(
+            conn,
+            Action::Read,
+            Entity::Model,
+            Some(row.version.to_string()),
+        )
+        .await?;
+    Ok(view(&row, Some(row.version))?)
+}
+
+/// One model version.
+pub async fn get(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+    version: i64,
+) -> Result<ModelView> {
+    guard.allow(PatientAction::ReadClinical)?;
+    let row = db::models::get(conn, guard.patient_id(), version)
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    guard
+        .audit(conn, Action::Read, Entity::Model, Some(version.to_string()))
+        .await?;
+    let current = current_version(conn, guard.patient_id()).await?;
+    Ok(view(&row, current)?)
+}

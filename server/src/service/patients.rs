@@ -1,0 +1,281 @@
+//! Patient records (create, read, edit, archive; never deleted) and their links to staff.
+use serde::Deserialize;
+use sqlx::{SqliteConnection, SqlitePool};
+
+use super::PatientGuard;
+use super::audit::{self, Actor};
+use crate::auth::access::PatientAction;
+use crate::db;
+use crate::db::patients::{LinkedStaff, Patient, PatientFields};
+use crate::db::users::User;
+use crate::domain::{Action, Entity, PatientId, Role, UserId};
+use crate::error::{ApiError, Result};
+
+/// A new patient, as the API and the form send it.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CreatePatient {
+    pub display_name: String,
+    /// `YYYY-MM-DD`.
+    #[serde(default)]
+    pub date_of_birth: Option<String>,
+    #[serde(default)]
+    pub notes: Option<String>,
+    /// IANA name such as `Europe/Amsterdam`; default `UTC`.
+    #[serde(default)]
+    pub timezone: Option<String>,
+}
+
+/// Changes to a patient record; absent fields keep their value.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct UpdatePatient {
+    #[serde(default)]
+    pub display_name: Option<String>,
+    /// `YYYY-MM-DD`; `null` keeps the stored value.
+    #[serde(default)]
+    pub date_of_birth: Option<String>,
+    #[serde(default)]
+    pub notes: Option<String>,
+    #[serde(default)]
+    pub timezone: Option<String>,
+}
+
+fn check_fields(f: PatientFields) -> Result<PatientFields> {
+    let display_name = f.display_name.trim().to_string();
+    if display_name.is_empty() || display_name.len() > 200 {
+        return Err(ApiError::invalid(
+            "display_name",
+            "display name must be 1-200 characters",
+        ));
+    }
+    if let Some(dob) = &f.date_of_birth {
+        let fmt = time::macros::format_description!("[year]-[month]-[day]");
+        let date = time::Date::parse(dob, fmt)
+            .map_err(|_| ApiError::invalid("date_of_birth", "date of birth must be YYYY-MM-DD"))?;
+        if date > time::OffsetDateTime::now_utc().date() {
+            return Err(ApiError::invalid(
+                "date_of_birth",
+                "date of birth is in the future",
+            ));
+        }
+    }
+    if f.notes.len() > 10_000 {
+        return Err(ApiError::invalid(
+            "notes",
+            "notes are longer than 10000 bytes",
+        ));
+    }
+    let tz_ok = !f.timezone.is_empty()
+        && f.timezone.len() <= 64
+        && f.timezone
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "/_+-".contains(c));
+    if !tz_ok {
+        return Err(ApiError::invalid(
+            "timezone",
+            "timezone must be an IANA name such as Europe/Amsterdam",
+        ));
+    }
+    Ok(PatientFields { display_name, ..f })
+}
+
+/// The caller's patients (admins: all; others: linked), archived ones only when asked.
+pub async fn list(
+    conn: &mut SqliteConnection,
+    caller: &User,
+    include_archived: bool,
+) -> Result<Vec<Patient>> {
+    let patients = if caller.role == Role::Admin {
+        db::patients::list_all(conn, include_archived).await?
+    } else {
+        db::patients::list_for_user(conn, caller.id, include_archived).await?
+    };
+    audit::record(
+        conn,
+        Actor::User(caller.id),
+        Action::List,
+        None,
+        Entity::Patient,
+        None,
+    )
+    .await?;
+    Ok(patients)
+}
+
+/// Whether the caller's role may add patients (admins and therapists).
+pub fn may_create(caller: &User) -> bool {
+    matches!(caller.role, Role::Admin | Role::Therapist)
+}
+
+/// Adds a patient; a therapist who adds one is linked to it.
+pub async fn create(pool: &SqlitePool, caller: &User, req: CreatePatient) -> Result<Patient> {
+    if !may_create(caller) {
+        return Err(ApiError::forbidden(
+            "only admins and therapists add patients",
+        ));
+    }
+    let fields = check_fields(PatientFields {
+        display_name: req.display_name,
+        date_of_birth: req.date_of_birth,
+        notes: req.notes.unwrap_or_default(),
+        timezone: req.timezone.unwrap_or_else(|| "UTC".into()),
+    })?;
+    let mut tx = db::begin_write(pool).await?;
+    let patient = db::patients::insert(&mut tx, &fields).await?;
+    if caller.role == Role::Therapist {
+        db::patients::link(&mut tx, patient.id, caller.id).await?;
+    }
+    audit::record(
+        &mut tx,
+        Actor::User(caller.id),
+        Action::Create,
+        Some(patient.id),
+        Entity::Patient,
+        Some(patient.id.to_string()),
+    )
+    .await?;
+    tx.commit().await?;
+    Ok(patient)
+}
+
+/// The patient record.
+pub async fn get(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Patient> {
+    let id = guard.patient_id();
+    guard
+        .read(
+            conn,
+            PatientAction::ReadRecord,
+            Action::Read,
+            Entity::Patient,
+            Some(id.to_string()),
+        )
+        .await?;
+    Ok(guard.patient()?.clone())
+}
+
+/// Edits the record (admins and linked therapists).
+pub async fn update(
+    pool: &SqlitePool,
+    caller: &User,
+    id: PatientId,
+    req: UpdatePatient,
+) -> Result<Patient> {
+    let mut tx = db::begin_write(pool).await?;
+    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
+    guard.allow(PatientAction::EditRecord)?;
+    let old = guard.patient()?.clone();
+    let fields = check_fields(PatientFields {
+        display_name: req.display_name.unwrap_or(old.display_name),
+        date_of_birth: req.date_of_birth.or(old.date_of_birth),
+        notes: req.notes.unwrap_or(old.notes),
+        timezone: req.timezone.unwrap_or(old.timezone),
+    })?;
+    db::patients::update(&mut tx, id, &fields).await?;
+    guard
+        .audit(
+            &mut tx,
+            Action::Update,
+            Entity::Patient,
+            Some(id.to_string()),
+        )
+        .await?;
+    let patient = db::patients::get(&mut tx, id)
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    tx.commit().await?;
+    Ok(patient)
+}
+
+/// Archives the record (its data is kept; admins and linked therapists).
+pub async fn archive(pool: &SqlitePool, caller: &User, id: PatientId) -> Result<Patient> {
+    let mut tx = db::begin_write(pool).await?;
+    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
+    guard.allow(PatientAction::EditRecord)?;
+    db::patients::archive(&mut tx, id).await?;
+    guard
+        .audit(
+            &mut tx,
+            Action::Archive,
+            Entity::Patient,
+            Some(id.to_string()),
+        )
+        .await?;
+    let patient = db::patients::get(&mut tx, id)
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    tx.commit().await?;
+    Ok(patient)
+}
+
+/// The staff linked to the patient.
+pub async fn staff(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Vec<LinkedStaff>> {
+    guard
+        .read(
+            conn,
+            PatientAction::ReadRecord,
+            Action::Read,
+            Entity::PatientStaff,
+            None,
+        )
+        .await?;
+    Ok(db::patients::list_staff(conn, guard.patient_id()).await?)
+}
+
+/// Links a therapist or caregiver to the patient (admins); returns the links.
+pub async fn link(
+    pool: &SqlitePool,
+    caller: &User,
+    id: PatientId,
+    user_id: UserId,
+) -> Result<Vec<LinkedStaff>> {
+    let mut tx = db::begin_write(pool).await?;
+    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
+    guard.allow(PatientAction::ManageLinks)?;
+    let target = db::users::find_by_id(&mut tx, user_id)
+        .await?
+        .ok_or_else(|| ApiError::invalid("user_id", "no such user"))?;
+    if target.role == Role::Admin {
+        return Err(ApiError::invalid(
+            "user_id",
+            "admins are not linked to patients",
+        ));
+    }
+    db::patients::link(&mut tx, id, target.id).await?;
+    guard
+        .audit(
+            &mut tx,
+            Action::Link,
+            Entity::PatientStaff,
+            Some(target.id.to_string()),
+        )
+        .await?;
+    let staff = db::patients::list_staff(&mut tx, id).await?;
+    tx.commit().await?;
+    Ok(staff)
+}
+
+/// Unlinks a staff member (admins); 404 when they were not linked.
+pub async fn unlink(
+    pool: &SqlitePool,
+    caller: &User,
+    id: PatientId,
+    user_id: UserId,
+) -> Result<()> {
+    let mut tx = db::begin_write(pool).await?;
+    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
+    guard.allow(PatientAction::ManageLinks)?;
+    if !db::patients::unlink(&mut tx, id, user_id).await? {
+        return Err(ApiError::NotFound);
+    }
+    guard
+        .audit(
+            &mut tx,
+            Action::Unlink,
+            Entity::PatientStaff,
+            Some(user_id.to_string()),
+        )
+        .await?;
+    tx.commit().await?;
+    Ok(())
+}

@@ -1,0 +1,159 @@
+//! The robot plan as its two readers get it: the robot polls its patient's plan and asks for
+//! rankings; linked staff see the plan served now and which version each robot fetched. The
+//! plan itself is computed and published by [`crate::plan`].
+use protocol::{Plan, RankRequest, RankResponse};
+use serde::Serialize;
+use sqlx::SqliteConnection;
+
+use super::PatientGuard;
+use crate::auth::access::PatientAction;
+use crate::db;
+use crate::db::robots::Robot;
+use crate::domain::{Action, Entity, RobotId};
+use crate::error::{ApiError, Result};
+use crate::plan::{self, PublishedPlan};
+
+/// A robot's view of the plan.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct RobotPlanStatus {
+    pub robot_id: RobotId,
+    pub name: String,
+    /// The plan version the robot last fetched (`None`: never).
+    pub fetched_version: Option<i64>,
+    pub fetched_at: Option<String>,
+    /// The plan version the agent reports running (heartbeat).
+    pub running_version: Option<i64>,
+    /// Whether the robot has the current plan.
+    pub up_to_date: bool,
+}
+
+/// The plan and the robots' versions.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct PatientPlan {
+    #[schema(value_type = Object)]
+    pub plan: Plan,
+    pub etag: String,
+    pub robots: Vec<RobotPlanStatus>,
+}
+
+/// The plan served now and the version each of the patient's robots fetched (linked staff).
+pub async fn for_staff(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<PatientPlan> {
+    guard
+        .read(
+            conn,
+            PatientAction::ReadClinical,
+            Action::Read,
+            Entity::Plan,
+            None,
+        )
+        .await?;
+    let published = plan::current_plan(conn, guard.patient_id()).await?;
+    let version = published.plan.plan_version;
+    let robots = db::plans::robot_fetches(conn, guard.patient_id())
+        .await?
+        .into_iter()
+        .map(
+            |(robot_id, name, fetched_version, fetched_at, running_version)| RobotPlanStatus {
+                up_to_date: fetched_version == Some(version),
+                robot_id,
+                name,
+                fetched_version,
+                fetched_at,
+                running_version,
+            },
+        )
+        .collect();
+    Ok(PatientPlan {
+        plan: published.plan,
+        etag: published.etag,
+        robots,
+    })
+}
+
+/// What a robot's poll gets.
+pub enum Poll {
+    /// The robot already has this version (its `If-None-Match` named the ETag).
+    NotModified { etag: String },
+    /// The plan (a new version for this robot, or one it asked for without an ETag).
+    Plan(PublishedPlan),
+}
+
+/// A robot's poll: records the version it fetched; audited when the plan is sent.
+pub async fn poll(
+    conn: &mut SqliteConnection,
+    robot: &Robot,
+    has: impl Fn(&str) -> bool,
+) -> Result<Poll> {
+    let guard = PatientGuard::robot(robot);
+    guard.allow(PatientAction::RunSessions)?;
+    let published = plan::current_plan(conn, guard.patient_id()).await?;
+    db::plans::record_fetch(conn, robot, published.plan.plan_version).await?;
+    if has(&published.etag) {
+        return Ok(Poll::NotModified {
+            etag: published.etag,
+        });
+    }
+    guard
+        .audit(
+            conn,
+            Action::Read,
+            Entity::Plan,
+            Some(published.plan.plan_version.to_string()),
+        )
+        .await?;
+    Ok(Poll::Plan(published))
+}
+
+/// The ranking for a session state under the current plan's goal and model.
+pub async fn rank(
+    conn: &mut SqliteConnection,
+    robot: &Robot,
+    req: &RankRequest,
+) -> Result<RankResponse> {
+    let guard = PatientGuard::robot(robot);
+    guard.allow(PatientAction::RunSessions)?;
+    for (i, a) in req.state.activities.iter().enumerate() {
+        if !a.duration_s.is_finite() || a.duration_s < 0.0 || a.duration_s > 3600.0 {
+            return Err(ApiError::invalid(
+                format!("state.activities[{i}].duration_s"),
+                "a duration is between 0 and 3600 seconds",
+            ));
+        }
+    }
+    let p = plan::current_plan(conn, guard.patient_id()).await?.plan;
+    let goal = p.goal.as_ref().ok_or_else(|| ApiError::Conflict {
+        message: "the patient has no active goal today".into(),
+        field: None,
+    })?;
+    let known = |id: &str| p.catalogue.iter().any(|c| c.id == id);
+    if let Some(i) = req.state.activities.iter().position(|a| !known(&a.option)) {
+        return Err(ApiError::invalid(
+            format!("state.activities[{i}].option"),
+            "unknown option",
+        ));
+    }
+    let ranking = plan::rank::rank(
+        &p.catalogue,
+        &goal.target_groups,
+        goal.session_length_s,
+        p.model.as_ref().map(|m| m.theta.as_slice()),
+        p.model.as_ref().map_or(1.0, |m| m.k),
+        &req.state,
+    )?;
+    Ok(RankResponse {
+        plan_version: p.plan_version,
+        ranking,
+    })
+}
+
+/// The newest published plan version of the guarded patient (robot badges compare the
+/// version each robot fetched with it); reads no clinical data.
+pub async fn latest_version(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+) -> Result<Option<i64>> {
+    guard.allow(PatientAction::ReadRobots)?;
+    Ok(db::plans::latest(conn, guard.patient_id())
+        .await?
+        .map(|(v, _)| v))
+}

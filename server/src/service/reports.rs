@@ -1,0 +1,240 @@
+//! Reports (SPEC §6) for the patient's therapists and caregivers: preferences in words,
+//! motivation per goal (K), capability per body-part group, and the model-quality series.
+//! Each read is authorised by the guard and audited as a `report` naming which.
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+use sqlx::SqliteConnection;
+
+use super::PatientGuard;
+use crate::auth::access::PatientAction;
+use crate::db;
+use crate::domain::{Action, Entity, PatientId};
+use crate::error::Result;
+use crate::inference::engine::{CATALOGUE, stored_result};
+use crate::reports::capability::{
+    ActivityFacts, CapabilityReport, SessionFacts, capability_report,
+};
+use crate::reports::preference::{PreferenceReport, preference_report};
+
+/// How many likes and dislikes the preference report names.
+const STRONGEST: usize = 4;
+
+/// The role rule and the audit row of reading one report.
+async fn open(conn: &mut SqliteConnection, guard: &PatientGuard, report: &str) -> Result<()> {
+    guard
+        .read(
+            conn,
+            PatientAction::ReadClinical,
+            Action::Read,
+            Entity::Report,
+            Some(report.to_string()),
+        )
+        .await
+}
+
+/// The preference report, or `model_version: null` before the first model.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct PreferencesView {
+    pub model_version: Option<i64>,
+    pub estimator: Option<String>,
+    #[schema(value_type = Option<Object>)]
+    pub report: Option<PreferenceReport>,
+}
+
+/// The preference report of the current model.
+pub async fn preferences(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+) -> Result<PreferencesView> {
+    open(conn, guard, "preferences").await?;
+    let Some(row) = db::models::current(conn, guard.patient_id()).await? else {
+        return Ok(PreferencesView {
+            model_version: None,
+            estimator: None,
+            report: None,
+        });
+    };
+    let result = stored_result(&row)?;
+    let theta: Vec<(String, f64)> = result
+        .feature_names
+        .iter()
+        .cloned()
+        .zip(result.theta.iter().copied())
+        .collect();
+    Ok(PreferencesView {
+        model_version: Some(row.version),
+        estimator: Some(row.estimator.clone()),
+        report: Some(preference_report(&theta, STRONGEST)),
+    })
+}
+
+/// K of one goal.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct GoalMotivation {
+    pub goal_id: crate::domain::GoalId,
+    pub advice_set: String,
+    pub advice_set_title: String,
+    pub status: crate::domain::GoalStatus,
+    /// Learned motivation k (1 = the prior; `None` when no session under this advice set was seen).
+    pub k: Option<f64>,
+    /// In words.
+    pub summary: String,
+}
+
+/// Motivation per goal.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct MotivationView {
+    pub model_version: Option<i64>,
+    pub goals: Vec<GoalMotivation>,
+}
+
+fn motivation_words(k: Option<f64>) -> String {
+    match k {
+        None => "not enough sessions under this advice yet".into(),
+        Some(k) if k >= 1.5 => format!("follows this advice strongly (k = {k:.2})"),
+        Some(k) if k >= 0.75 => format!("follows this advice (k = {k:.2})"),
+        Some(k) if k > 0.25 => format!("follows this advice only a little (k = {k:.2})"),
+        Some(k) => format!("does not follow this advice (k = {k:.2})"),
+    }
+}
+
+/// Motivation per goal under the current model.
+pub async fn motivation(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+) -> Result<MotivationView> {
+    open(conn, guard, "motivation").await?;
+    let patient = guard.patient_id();
+    let row = db::models::current(conn, patient).await?;
+    let k: BTreeMap<String, f64> = match &row {
+        Some(r) => stored_result(r)?.k,
+        None => BTreeMap::new(),
+    };
+    let mut goals = vec![];
+    for g in db::goals::list_for_patient(conn, patient).await? {
+        let title = db::advice_sets::get(conn, &g.advice_set)
+            .await?
+            .map_or_else(|| g.advice_set.clone(), |a| a.title);
+        let kk = k.get(&g.advice_set).copied();
+        goals.push(GoalMotivation {
+            goal_id: g.id,
+            advice_set: g.advice_set,
+            advice_set_title: title,
+            status: g.status,
+            k: kk,
+            summary: motivation_words(kk),
+        });
+    }
+    Ok(MotivationView {
+        model_version: row.map(|r| r.version),
+        goals,
+    })
+}
+
+/// The capability report: activity per body-part group and week, with trends and flags.
+pub async fn capability(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+) -> Result<CapabilityReport> {
+    open(conn, guard, "capability").await?;
+    Ok(capability_of(conn, guard.patient_id()).await?)
+}
+
+async fn capability_of(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+) -> anyhow::Result<CapabilityReport> {
+    let options = db::catalogue::list_options(conn, CATALOGUE).await?;
+    let mut groups: Vec<String> = vec![];
+    for o in &options {
+        if !groups.contains(&o.group) {
+            groups.push(o.group.clone());
+        }
+    }
+    let mut targets: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    let mut facts = vec![];
+    for s in db::sessions::list_stored_for_patient(conn, patient_id).await? {
+        if !targets.contains_key(&s.advice_set) {
+            let t = db::advice_sets::get(conn, &s.advice_set)
+                .await?
+                .map(|a| a.target_groups)
+                .unwrap_or_default();
+            targets.insert(s.advice_set.clone(), t);
+        }
+        facts.push(SessionFacts {
+            started_at: s.log.started_at,
+            target_groups: targets[&s.advice_set].clone(),
+            activities: s
+                .log
+                .activities
+                .iter()
+                .filter_map(|a| {
+                    let o = options.iter().find(|o| o.id == a.option)?;
+                    Some(ActivityFacts {
+                        group: o.group.clone(),
+                        standing: o.variant == "standing",
+                        duration_s: a.duration_s,
+                    })
+                })
+                .collect(),
+        });
+    }
+    Ok(capability_report(&groups, &facts))
+}
+
+/// The data of the thesis's three quality plots for the current model.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct QualityView {
+    pub model_version: Option<i64>,
+    /// Fig. 5.3: squared error of the predicted session duration, by sessions seen.
+    #[schema(value_type = Vec<Object>)]
+    pub prediction: Vec<orirl::prediction::PredictionPoint>,
+    /// Fig. 5.4: MSE of θ to the final θ, by iteration.
+    #[schema(value_type = Vec<Vec<f64>>)]
+    pub theta_convergence: Vec<(usize, f64)>,
+    /// Fig. 5.5: mean NLL per action by iteration, per advice set.
+    // `(iteration, nll)` pairs; utoipa would describe the tuple with an invalid `items` list.
+    #[schema(value_type = Object)]
+    pub nll_by_task: BTreeMap<String, Vec<(usize, f64)>>,
+}
+
+/// The quality series of the current model.
+pub async fn quality(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<QualityView> {
+    open(conn, guard, "quality").await?;
+    Ok(quality_of(conn, guard.patient_id()).await?)
+}
+
+async fn quality_of(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+) -> anyhow::Result<QualityView> {
+    let Some(row) = db::models::current(conn, patient_id).await? else {
+        return Ok(QualityView {
+            model_version: None,
+            prediction: vec![],
+            theta_convergence: vec![],
+            nll_by_task: BTreeMap::new(),
+        });
+    };
+    let result = stored_result(&row)?;
+    let mut nll_by_task: BTreeMap<String, Vec<(usize, f64)>> = BTreeMap::new();
+    for it in &result.iterations {
+        for (task, nll) in &it.nll.per_task {
+            nll_by_task
+                .entry(task.clone())
+                .or_default()
+                .push((it.iteration, nll.mean_per_action));
+        }
+    }
+    Ok(QualityView {
+        model_version: Some(row.version),
+        prediction: serde_json::from_str(&row.prediction_json)?,
+        theta_convergence: result
+            .iterations
+            .iter()
+            .map(|it| (it.iteration, it.mse_to_final))
+            .collect(),
+        nll_by_task,
+    })
+}

@@ -1,0 +1,311 @@
+//! Sessions: robots upload logs (SPEC §5), staff read them. An upload is idempotent on
+//! `session_id`; every field is checked before anything is stored; the log, its activities and
+//! events, its audit row and the patient's inference job are stored in one transaction.
+use std::collections::HashSet;
+
+use protocol::SessionLog;
+use serde::Serialize;
+use sqlx::{SqliteConnection, SqlitePool};
+
+use super::PatientGuard;
+use crate::auth::access::PatientAction;
+use crate::db;
+use crate::db::sessions::SessionSummary;
+use crate::domain::{Action, Entity, JobReason, RobotId, SessionId};
+use crate::error::{ApiError, Result};
+
+/// The patient's session headers, newest first (`limit` clamped to 1–1000, default 100).
+pub async fn list(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+    limit: Option<i64>,
+) -> Result<Vec<SessionSummary>> {
+    let limit = limit.unwrap_or(100).clamp(1, 1000);
+    guard
+        .read(
+            conn,
+            PatientAction::ReadClinical,
+            Action::List,
+            Entity::Session,
+            None,
+        )
+        .await?;
+    Ok(db::sessions::list_for_patient(conn, guard.patient_id(), limit).await?)
+}
+
+/// A stored session: the log as uploaded and what the server recorded about it.
+#[derive(Debug, Serialize)]
+pub struct SessionView {
+    pub log: SessionLog,
+    pub robot_id: RobotId,
+    pub advice_set: String,
+    pub received_at: String,
+}
+
+/// One stored session of the patient.
+pub async fn get(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+    id: SessionId,
+) -> Result<SessionView> {
+    guard.allow(PatientAction::ReadClinical)?;
+    let stored = db::sessions::get(conn, id)
+        .await?
+        .filter(|s| s.patient_id == guard.patient_id())
+        .ok_or(ApiError::NotFound)?;
+    guard
+        .audit(conn, Action::Read, Entity::Session, Some(id.to_string()))
+        .await?;
+    Ok(SessionView {
+        log: stored.log,
+        robot_id: stored.robot_id,
+        advice_set: stored.advice_set,
+        received_at: stored.received_at,
+    })
+}
+
+/// Whether an upload stored a new session or found it stored already.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Upload {
+    Stored,
+    AlreadyStored,
+}
+
+/// Stores a robot's session log for its patient and queues (or joins) the patient's inference
+/// job in the same transaction.
+pub async fn upload(pool: &SqlitePool, guard: &PatientGuard, log: &SessionLog) -> Result<Upload> {
+    guard.allow(PatientAction::RunSessions)?;
+    let patient = guard.patient_id();
+    let session_id = SessionId(log.session_id);
+    let mut conn = pool.acquire().await?;
+    match db::sessions::owner(&mut conn, session_id).await? {
+        Some(owner) if owner == patient => return Ok(Upload::AlreadyStored),
+        Some(_) => {
+            return Err(ApiError::Conflict {
+                message: "this session id is already used".into(),
+                field: Some("session_id".into()),
+            });
+        }
+        None => {}
+    }
+    let goal = db::goals::get(&mut conn, crate::domain::GoalId(log.goal_id))
+        .await?
+        .filter(|g| g.patient_id == patient)
+        .ok_or_else(|| ApiError::invalid("goal_id", "no such goal for this robot's patient"))?;
+    if db::goals::get_version(&mut conn, goal.id, log.goal_version)
+        .await?
+        .is_none()
+    {
+        return Err(ApiError::invalid(
+            "goal_version",
+            format!("goal has no version {}", log.goal_version),
+        ));
+    }
+    let set = db::advice_sets::get(&mut conn, &goal.advice_set)
+        .await?
+        .ok_or_else(|| anyhow::anyhow!("goal {} names a missing advice set", goal.id))?;
+    let options: HashSet<String> = db::catalogue::list_options(&mut conn, &set.catalogue)
+        .await?
+        .into_iter()
+        .map(|o| o.id)
+        .collect();
+    validate_log(log, &options, &set.catalogue)?;
+    check_clock(log, time::OffsetDateTime::now_utc())?;
+    drop(conn);
+
+    let mut tx = db::begin_write(pool).await?;
+    let robot = match guard.actor() {
+        super::audit::Actor::Robot(id) => id,
+        _ => return Err(ApiError::forbidden("only robots upload sessions")),
+    };
+    if !db::sessions::insert(&mut tx, patient, robot, &goal.advice_set, log).await? {
+        // Another upload of the same id won the race; it stored the log.
+        return Ok(Upload::AlreadyStored);
+    }
+    guard
+        .audit(
+            &mut tx,
+            Action::Upload,
+            Entity::Session,
+            Some(session_id.to_string()),
+        )
+        .await?;
+    // A new session is new evidence: queue (or join) the patient's inference job atomically.
+    db::jobs::enqueue(&mut tx, patient, JobReason::Sessions, None).await?;
+    tx.commit().await?;
+    Ok(Upload::Stored)
+}
+
+/// Clock slack allowed between a log's own timestamps (they come from one robot clock, but
+/// are rounded independently).
+const SLACK_S: f64 = 2.0;
+/// No session lasts longer than this.
+const MAX_SESSION_S: f64 = 24.0 * 3600.0;
+/// How far past the server's clock a session may start. Robot clocks drift a little; a log
+/// that starts hours ahead would count towards a later day's sessions and skew the reports.
+const FUTURE_SLACK: time::Duration = time::Duration::hours(1);
+
+fn seconds(d: time::Duration) -> f64 {
+    d.as_seconds_f64()
+}
+
+/// Refuses a log that starts after `now` (plus [`FUTURE_SLACK`]): the robot's clock is wrong.
+pub fn check_clock(log: &SessionLog, now: time::OffsetDateTime) -> Result<()> {
+    if log.started_at > now + FUTURE_SLACK {
+        return Err(ApiError::invalid(
+            "started_at",
+            "the session starts over an hour after the server's time: check the robot's clock",
+        ));
+    }
+    Ok(())
+}
+
+/// Checks a parsed log against itself and the catalogue; the error names the JSON path of
+/// the first offending field.
+pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str) -> Result<()> {
+    if log.goal_version < 1 {
+        return Err(ApiError::invalid(
+            "goal_version",
+            "goal version starts at 1",
+        ));
+    }
+    if log.plan_version < 0 {
+        return Err(ApiError::invalid(
+            "plan_version",
+            "plan version is negative",
+        ));
+    }
+    let window = seconds(log.ended_at - log.started_at);
+    if window < 0.0 {
+        return Err(ApiError::invalid(
+            "ended_at",
+            "the session ended before it started",
+        ));
+    }
+    if window > MAX_SESSION_S {
+        return Err(ApiError::invalid(
+            "ended_at",
+            "the session lasts over a day",
+        ));
+    }
+    for (i, a) in log.activities.iter().enumerate() {
+        if !options.contains(&a.option) {
+            return Err(ApiError::invalid(
+                format!("activities[{i}].option"),
+                format!("unknown option `{}` in catalogue {catalogue}", a.option),
+            ));
+        }
+        if !a.duration_s.is_finite() || a.duration_s < 0.0 {
+            return Err(ApiError::invalid(
+                format!("activities[{i}].duration_s"),
+                "duration must be zero or more seconds",
+            ));
+        }
+        if a.duration_s > window + SLACK_S {
+            return Err(ApiError::invalid(
+                format!("activities[{i}].duration_s"),
+                format!(
+                    "duration {} s is longer than the session ({window:.0} s)",
+                    a.duration_s
+                ),
+            ));
+        }
+        let start = seconds(a.started_at - log.started_at);
+        if start < -SLACK_S || start + a.duration_s > window + SLACK_S {
+            return Err(ApiError::invalid(
+                format!("activities[{i}].started_at"),
+                "the activity lies outside the session",
+            ));
+        }
+    }
+    for (i, e) in log.events.iter().enumerate() {
+        let at = seconds(e.at - log.started_at);
+        if at < -SLACK_S || at > window + SLACK_S {
+            return Err(ApiError::invalid(
+                format!("events[{i}].at"),
+                "the event lies outside the session",
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use protocol::{ActivityRecord, EndReason};
+    use time::macros::datetime;
+
+    fn options() -> HashSet<String> {
+        ["back.standing".to_string()].into_iter().collect()
+    }
+
+    fn log() -> SessionLog {
+        SessionLog {
+            session_id: uuid::Uuid::nil(),
+            goal_id: uuid::Uuid::nil(),
+            goal_version: 1,
+            plan_version: 0,
+            started_at: datetime!(2026-01-01 10:00 UTC),
+            ended_at: datetime!(2026-01-01 10:10 UTC),
+            end_reason: EndReason::TimeBudget,
+            activities: vec![ActivityRecord {
+                option: "back.standing".into(),
+                started_at: datetime!(2026-01-01 10:01 UTC),
+                duration_s: 95.0,
+            }],
+            events: vec![],
+        }
+    }
+
+    fn field_of(l: &SessionLog) -> Option<String> {
+        validate_log(l, &options(), "prehab-rsi")
+            .err()
+            .and_then(|e| e.body().field)
+    }
+
+    #[test]
+    fn a_plain_log_is_accepted() {
+        assert!(validate_log(&log(), &options(), "prehab-rsi").is_ok());
+    }
+
+    #[test]
+    fn an_empty_session_is_valid() {
+        let l = SessionLog {
+            activities: vec![],
+            ..log()
+        };
+        assert!(validate_log(&l, &options(), "prehab-rsi").is_ok());
+    }
+
+    #[test]
+    fn an_activity_longer_than_the_session_names_its_duration() {
+        let mut l = log();
+        l.activities[0].duration_s = 5000.0;
+        assert_eq!(field_of(&l).as_deref(), Some("activities[0].duration_s"));
+    }
+
+    #[test]
+    fn a_session_ending_before_it_starts_names_ended_at() {
+        let l = SessionLog {
+            ended_at: datetime!(2026-01-01 09:00 UTC),
+            ..log()
+        };
+        assert_eq!(field_of(&l).as_deref(), Some("ended_at"));
+    }
+
+    #[test]
+    fn a_session_starting_past_the_servers_clock_names_started_at() {
+        let now = datetime!(2026-01-01 09:00 UTC);
+        // 10:00 is within the hour's slack of 09:00; 10:01 is not.
+        assert!(check_clock(&log(), now).is_ok());
+        let late = SessionLog {
+            started_at: datetime!(2026-01-01 10:01 UTC),
+            ..log()
+        };
+        let err = check_clock(&late, now).unwrap_err();
+        assert_eq!(err.body().field.as_deref(), Some("started_at"));
+        // A clock behind the server's (an old log arriving late) is fine.
+        assert!(check_clock(&log(), datetime!(2026-06-01 00:00 UTC)).is_ok());
+    }
+}
