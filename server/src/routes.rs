@@ -19,13 +19,13 @@ pub fn app(state: AppState) -> Router {
     let timeout = Duration::from_secs(state.config.request_timeout_s);
     let body_cap = state.config.max_body_bytes;
     let static_dir = state.config.static_dir.clone();
-    crate::ops::metrics::handle();
+    crate::ops::recorder::handle();
     Router::new()
         .nest("/api/v1", api::router())
         .merge(pages::router())
         .merge(crate::ops::router())
         // Only routed requests, so the label is the route template, never a raw id.
-        .route_layer(middleware::from_fn(crate::ops::metrics::track))
+        .route_layer(middleware::from_fn(crate::ops::recorder::track))
         .nest_service("/static", ServeDir::new(static_dir))
         .fallback(fallback)
         .layer(TimeoutLayer::with_status_code(

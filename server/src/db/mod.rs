@@ -23,6 +23,7 @@ pub mod patients;
 pub mod plans;
 pub mod robots;
 pub mod sessions;
+pub mod stats;
 pub mod tokens;
 pub mod users;
 pub mod web_sessions;

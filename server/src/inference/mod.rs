@@ -87,7 +87,7 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
                 let started = std::time::Instant::now();
                 let id = job.id.clone();
                 let result = run_job(&pool, &settings, job).await;
-                crate::ops::metrics::job_finished(
+                crate::ops::recorder::job_finished(
                     result.as_ref().map_or("failed", |o| o.as_str()),
                     started.elapsed(),
                 );

@@ -35,11 +35,9 @@ async fn check(state: &AppState) -> Result<(), String> {
         .acquire()
         .await
         .map_err(|_| "database unavailable".to_string())?;
-    let applied: Vec<i64> =
-        sqlx::query_scalar("SELECT version FROM _sqlx_migrations WHERE success = 1")
-            .fetch_all(&mut *conn)
-            .await
-            .map_err(|_| "migrations table unreadable".to_string())?;
+    let applied = crate::db::stats::applied_migrations(&mut conn)
+        .await
+        .map_err(|_| "migrations table unreadable".to_string())?;
     let missing = sqlx::migrate!("../migrations")
         .iter()
         .filter(|m| !applied.contains(&m.version))

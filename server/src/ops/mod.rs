@@ -3,6 +3,7 @@
 pub mod health;
 pub mod metrics;
 pub mod openapi_errors;
+pub mod recorder;
 pub mod request_id;
 pub mod security_headers;
 
