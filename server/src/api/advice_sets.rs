@@ -31,7 +31,7 @@ pub async fn list_advice_sets(
     Ok(ApiJson(service::advice_sets(&mut conn).await?))
 }
 
-#[utoipa::path(get, path = "/api/v1/advice-sets/{key}", tag = "advice sets",
+#[utoipa::path(get, path = "/api/v1/advice-sets/{key}", tag = "advice sets", params(("key" = String, Path)),
     responses((status = 200, body = AdviceSet), (status = 404)))]
 pub async fn get_advice_set(
     State(state): State<AppState>,

@@ -94,7 +94,7 @@ pub async fn create_token(
     Ok((StatusCode::CREATED, ApiJson(new)))
 }
 
-#[utoipa::path(delete, path = "/api/v1/tokens/{token_id}", tag = "auth",
+#[utoipa::path(delete, path = "/api/v1/tokens/{token_id}", tag = "auth", params(("token_id" = crate::domain::TokenId, Path)),
     responses((status = 204), (status = 404)))]
 pub async fn revoke_token(
     State(state): State<AppState>,

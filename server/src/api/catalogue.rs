@@ -31,7 +31,7 @@ pub async fn list_catalogues(
     Ok(ApiJson(service::catalogues(&mut conn).await?))
 }
 
-#[utoipa::path(get, path = "/api/v1/catalogues/{catalogue}/options", tag = "catalogue",
+#[utoipa::path(get, path = "/api/v1/catalogues/{catalogue}/options", tag = "catalogue", params(("catalogue" = String, Path)),
     responses((status = 200, description = "the catalogue's options (protocol::CatalogueEntry)"), (status = 404)))]
 pub async fn list_options(
     State(state): State<AppState>,
@@ -42,7 +42,7 @@ pub async fn list_options(
     Ok(ApiJson(service::options(&mut conn, &catalogue).await?))
 }
 
-#[utoipa::path(post, path = "/api/v1/catalogues/{catalogue}/options", tag = "catalogue", request_body = CreateOption,
+#[utoipa::path(post, path = "/api/v1/catalogues/{catalogue}/options", tag = "catalogue", params(("catalogue" = String, Path)), request_body = CreateOption,
     responses((status = 201, description = "admins only"), (status = 403), (status = 409), (status = 422)))]
 pub async fn create_option(
     State(state): State<AppState>,

@@ -39,13 +39,13 @@ pub fn router() -> Router<AppState> {
         )
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals", tag = "goals",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = [Goal]), (status = 403), (status = 404)))]
 pub async fn list_goals(mut p: StaffPatient) -> Result<ApiJson<Vec<Goal>>> {
     Ok(ApiJson(service::list(&mut p.conn, &p.guard).await?))
 }
 
-#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/goals", tag = "goals", request_body = CreateGoal,
+#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/goals", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path)), request_body = CreateGoal,
     responses((status = 201, body = Goal, description = "linked therapists only"), (status = 403), (status = 404), (status = 422)))]
 pub async fn create_goal(
     State(state): State<AppState>,
@@ -57,7 +57,7 @@ pub async fn create_goal(
     Ok((StatusCode::CREATED, ApiJson(goal)))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}", tag = "goals",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path), ("goal_id" = crate::domain::GoalId, Path)),
     responses((status = 200, body = Goal), (status = 403), (status = 404)))]
 pub async fn get_goal(
     mut p: StaffPatient,
@@ -66,7 +66,7 @@ pub async fn get_goal(
     Ok(ApiJson(service::get(&mut p.conn, &p.guard, path.1).await?))
 }
 
-#[utoipa::path(patch, path = "/api/v1/patients/{patient_id}/goals/{goal_id}", tag = "goals", request_body = UpdateGoal,
+#[utoipa::path(patch, path = "/api/v1/patients/{patient_id}/goals/{goal_id}", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path), ("goal_id" = crate::domain::GoalId, Path)), request_body = UpdateGoal,
     responses((status = 200, body = Goal, description = "a new version; linked therapists only"), (status = 403), (status = 404), (status = 422)))]
 pub async fn update_goal(
     State(state): State<AppState>,
@@ -85,7 +85,7 @@ pub struct SetGoalStatus {
     pub status: GoalStatus,
 }
 
-#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/status", tag = "goals", request_body = SetGoalStatus,
+#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/status", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path), ("goal_id" = crate::domain::GoalId, Path)), request_body = SetGoalStatus,
     responses((status = 200, body = Goal, description = "a new version; linked therapists only"), (status = 403), (status = 404)))]
 pub async fn set_goal_status(
     State(state): State<AppState>,
@@ -98,7 +98,7 @@ pub async fn set_goal_status(
     ))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/versions", tag = "goals",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/versions", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path), ("goal_id" = crate::domain::GoalId, Path)),
     responses((status = 200, body = [GoalVersion]), (status = 403), (status = 404)))]
 pub async fn list_goal_versions(
     mut p: StaffPatient,
@@ -109,7 +109,7 @@ pub async fn list_goal_versions(
     ))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/versions/{version}", tag = "goals",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/versions/{version}", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path), ("goal_id" = crate::domain::GoalId, Path), ("version" = i64, Path)),
     responses((status = 200, body = GoalVersion), (status = 403), (status = 404)))]
 pub async fn get_goal_version(
     mut p: StaffPatient,

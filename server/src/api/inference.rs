@@ -32,7 +32,7 @@ pub fn router() -> Router<AppState> {
 }
 
 /// Queue an inference job for the patient (coalesced with one already queued). Therapists only.
-#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/inference", tag = "inference",
+#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/inference", tag = "inference", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 202, body = Job), (status = 403), (status = 404)))]
 pub async fn request_inference(
     State(state): State<AppState>,
@@ -45,7 +45,7 @@ pub async fn request_inference(
 }
 
 /// A job's state and progress (`iteration` of `max_iterations`).
-#[utoipa::path(get, path = "/api/v1/jobs/{job_id}", tag = "inference",
+#[utoipa::path(get, path = "/api/v1/jobs/{job_id}", tag = "inference", params(("job_id" = crate::domain::JobId, Path)),
     responses((status = 200, body = Job), (status = 404)))]
 pub async fn get_job(
     State(state): State<AppState>,
@@ -57,7 +57,7 @@ pub async fn get_job(
 }
 
 /// The patient's latest 50 jobs, newest first.
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/jobs", tag = "inference",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/jobs", tag = "inference", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = [Job]), (status = 404)))]
 pub async fn list_jobs(mut p: StaffPatient) -> Result<ApiJson<Vec<Job>>> {
     Ok(ApiJson(
@@ -66,21 +66,21 @@ pub async fn list_jobs(mut p: StaffPatient) -> Result<ApiJson<Vec<Job>>> {
 }
 
 /// Every model version of the patient, newest first.
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models", tag = "inference",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models", tag = "inference", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = [ModelSummary]), (status = 404)))]
 pub async fn list_models(mut p: StaffPatient) -> Result<ApiJson<Vec<ModelSummary>>> {
     Ok(ApiJson(service::list(&mut p.conn, &p.guard).await?))
 }
 
 /// The model rankings and reports use now; 404 before the first.
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models/current", tag = "inference",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models/current", tag = "inference", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = ModelView), (status = 404)))]
 pub async fn get_current_model(mut p: StaffPatient) -> Result<ApiJson<ModelView>> {
     Ok(ApiJson(service::current(&mut p.conn, &p.guard).await?))
 }
 
 /// One model version.
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models/{version}", tag = "inference",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/models/{version}", tag = "inference", params(("patient_id" = crate::domain::PatientId, Path), ("version" = i64, Path)),
     responses((status = 200, body = ModelView), (status = 404)))]
 pub async fn get_model(
     mut p: StaffPatient,

@@ -62,13 +62,13 @@ pub async fn create_patient(
     Ok((StatusCode::CREATED, ApiJson(patient)))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}", tag = "patients",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = Patient), (status = 404, description = "unknown or not linked")))]
 pub async fn get_patient(mut p: StaffPatient) -> Result<ApiJson<Patient>> {
     Ok(ApiJson(service::get(&mut p.conn, &p.guard).await?))
 }
 
-#[utoipa::path(patch, path = "/api/v1/patients/{patient_id}", tag = "patients", request_body = UpdatePatient,
+#[utoipa::path(patch, path = "/api/v1/patients/{patient_id}", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path)), request_body = UpdatePatient,
     responses((status = 200, body = Patient, description = "admins and linked therapists"), (status = 403), (status = 404)))]
 pub async fn update_patient(
     State(state): State<AppState>,
@@ -81,7 +81,7 @@ pub async fn update_patient(
     ))
 }
 
-#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/archive", tag = "patients",
+#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/archive", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = Patient, description = "admins and linked therapists; data is kept"), (status = 403), (status = 404)))]
 pub async fn archive_patient(
     State(state): State<AppState>,
@@ -93,7 +93,7 @@ pub async fn archive_patient(
     ))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/staff", tag = "patients",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/staff", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = [LinkedStaff]), (status = 404)))]
 pub async fn list_patient_staff(mut p: StaffPatient) -> Result<ApiJson<Vec<LinkedStaff>>> {
     Ok(ApiJson(service::staff(&mut p.conn, &p.guard).await?))
@@ -106,7 +106,7 @@ pub struct LinkStaff {
     pub user_id: String,
 }
 
-#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/staff", tag = "patients", request_body = LinkStaff,
+#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/staff", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path)), request_body = LinkStaff,
     responses((status = 200, body = [LinkedStaff], description = "admins only"), (status = 403), (status = 404)))]
 pub async fn link_staff(
     State(state): State<AppState>,
@@ -123,7 +123,7 @@ pub async fn link_staff(
     ))
 }
 
-#[utoipa::path(delete, path = "/api/v1/patients/{patient_id}/staff/{user_id}", tag = "patients",
+#[utoipa::path(delete, path = "/api/v1/patients/{patient_id}/staff/{user_id}", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path), ("user_id" = crate::domain::UserId, Path)),
     responses((status = 204, description = "admins only"), (status = 403), (status = 404)))]
 pub async fn unlink_staff(
     State(state): State<AppState>,

@@ -13,7 +13,7 @@ pub fn router() -> Router<AppState> {
     Router::new().route("/patients/{patient_id}/plan", get(get_patient_plan))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/plan", tag = "plan",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/plan", tag = "plan", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = PatientPlan), (status = 403), (status = 404)))]
 pub async fn get_patient_plan(mut p: StaffPatient) -> Result<ApiJson<PatientPlan>> {
     Ok(ApiJson(service::for_staff(&mut p.conn, &p.guard).await?))

@@ -28,25 +28,25 @@ pub fn router() -> Router<AppState> {
         .route("/patients/{patient_id}/reports/quality", get(get_quality))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/preferences", tag = "reports",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/preferences", tag = "reports", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = PreferencesView), (status = 404)))]
 pub async fn get_preferences(mut p: StaffPatient) -> Result<ApiJson<PreferencesView>> {
     Ok(ApiJson(service::preferences(&mut p.conn, &p.guard).await?))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/motivation", tag = "reports",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/motivation", tag = "reports", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = MotivationView), (status = 404)))]
 pub async fn get_motivation(mut p: StaffPatient) -> Result<ApiJson<MotivationView>> {
     Ok(ApiJson(service::motivation(&mut p.conn, &p.guard).await?))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/capability", tag = "reports",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/capability", tag = "reports", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = Object), (status = 404)))]
 pub async fn get_capability(mut p: StaffPatient) -> Result<ApiJson<CapabilityReport>> {
     Ok(ApiJson(service::capability(&mut p.conn, &p.guard).await?))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/quality", tag = "reports",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/quality", tag = "reports", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = QualityView), (status = 404)))]
 pub async fn get_quality(mut p: StaffPatient) -> Result<ApiJson<QualityView>> {
     Ok(ApiJson(service::quality(&mut p.conn, &p.guard).await?))

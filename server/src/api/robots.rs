@@ -26,7 +26,7 @@ pub fn router() -> Router<AppState> {
         .route("/robots/{robot_id}/revoke", post(revoke_robot))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/robots", tag = "robots",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/robots", tag = "robots", params(("patient_id" = crate::domain::PatientId, Path)),
     responses((status = 200, body = [Robot]), (status = 404)))]
 pub async fn list_patient_robots(mut p: StaffPatient) -> Result<ApiJson<Vec<Robot>>> {
     Ok(ApiJson(service::list(&mut p.conn, &p.guard).await?))
@@ -38,7 +38,7 @@ pub struct RegisterRobot {
     pub name: String,
 }
 
-#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/robots", tag = "robots", request_body = RegisterRobot,
+#[utoipa::path(post, path = "/api/v1/patients/{patient_id}/robots", tag = "robots", params(("patient_id" = crate::domain::PatientId, Path)), request_body = RegisterRobot,
     responses((status = 201, body = RegisteredRobot, description = "admins only"), (status = 403), (status = 404),
         (status = 409, description = "the patient is archived"), (status = 422)))]
 pub async fn register_robot(
@@ -61,7 +61,7 @@ pub async fn list_robots(
     Ok(ApiJson(service::list_all(&mut conn, &user).await?))
 }
 
-#[utoipa::path(get, path = "/api/v1/robots/{robot_id}", tag = "robots",
+#[utoipa::path(get, path = "/api/v1/robots/{robot_id}", tag = "robots", params(("robot_id" = crate::domain::RobotId, Path)),
     responses((status = 200, body = Robot), (status = 404)))]
 pub async fn get_robot(
     State(state): State<AppState>,
@@ -72,7 +72,7 @@ pub async fn get_robot(
     Ok(ApiJson(service::get(&mut conn, &user, robot_id).await?))
 }
 
-#[utoipa::path(post, path = "/api/v1/robots/{robot_id}/revoke", tag = "robots",
+#[utoipa::path(post, path = "/api/v1/robots/{robot_id}/revoke", tag = "robots", params(("robot_id" = crate::domain::RobotId, Path)),
     responses((status = 200, body = Robot, description = "admins only; the token stops working at once"), (status = 403), (status = 404)))]
 pub async fn revoke_robot(
     State(state): State<AppState>,

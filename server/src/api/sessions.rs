@@ -29,7 +29,7 @@ pub struct ListQuery {
     pub limit: Option<i64>,
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/sessions", tag = "sessions", params(ListQuery),
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/sessions", tag = "sessions", params(("patient_id" = crate::domain::PatientId, Path), ListQuery),
     responses((status = 200, body = [SessionSummary]), (status = 403), (status = 404)))]
 pub async fn list_sessions(
     mut p: StaffPatient,
@@ -40,7 +40,7 @@ pub async fn list_sessions(
     ))
 }
 
-#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/sessions/{session_id}", tag = "sessions",
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/sessions/{session_id}", tag = "sessions", params(("patient_id" = crate::domain::PatientId, Path), ("session_id" = crate::domain::SessionId, Path)),
     responses((status = 200, description = "{log, robot_id, advice_set, received_at}"), (status = 403), (status = 404)))]
 pub async fn get_session(
     mut p: StaffPatient,

@@ -70,7 +70,7 @@ pub async fn create_user(
     ))
 }
 
-#[utoipa::path(patch, path = "/api/v1/users/{user_id}", tag = "users", request_body = UpdateUser,
+#[utoipa::path(patch, path = "/api/v1/users/{user_id}", tag = "users", params(("user_id" = crate::domain::UserId, Path)), request_body = UpdateUser,
     responses((status = 200, body = UserView), (status = 403), (status = 404)))]
 pub async fn update_user(
     State(state): State<AppState>,
