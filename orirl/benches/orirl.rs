@@ -1,6 +1,6 @@
 //! Benchmarks: the planner from the start state, one full inference (40 sessions over 6
-//! tasks), and ranking 16 options (`rank` as the server calls it, which caches rankers by model;
-//! uncached: a new `Ranker` per call; warm: a `Ranker` mid-session).
+//! tasks), and ranking 16 options (through a `RankerCache` as the server ranks, which keeps rankers
+//! by model; uncached: a new `Ranker` per call; warm: a `Ranker` mid-session).
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -9,25 +9,23 @@ use orirl::catalogue::Catalogue;
 use orirl::features::{Counts, Group, Variant};
 use orirl::inference::{Estimator, Observation, Settings, infer};
 use orirl::planner::{Planner, PlannerOptions};
-use orirl::ranking::{Ranker, rank};
+use orirl::ranking::{Ranker, RankerCache};
 use orirl::simulator::{SimulatedPatient, Traits};
 use orirl::task::{Task, omega};
 use orirl::trajectory::Trajectory;
-use time::macros::datetime;
 
 fn sessions(n: usize) -> (Vec<Task>, Vec<Observation>) {
     let tasks = Task::prehab_tasks(600.0);
     let cat = Catalogue::prehab_rsi();
     let mut p =
         SimulatedPatient::new(Traits::preset("back_lover").unwrap(), cat.clone(), 5).unwrap();
-    let t0 = datetime!(2026-03-01 09:00 UTC);
     let obs = (0..n)
         .map(|i| {
             let task = &tasks[i % 6];
-            let log = p.run_session(task, uuid::Uuid::nil(), 1, 1, t0);
+            let log = p.run_session(task).record;
             Observation {
                 task: task.name.clone(),
-                trajectory: Trajectory::from_log(&log, &cat, 600.0).unwrap(),
+                trajectory: Trajectory::from_record(&log, &cat, 600.0).unwrap(),
             }
         })
         .collect();
@@ -60,9 +58,16 @@ fn benches(c: &mut Criterion) {
     let mid = Counts::default()
         .after(Group::Back, Variant::Standing, 95.0)
         .after(Group::Neck, Variant::Standing, 70.0);
-    // `rank` as the server calls it: the same model again is answered by its cached `Ranker`.
+    // As the server ranks: the same model again is answered by its cached `Ranker`.
+    let cache = RankerCache::default();
     c.bench_function("ranking_16_options_cold_start_state", |b| {
-        b.iter(|| black_box(rank(&cat, &tasks[0], &theta, 1.0, &Counts::default()).unwrap()))
+        b.iter(|| {
+            black_box(
+                cache
+                    .rank(&cat, &tasks[0], &theta, 1.0, &Counts::default())
+                    .unwrap(),
+            )
+        })
     });
     // A model never seen before: a new `Ranker` (planner tables built from scratch) per call.
     c.bench_function("ranking_16_options_uncached_start_state", |b| {

@@ -6,11 +6,10 @@ use std::time::Instant;
 use orirl::catalogue::Catalogue;
 use orirl::features::Counts;
 use orirl::inference::{Estimator, Observation, Settings, infer};
-use orirl::ranking::rank;
+use orirl::ranking::RankerCache;
 use orirl::simulator::{SimulatedPatient, Traits};
 use orirl::task::Task;
 use orirl::trajectory::Trajectory;
-use time::macros::datetime;
 
 fn cpu_ns() -> u64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
@@ -28,17 +27,18 @@ fn main() {
     let theta = Traits::preset("back_lover").unwrap().theta();
     let mut p =
         SimulatedPatient::new(Traits::preset("back_lover").unwrap(), cat.clone(), 5).unwrap();
-    let t0 = datetime!(2026-03-01 09:00 UTC);
     let obs: Vec<Observation> = (0..40)
         .map(|i| {
             let task = &tasks[i % 6];
-            let log = p.run_session(task, uuid::Uuid::nil(), 1, 1, t0);
+            let log = p.run_session(task).record;
             Observation {
                 task: task.name.clone(),
-                trajectory: Trajectory::from_log(&log, &cat, 600.0).unwrap(),
+                trajectory: Trajectory::from_record(&log, &cat, 600.0).unwrap(),
             }
         })
         .collect();
+    // As the server ranks: a cache of rankers by model.
+    let cache = RankerCache::default();
     let (mut wall_rest, mut cpu_rest) = (0.0f64, 0u64);
     for i in 0..n {
         let (w0, c0) = (Instant::now(), cpu_ns());
@@ -62,7 +62,9 @@ fn main() {
             }
             "rank" => {
                 std::hint::black_box(
-                    rank(&cat, &tasks[0], &theta, 1.0, &Counts::default()).unwrap(),
+                    cache
+                        .rank(&cat, &tasks[0], &theta, 1.0, &Counts::default())
+                        .unwrap(),
                 );
             }
             "uncached" => {
@@ -80,7 +82,11 @@ fn main() {
                 // A different θ every call: a truly cold ranking.
                 let mut th = theta;
                 th[0] += i as f64 * 1e-3;
-                std::hint::black_box(rank(&cat, &tasks[0], &th, 1.0, &Counts::default()).unwrap());
+                std::hint::black_box(
+                    cache
+                        .rank(&cat, &tasks[0], &th, 1.0, &Counts::default())
+                        .unwrap(),
+                );
             }
         }
         let (wall, cpu) = (w0.elapsed().as_secs_f64() * 1e3, cpu_ns() - c0);

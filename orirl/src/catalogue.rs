@@ -141,38 +141,6 @@ impl Catalogue {
             .iter()
             .all(|&g| self.variants().iter().all(|&v| self.find(g, v).is_some()))
     }
-
-    /// The catalogue as protocol entries (for the robot plan).
-    pub fn to_protocol(&self) -> Vec<protocol::CatalogueEntry> {
-        self.options
-            .iter()
-            .map(|o| protocol::CatalogueEntry {
-                id: o.id.clone(),
-                group: o.group.as_str().to_string(),
-                variant: o.variant.as_str().to_string(),
-                title: o.title.clone(),
-                instructions: o.instructions.clone(),
-                media_url: None,
-            })
-            .collect()
-    }
-
-    /// Builds a catalogue from protocol entries, parsing group and variant names.
-    pub fn from_protocol(entries: &[protocol::CatalogueEntry]) -> Result<Catalogue> {
-        let options = entries
-            .iter()
-            .map(|e| {
-                Ok(OptionSpec {
-                    id: e.id.clone(),
-                    group: Group::parse(&e.group)?,
-                    variant: Variant::parse(&e.variant)?,
-                    title: e.title.clone(),
-                    instructions: e.instructions.clone(),
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        Catalogue::new(options)
-    }
 }
 
 fn describe(g: Group, v: Variant) -> (String, String) {

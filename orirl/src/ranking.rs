@@ -1,9 +1,11 @@
 //! Option ranking for the robot: every option's score in the current session state (the Q* of
 //! its best duration under ω = θ + k·R), best first, with its largest contributions in words.
 //! A [`Ranker`] keeps its planner tables between calls, so re-ranking during a session costs
-//! microseconds; the free function [`rank`] keeps the rankers of its last few models in a small
-//! process-wide cache (a new model costs one planner build, a few milliseconds).
-use std::sync::{Arc, Mutex, OnceLock};
+//! microseconds; a [`RankerCache`] keeps the rankers of its last few models (a new model costs
+//! one planner build, a few milliseconds). The cache is a value its owner keeps (the server holds
+//! one for its plans and rank requests); the crate holds no state of its own. The free function
+//! [`rank`] is the one-off form: a fresh ranker per call.
+use std::sync::{Arc, Mutex};
 
 use serde::{Deserialize, Serialize};
 
@@ -14,6 +16,7 @@ use crate::features::{
 };
 use crate::planner::{Planner, PlannerOptions};
 use crate::task::{Task, omega};
+use crate::trajectory::SessionSoFar;
 
 /// A session state a ranking can be asked for.
 pub trait SessionStateLike {
@@ -27,9 +30,9 @@ impl SessionStateLike for Counts {
     }
 }
 
-impl SessionStateLike for protocol::SessionState {
+impl SessionStateLike for SessionSoFar {
     fn counts(&self, catalogue: &Catalogue) -> Result<Counts> {
-        Counts::from_session_state(self, catalogue)
+        Counts::from_session_so_far(self, catalogue)
     }
 }
 
@@ -44,16 +47,6 @@ pub struct Ranked {
     pub best_bucket: DurationBucket,
     /// Largest contributions in words, largest first.
     pub reasons: Vec<String>,
-}
-
-impl From<Ranked> for protocol::RankedOption {
-    fn from(r: Ranked) -> Self {
-        protocol::RankedOption {
-            option: r.option,
-            score: r.score,
-            reasons: r.reasons,
-        }
-    }
 }
 
 /// Ranks options for one task and model; reuse it for every state of a session.
@@ -195,8 +188,8 @@ impl Ranker {
     }
 }
 
-/// Rankers [`rank`] keeps for its most recent (catalogue, task, θ, k), most recent last.
-const RANKER_CACHE: usize = 8;
+/// Rankers a [`RankerCache::default`] keeps: its most recent (catalogue, task, θ, k).
+pub const DEFAULT_RANKER_CACHE: usize = 8;
 
 type CachedRanker = Arc<Mutex<Ranker>>;
 
@@ -219,57 +212,93 @@ impl CacheEntry {
     }
 }
 
-fn ranker_cache() -> &'static Mutex<Vec<CacheEntry>> {
-    static CACHE: OnceLock<Mutex<Vec<CacheEntry>>> = OnceLock::new();
-    CACHE.get_or_init(|| Mutex::new(Vec::new()))
+/// The [`Ranker`]s of the last few (catalogue, task, θ, k), most recent last, so that repeated
+/// rankings for the same model reuse its planner tables; the answer is the same as a fresh
+/// [`Ranker`]'s. Shared by reference between threads (it locks inside; a ranker ranks under its
+/// own lock, and a new one is built outside the cache's lock).
+pub struct RankerCache {
+    capacity: usize,
+    entries: Mutex<Vec<CacheEntry>>,
 }
 
-/// The cached ranker for these inputs, or a new one (built outside the cache's lock).
-fn cached_ranker(
-    catalogue: &Catalogue,
-    task: &Task,
-    theta: &[f64],
-    k: f64,
-) -> Result<CachedRanker> {
-    let lock = || ranker_cache().lock().unwrap_or_else(|e| e.into_inner());
-    {
-        let mut cache = lock();
-        if let Some(i) = cache
-            .iter()
-            .position(|e| e.is_for(catalogue, task, theta, k))
-        {
-            let e = cache.remove(i);
-            let r = e.ranker.clone();
-            cache.push(e);
-            return Ok(r);
+impl Default for RankerCache {
+    /// A cache of [`DEFAULT_RANKER_CACHE`] rankers.
+    fn default() -> Self {
+        RankerCache::new(DEFAULT_RANKER_CACHE)
+    }
+}
+
+impl RankerCache {
+    /// An empty cache keeping up to `capacity` rankers (at least one). `const`, so that an owner
+    /// may keep it in a `static`.
+    pub const fn new(capacity: usize) -> RankerCache {
+        RankerCache {
+            capacity: if capacity == 0 { 1 } else { capacity },
+            entries: Mutex::new(Vec::new()),
         }
     }
-    let ranker = Arc::new(Mutex::new(Ranker::new(
-        catalogue,
-        task,
-        theta,
-        k,
-        PlannerOptions::default(),
-    )?));
-    let mut cache = lock();
-    if cache.len() >= RANKER_CACHE {
-        cache.remove(0);
+
+    /// The cached ranker for these inputs, or a new one.
+    fn ranker(
+        &self,
+        catalogue: &Catalogue,
+        task: &Task,
+        theta: &[f64],
+        k: f64,
+    ) -> Result<CachedRanker> {
+        let lock = || self.entries.lock().unwrap_or_else(|e| e.into_inner());
+        {
+            let mut cache = lock();
+            if let Some(i) = cache
+                .iter()
+                .position(|e| e.is_for(catalogue, task, theta, k))
+            {
+                let e = cache.remove(i);
+                let r = e.ranker.clone();
+                cache.push(e);
+                return Ok(r);
+            }
+        }
+        let ranker = Arc::new(Mutex::new(Ranker::new(
+            catalogue,
+            task,
+            theta,
+            k,
+            PlannerOptions::default(),
+        )?));
+        let mut cache = lock();
+        if cache.len() >= self.capacity {
+            cache.remove(0);
+        }
+        cache.push(CacheEntry {
+            catalogue: catalogue.clone(),
+            task: task.clone(),
+            theta: theta.iter().map(|v| v.to_bits()).collect(),
+            k: k.to_bits(),
+            ranker: ranker.clone(),
+        });
+        Ok(ranker)
     }
-    cache.push(CacheEntry {
-        catalogue: catalogue.clone(),
-        task: task.clone(),
-        theta: theta.iter().map(|v| v.to_bits()).collect(),
-        k: k.to_bits(),
-        ranker: ranker.clone(),
-    });
-    Ok(ranker)
+
+    /// Ranks every option for `task` under θ and k in `state`, best first, with the cached
+    /// ranker of this model (built with the default [`PlannerOptions`] on first use).
+    pub fn rank(
+        &self,
+        catalogue: &Catalogue,
+        task: &Task,
+        theta: &[f64],
+        k: f64,
+        state: &impl SessionStateLike,
+    ) -> Result<Vec<Ranked>> {
+        let r = self.ranker(catalogue, task, theta, k)?;
+        let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
+        r.rank(state)
+    }
 }
 
-/// Ranks every option for `task` under θ and k in `state`, best first.
-///
-/// Keeps the [`Ranker`]s of the last few (catalogue, task, θ, k) in a small process-wide cache,
-/// so that repeated calls for the same model (every plan request and `POST /robot/rank` of a
-/// patient) reuse its planner tables; the answer is the same as a fresh [`Ranker`]'s.
+/// Ranks every option for `task` under θ and k in `state`, best first, with a fresh [`Ranker`]
+/// (default [`PlannerOptions`]). To rank the same model again, keep the [`Ranker`] or use a
+/// [`RankerCache`].
 pub fn rank(
     catalogue: &Catalogue,
     task: &Task,
@@ -277,29 +306,14 @@ pub fn rank(
     k: f64,
     state: &impl SessionStateLike,
 ) -> Result<Vec<Ranked>> {
-    let r = cached_ranker(catalogue, task, theta, k)?;
-    let mut r = r.lock().unwrap_or_else(|e| e.into_inner());
-    r.rank(state)
-}
-
-/// [`rank`] in protocol types, for the plan and the `/robot/rank` endpoint.
-pub fn rank_protocol(
-    catalogue: &Catalogue,
-    task: &Task,
-    theta: &[f64],
-    k: f64,
-    state: &protocol::SessionState,
-) -> Result<Vec<protocol::RankedOption>> {
-    Ok(rank(catalogue, task, theta, k, state)?
-        .into_iter()
-        .map(Into::into)
-        .collect())
+    Ranker::new(catalogue, task, theta, k, PlannerOptions::default())?.rank(state)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::features::Group;
+    use crate::trajectory::Activity;
 
     #[test]
     fn liked_standing_group_ranks_first_with_reasons() {
@@ -338,19 +352,13 @@ mod tests {
         let task = Task::prehab_tasks(600.0).remove(0);
         let mut th = [0.0; N_FEATURES];
         th[X2] = -0.5;
-        let state = protocol::SessionState {
+        let state = SessionSoFar {
             activities: vec![
-                protocol::StateActivity {
-                    option: "neck.standing".into(),
-                    duration_s: 60.0,
-                },
-                protocol::StateActivity {
-                    option: "neck.non_standing".into(),
-                    duration_s: 60.0,
-                },
+                Activity::new("neck.standing", 60.0),
+                Activity::new("neck.non_standing", 60.0),
             ],
         };
-        let r = rank_protocol(&cat, &task, &th, 1.0, &state).unwrap();
+        let r = rank(&cat, &task, &th, 1.0, &state).unwrap();
         let neck = r.iter().find(|x| x.option == "neck.standing").unwrap();
         assert!(
             neck.reasons
@@ -371,13 +379,14 @@ mod tests {
         let mid = Counts::default()
             .after(Group::Hips, Variant::Standing, 95.0)
             .after(Group::Neck, Variant::NonStanding, 70.0);
+        let cache = RankerCache::default();
         // More models than the cache holds, each asked twice and mid-session.
         for round in 0..2 {
-            for i in 0..RANKER_CACHE + 2 {
+            for i in 0..DEFAULT_RANKER_CACHE + 2 {
                 let task = &tasks[i % tasks.len()];
                 let k = 0.5 + i as f64;
                 for s in [Counts::default(), mid] {
-                    let cached = rank(&cat, task, &th, k, &s).unwrap();
+                    let cached = cache.rank(&cat, task, &th, k, &s).unwrap();
                     let fresh = Ranker::new(&cat, task, &th, k, PlannerOptions::default())
                         .unwrap()
                         .rank(&s)
@@ -388,7 +397,9 @@ mod tests {
         }
         // A different θ is a different model.
         th[ACT_STANDING] = 2.0;
-        let a = rank(&cat, &tasks[0], &th, 0.5, &Counts::default()).unwrap();
+        let a = cache
+            .rank(&cat, &tasks[0], &th, 0.5, &Counts::default())
+            .unwrap();
         let b = Ranker::new(&cat, &tasks[0], &th, 0.5, PlannerOptions::default())
             .unwrap()
             .rank(&Counts::default())
@@ -400,11 +411,8 @@ mod tests {
     fn unknown_option_in_state_is_an_error() {
         let cat = Catalogue::prehab_rsi();
         let task = Task::prehab_tasks(600.0).remove(0);
-        let state = protocol::SessionState {
-            activities: vec![protocol::StateActivity {
-                option: "x".into(),
-                duration_s: 1.0,
-            }],
+        let state = SessionSoFar {
+            activities: vec![Activity::new("x", 1.0)],
         };
         assert_eq!(
             rank(&cat, &task, &[0.0; N_FEATURES], 1.0, &state).unwrap_err(),

@@ -2,13 +2,13 @@
 //! ω_i = θ + k_i·R_i with the exact planner: P(a|s) ∝ exp(α·Q*(s,a)). Seeded (ChaCha8), so a
 //! patient with the same traits and seed makes the same sessions. Used by the tests, the demo
 //! data and the robot agent's simulated mode (through the step API [`SimulatedPatient::choose`]).
+//! A whole session comes back as the engine's own [`SimulatedSession`]; ids, times and robot
+//! events of a wire log are made of it outside this crate (`protocol::engine::session_log`).
 use std::collections::{BTreeMap, HashMap};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use time::{Duration, OffsetDateTime};
-use uuid::Uuid;
 
 use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
@@ -17,6 +17,7 @@ use crate::features::{
 };
 use crate::planner::{Planner, PlannerOptions, QTable};
 use crate::task::{MAX_SESSION_S, MIN_SESSION_S, Task, omega};
+use crate::trajectory::{Activity, End, SessionRecord, SessionSoFar};
 
 /// Break prompt time assumed by [`SimulatedPatient::run_session`] (SPEC default), seconds.
 pub const DEFAULT_BREAK_S: f64 = 300.0;
@@ -212,6 +213,19 @@ pub enum Choice {
     Stop,
 }
 
+/// One whole session of a simulated patient.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimulatedSession {
+    /// The activities (option ids and measured seconds) and how the session ended: the patient
+    /// stopped, or elapsed reached the session length.
+    pub record: SessionRecord,
+    /// Index of the activity after which the robot prompted a break: the first that brought
+    /// elapsed to [`DEFAULT_BREAK_S`] while the session was still running.
+    pub break_after: Option<usize>,
+    /// 128 bits drawn from the patient's generator after the session, for a session id.
+    pub id: u128,
+}
+
 /// A seeded simulated patient.
 pub struct SimulatedPatient {
     traits: Traits,
@@ -304,10 +318,10 @@ impl SimulatedPatient {
     pub fn choose(
         &mut self,
         task: &Task,
-        state: &protocol::SessionState,
+        state: &SessionSoFar,
         offered: &[String],
     ) -> Result<Choice> {
-        let s = Counts::from_session_state(state, &self.catalogue)?;
+        let s = Counts::from_session_so_far(state, &self.catalogue)?;
         let offered: Vec<usize> = if offered.is_empty() {
             (0..self.catalogue.len()).collect()
         } else {
@@ -328,75 +342,40 @@ impl SimulatedPatient {
         })
     }
 
-    /// Runs one whole session under `task` and returns its log (SPEC §5): activities until the
-    /// patient stops or elapsed reaches the session length; a break prompt at 300 s.
-    pub fn run_session(
-        &mut self,
-        task: &Task,
-        goal_id: Uuid,
-        goal_version: i64,
-        plan_version: i64,
-        started_at: OffsetDateTime,
-    ) -> protocol::SessionLog {
+    /// Runs one whole session under `task` (SPEC §5): activities until the patient stops or
+    /// elapsed reaches the session length, with a break prompt at [`DEFAULT_BREAK_S`].
+    pub fn run_session(&mut self, task: &Task) -> SimulatedSession {
         let all: Vec<usize> = (0..self.catalogue.len()).collect();
         let mut s = Counts::default();
         let mut activities = Vec::new();
-        let mut events = vec![protocol::SessionEvent {
-            kind: protocol::EventKind::Greet,
-            at: started_at,
-        }];
-        let mut clock = started_at + Duration::seconds(20);
-        events.push(protocol::SessionEvent {
-            kind: protocol::EventKind::AdvicePresented,
-            at: clock,
-        });
-        let mut end = protocol::EndReason::TimeBudget;
-        let mut break_done = false;
+        let mut end = End::TimeBudget;
+        let mut break_after = None;
         let length = task.session_length_s.clamp(MIN_SESSION_S, MAX_SESSION_S);
         while s.elapsed_s < length && activities.len() < 500 {
             match self.choose_counts(task, &s, &all) {
                 None => {
-                    end = protocol::EndReason::PatientStopped;
+                    end = End::Stopped;
                     break;
                 }
                 Some((o, b)) => {
                     let secs = self.sample_seconds(b);
                     let spec = &self.catalogue.options()[o];
-                    clock += Duration::seconds(5);
-                    activities.push(protocol::ActivityRecord {
-                        option: spec.id.clone(),
-                        started_at: clock,
-                        duration_s: secs,
-                    });
-                    clock += Duration::milliseconds((secs * 1000.0) as i64);
+                    activities.push(Activity::new(spec.id.clone(), secs));
                     s = s.after(spec.group, spec.variant, secs);
-                    if !break_done && s.elapsed_s >= DEFAULT_BREAK_S && s.elapsed_s < length {
-                        break_done = true;
-                        events.push(protocol::SessionEvent {
-                            kind: protocol::EventKind::BreakPrompt,
-                            at: clock,
-                        });
-                        clock += Duration::seconds(30);
+                    if break_after.is_none()
+                        && s.elapsed_s >= DEFAULT_BREAK_S
+                        && s.elapsed_s < length
+                    {
+                        break_after = Some(activities.len() - 1);
                     }
                 }
             }
         }
-        clock += Duration::seconds(5);
-        events.push(protocol::SessionEvent {
-            kind: protocol::EventKind::Farewell,
-            at: clock,
-        });
-        let session_id = Uuid::from_u128(self.rng.random::<u128>());
-        protocol::SessionLog {
-            session_id,
-            goal_id,
-            goal_version,
-            plan_version,
-            started_at,
-            ended_at: clock,
-            end_reason: end,
-            activities,
-            events,
+        let id = self.rng.random::<u128>();
+        SimulatedSession {
+            record: SessionRecord { activities, end },
+            break_after,
+            id,
         }
     }
 }
@@ -404,7 +383,6 @@ impl SimulatedPatient {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use time::macros::datetime;
 
     #[test]
     fn presets_are_distinct_and_load_from_json() {
@@ -427,7 +405,6 @@ mod tests {
     #[test]
     fn same_seed_same_sessions() {
         let task = &Task::prehab_tasks(600.0)[3];
-        let t0 = datetime!(2026-01-01 10:00 UTC);
         let mut a = SimulatedPatient::new(
             Traits::preset("back_lover").unwrap(),
             Catalogue::prehab_rsi(),
@@ -440,16 +417,15 @@ mod tests {
             7,
         )
         .unwrap();
-        let la = a.run_session(task, Uuid::nil(), 1, 1, t0);
-        let lb = b.run_session(task, Uuid::nil(), 1, 1, t0);
+        let la = a.run_session(task);
+        let lb = b.run_session(task);
         assert_eq!(la, lb);
-        assert!(!la.activities.is_empty());
+        assert!(!la.record.activities.is_empty());
     }
 
     #[test]
     fn back_lover_mostly_does_standing_back() {
         let task = &Task::prehab_tasks(600.0)[0];
-        let t0 = datetime!(2026-01-01 10:00 UTC);
         let mut p = SimulatedPatient::new(
             Traits::preset("back_lover").unwrap(),
             Catalogue::prehab_rsi(),
@@ -458,7 +434,7 @@ mod tests {
         .unwrap();
         let (mut back, mut wrist, mut standing, mut n) = (0, 0, 0, 0);
         for _ in 0..10 {
-            for a in p.run_session(task, Uuid::nil(), 1, 1, t0).activities {
+            for a in p.run_session(task).record.activities {
                 n += 1;
                 back += a.option.starts_with("back") as usize;
                 wrist += a.option.starts_with("wrists") as usize;
@@ -474,16 +450,9 @@ mod tests {
         let mut p = SimulatedPatient::new(Traits::default(), Catalogue::prehab_rsi(), 1).unwrap();
         let task = &Task::prehab_tasks(600.0)[0];
         let err = p
-            .choose(
-                task,
-                &protocol::SessionState::default(),
-                &["elbow.x".to_string()],
-            )
+            .choose(task, &SessionSoFar::default(), &["elbow.x".to_string()])
             .unwrap_err();
         assert_eq!(err, Error::UnknownOption("elbow.x".into()));
-        assert!(
-            p.choose(task, &protocol::SessionState::default(), &[])
-                .is_ok()
-        );
+        assert!(p.choose(task, &SessionSoFar::default(), &[]).is_ok());
     }
 }

@@ -1,5 +1,9 @@
-//! Observed sessions as MDP trajectories: a session log (SPEC §5) becomes activities with
-//! duration buckets and elapsed time, an end, its discounted feature sum and its observed choices.
+//! Observed sessions as MDP trajectories: a session record (the options done with their measured
+//! seconds, and how the session ended) becomes activities with duration buckets and elapsed time,
+//! an end, its discounted feature sum and its observed choices.
+//!
+//! The records are the engine's own: the wire's session logs and states convert to them outside
+//! this crate (in `protocol::engine`).
 use serde::{Deserialize, Serialize};
 
 use crate::catalogue::Catalogue;
@@ -61,6 +65,42 @@ pub struct Choice {
     pub action: Action,
 }
 
+/// One activity of a session record: the option done and its measured seconds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Activity {
+    /// Option id, as in the catalogue.
+    pub option: String,
+    /// Measured seconds.
+    pub duration_s: f64,
+}
+
+impl Activity {
+    /// An activity of `option` lasting `duration_s` seconds.
+    pub fn new(option: impl Into<String>, duration_s: f64) -> Activity {
+        Activity {
+            option: option.into(),
+            duration_s,
+        }
+    }
+}
+
+/// A finished session as the engine reads it: the activities in order and how it ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SessionRecord {
+    /// Activities in order.
+    pub activities: Vec<Activity>,
+    /// How it ended.
+    pub end: End,
+}
+
+/// A session in progress: the activities done so far (the state a ranking or the simulator's
+/// step API is asked for).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SessionSoFar {
+    /// Activities done so far, in order.
+    pub activities: Vec<Activity>,
+}
+
 /// A session as a trajectory of the session MDP.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
@@ -73,21 +113,21 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// Converts a session log. Durations must be finite and within 0 … [`MAX_ACTIVITY_S`];
+    /// Converts a session record. Durations must be finite and within 0 … [`MAX_ACTIVITY_S`];
     /// options must be in the catalogue.
-    pub fn from_log(
-        log: &protocol::SessionLog,
+    pub fn from_record(
+        record: &SessionRecord,
         catalogue: &Catalogue,
         session_length_s: f64,
     ) -> Result<Trajectory> {
-        if log.activities.len() > MAX_ACTIVITIES {
+        if record.activities.len() > MAX_ACTIVITIES {
             return Err(Error::invalid(
                 "activities",
                 format!("more than {MAX_ACTIVITIES} activities"),
             ));
         }
-        let mut steps = Vec::with_capacity(log.activities.len());
-        for (i, a) in log.activities.iter().enumerate() {
+        let mut steps = Vec::with_capacity(record.activities.len());
+        for (i, a) in record.activities.iter().enumerate() {
             let option = catalogue.index_of(&a.option)?;
             if !a.duration_s.is_finite() || a.duration_s < 0.0 || a.duration_s > MAX_ACTIVITY_S {
                 return Err(Error::invalid(
@@ -104,14 +144,9 @@ impl Trajectory {
                 bucket: DurationBucket::from_seconds(a.duration_s),
             });
         }
-        let end = match log.end_reason {
-            protocol::EndReason::PatientStopped => End::Stopped,
-            protocol::EndReason::TimeBudget => End::TimeBudget,
-            protocol::EndReason::Aborted => End::Aborted,
-        };
         Ok(Trajectory {
             steps,
-            end,
+            end: record.end,
             session_length_s,
         })
     }
@@ -201,11 +236,8 @@ pub fn planned_feature_sum(
 }
 
 impl Counts {
-    /// The state of a session in progress as the robot reports it (activities with measured seconds).
-    pub fn from_session_state(
-        state: &protocol::SessionState,
-        catalogue: &Catalogue,
-    ) -> Result<Counts> {
+    /// The state of a session in progress (activities with measured seconds).
+    pub fn from_session_so_far(state: &SessionSoFar, catalogue: &Catalogue) -> Result<Counts> {
         let mut s = Counts::default();
         for (i, a) in state.activities.iter().enumerate() {
             let o = catalogue.get(&a.option)?;
@@ -224,42 +256,20 @@ impl Counts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use time::macros::datetime;
 
-    fn log(acts: &[(&str, f64)], end: protocol::EndReason) -> protocol::SessionLog {
-        let t = datetime!(2026-01-01 10:00 UTC);
-        protocol::SessionLog {
-            session_id: uuid::Uuid::nil(),
-            goal_id: uuid::Uuid::nil(),
-            goal_version: 1,
-            plan_version: 1,
-            started_at: t,
-            ended_at: t,
-            end_reason: end,
-            activities: acts
-                .iter()
-                .map(|(o, d)| protocol::ActivityRecord {
-                    option: o.to_string(),
-                    started_at: t,
-                    duration_s: *d,
-                })
-                .collect(),
-            events: vec![],
+    fn log(acts: &[(&str, f64)], end: End) -> SessionRecord {
+        SessionRecord {
+            activities: acts.iter().map(|(o, d)| Activity::new(*o, *d)).collect(),
+            end,
         }
     }
 
     #[test]
     fn patient_stop_is_a_choice_but_abort_is_not() {
         let c = Catalogue::prehab_rsi();
-        let stopped = Trajectory::from_log(
-            &log(
-                &[("neck.standing", 95.0)],
-                protocol::EndReason::PatientStopped,
-            ),
-            &c,
-            600.0,
-        )
-        .unwrap();
+        let stopped =
+            Trajectory::from_record(&log(&[("neck.standing", 95.0)], End::Stopped), &c, 600.0)
+                .unwrap();
         let ch = stopped.choices();
         assert_eq!(ch.len(), 2);
         assert_eq!(ch[1].action, Action::Stop);
@@ -270,22 +280,19 @@ mod tests {
                 bucket: DurationBucket::D1
             }
         );
-        let aborted = Trajectory::from_log(
-            &log(&[("neck.standing", 95.0)], protocol::EndReason::Aborted),
-            &c,
-            600.0,
-        )
-        .unwrap();
+        let aborted =
+            Trajectory::from_record(&log(&[("neck.standing", 95.0)], End::Aborted), &c, 600.0)
+                .unwrap();
         assert_eq!(aborted.choices().len(), 1);
     }
 
     #[test]
     fn activities_after_the_time_budget_are_not_choices() {
         let c = Catalogue::prehab_rsi();
-        let t = Trajectory::from_log(
+        let t = Trajectory::from_record(
             &log(
                 &[("neck.standing", 200.0), ("back.standing", 50.0)],
-                protocol::EndReason::TimeBudget,
+                End::TimeBudget,
             ),
             &c,
             180.0,
@@ -298,10 +305,10 @@ mod tests {
     #[test]
     fn feature_sum_discounts_each_activity() {
         let c = Catalogue::prehab_rsi();
-        let t = Trajectory::from_log(
+        let t = Trajectory::from_record(
             &log(
                 &[("neck.standing", 30.0), ("neck.standing", 30.0)],
-                protocol::EndReason::TimeBudget,
+                End::TimeBudget,
             ),
             &c,
             600.0,
@@ -320,8 +327,8 @@ mod tests {
     fn unknown_options_and_absurd_durations_are_refused() {
         let c = Catalogue::prehab_rsi();
         assert_eq!(
-            Trajectory::from_log(
-                &log(&[("elbow.standing", 30.0)], protocol::EndReason::TimeBudget),
+            Trajectory::from_record(
+                &log(&[("elbow.standing", 30.0)], End::TimeBudget),
                 &c,
                 600.0
             )
@@ -329,19 +336,12 @@ mod tests {
             Error::UnknownOption("elbow.standing".into())
         );
         assert!(
-            Trajectory::from_log(
-                &log(&[("neck.standing", -1.0)], protocol::EndReason::TimeBudget),
-                &c,
-                600.0
-            )
-            .is_err()
+            Trajectory::from_record(&log(&[("neck.standing", -1.0)], End::TimeBudget), &c, 600.0)
+                .is_err()
         );
         assert!(
-            Trajectory::from_log(
-                &log(
-                    &[("neck.standing", f64::NAN)],
-                    protocol::EndReason::TimeBudget
-                ),
+            Trajectory::from_record(
+                &log(&[("neck.standing", f64::NAN)], End::TimeBudget),
                 &c,
                 600.0
             )

@@ -5,22 +5,19 @@ use orirl::inference::Observation;
 use orirl::simulator::{SimulatedPatient, Traits};
 use orirl::task::Task;
 use orirl::trajectory::Trajectory;
-use time::macros::datetime;
-use uuid::Uuid;
 
 /// `n` sessions of a preset patient cycling through the six prehab tasks.
 pub fn sessions(preset: &str, seed: u64, n: usize, length: f64) -> (Vec<Task>, Vec<Observation>) {
     let tasks = Task::prehab_tasks(length);
     let cat = Catalogue::prehab_rsi();
     let mut p = SimulatedPatient::new(Traits::preset(preset).unwrap(), cat.clone(), seed).unwrap();
-    let t0 = datetime!(2026-03-01 09:00 UTC);
     let obs = (0..n)
         .map(|i| {
             let task = &tasks[i % tasks.len()];
-            let log = p.run_session(task, Uuid::nil(), 1, 1, t0 + time::Duration::days(i as i64));
+            let log = p.run_session(task).record;
             Observation {
                 task: task.name.clone(),
-                trajectory: Trajectory::from_log(&log, &cat, length).unwrap(),
+                trajectory: Trajectory::from_record(&log, &cat, length).unwrap(),
             }
         })
         .collect();

@@ -2,10 +2,13 @@
 //!
 //! Plain serde types and the pure logic both sides must agree on (the execution graph and its
 //! validation). No HTTP, database or async runtime here: the server and the agent both depend on
-//! this crate, and nothing in it depends on either.
+//! this crate, and nothing in it depends on either. With the `engine` feature, [`engine`] holds
+//! the conversions between these types and the `orirl` engine's own records.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+#[cfg(feature = "engine")]
+pub mod engine;
 pub mod error;
 pub mod graph;
 pub mod plan;

@@ -9,7 +9,7 @@ use orirl::features::{Group, N_FEATURES};
 use orirl::planner::PlannerOptions;
 use orirl::ranking::Ranker;
 use orirl::task::Task;
-use protocol::{SessionState, StateActivity};
+use orirl::trajectory::{Activity, SessionSoFar};
 use rand::{RngExt, SeedableRng};
 
 fn rss() -> String {
@@ -55,7 +55,7 @@ fn main() {
         } else {
             None
         };
-        let mut state = SessionState::default();
+        let mut state = SessionSoFar::default();
         for step in 0..6 {
             let a = approx.rank(&state).unwrap();
             if let Some(e) = exact.as_mut() {
@@ -70,10 +70,7 @@ fn main() {
                 }
             }
             let pick = a[(trial + step) % 16].option.clone();
-            state.activities.push(StateActivity {
-                option: pick,
-                duration_s: 90.0,
-            });
+            state.activities.push(Activity::new(pick, 90.0));
         }
     }
     println!(

@@ -8,6 +8,7 @@ use orirl::catalogue::Catalogue;
 use orirl::features::{Group, N_FEATURES, feature_index};
 use orirl::planner::PlannerOptions;
 use orirl::task::Task;
+use orirl::trajectory::SessionSoFar;
 use protocol::{Plan, PlanGoal, PlanModel, RankedOption, SessionState};
 
 /// Planner settings on the robot. The exact group lattice of a 600 s session takes ~40 MB; a
@@ -50,7 +51,7 @@ struct Model {
 impl Model {
     fn of(m: &PlanModel, g: &PlanGoal, plan: &Plan) -> Result<Model, String> {
         let model = Model {
-            catalogue: Catalogue::from_protocol(&plan.catalogue).map_err(|e| e.to_string())?,
+            catalogue: protocol::engine::catalogue(&plan.catalogue).map_err(|e| e.to_string())?,
             task: task_of(g),
             theta: theta_of(m)?,
             k: m.k,
@@ -110,10 +111,10 @@ impl<'a> Ranker<'a> {
         if let Some(m) = &self.model
             && (!state.activities.is_empty() || self.plan.ranking.is_empty())
         {
-            match m
-                .ranker()
-                .and_then(|mut r| r.rank(state).map_err(|e| e.to_string()))
-            {
+            match m.ranker().and_then(|mut r| {
+                r.rank(&SessionSoFar::from(state))
+                    .map_err(|e| e.to_string())
+            }) {
                 Ok(ranked) => return ranked.into_iter().map(Into::into).collect(),
                 Err(e) => eprintln!(
                     "robot-agent: warning: model ranking failed ({e}); using the plan's order"

@@ -51,7 +51,13 @@ pub async fn simulate_week(
         for day in (1..=DAYS).rev() {
             for hour in PER_DAY {
                 let at = today - Duration::days(day) + Duration::hours(hour.into());
-                let log = sim.run_session(&task, goal_id.parse()?, goal.current_version, 0, at);
+                let log = protocol::engine::session_log(
+                    &sim.run_session(&task),
+                    goal_id.parse()?,
+                    goal.current_version,
+                    0,
+                    at,
+                );
                 if db::sessions::insert(
                     &mut tx,
                     &patient.patient_id,

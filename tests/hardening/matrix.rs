@@ -556,7 +556,14 @@ pub fn simulated_logs(goal_id: &str, n: usize) -> Vec<Value> {
     (0..n)
         .map(|i| {
             let at = start + time::Duration::hours(12 * i as i64);
-            serde_json::to_value(patient.run_session(&task, goal, 1, 0, at)).unwrap()
+            serde_json::to_value(protocol::engine::session_log(
+                &patient.run_session(&task),
+                goal,
+                1,
+                0,
+                at,
+            ))
+            .unwrap()
         })
         .collect()
 }

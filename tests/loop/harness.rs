@@ -22,7 +22,14 @@ pub fn simulated_logs(preset: &str, goal_id: &str, n: usize, seed: u64) -> Vec<V
     (0..n)
         .map(|i| {
             let at = start + time::Duration::hours(12 * i as i64);
-            serde_json::to_value(patient.run_session(&task, goal, 1, 0, at)).expect("json")
+            serde_json::to_value(protocol::engine::session_log(
+                &patient.run_session(&task),
+                goal,
+                1,
+                0,
+                at,
+            ))
+            .expect("json")
         })
         .collect()
 }

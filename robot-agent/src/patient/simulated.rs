@@ -7,8 +7,8 @@
 use std::io;
 use std::path::Path;
 
-use orirl::catalogue::Catalogue;
 use orirl::simulator::{self, SimulatedPatient, Traits};
+use orirl::trajectory::SessionSoFar;
 use protocol::CatalogueEntry;
 
 use super::{Choice, Offer, Patient};
@@ -63,7 +63,7 @@ impl Simulated {
     fn patient(&mut self, catalogue: &[CatalogueEntry]) -> io::Result<&mut SimulatedPatient> {
         let ids: Vec<String> = catalogue.iter().map(|c| c.id.clone()).collect();
         if self.inner.as_ref().is_none_or(|(have, _)| *have != ids) {
-            let cat = Catalogue::from_protocol(catalogue).map_err(io::Error::other)?;
+            let cat = protocol::engine::catalogue(catalogue).map_err(io::Error::other)?;
             let seed = self.seed.wrapping_add(self.rebuilds);
             self.rebuilds += 1;
             let p =
@@ -88,7 +88,7 @@ impl Patient for Simulated {
         let offered: Vec<String> = offer.ranking.iter().map(|r| r.option.clone()).collect();
         let choice = self
             .patient(offer.catalogue)?
-            .choose(&task, offer.state, &offered)
+            .choose(&task, &SessionSoFar::from(offer.state), &offered)
             .map_err(io::Error::other)?;
         Ok(match choice {
             simulator::Choice::Activity { option, duration_s } => {

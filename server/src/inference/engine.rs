@@ -10,7 +10,6 @@ use orirl::features::Group;
 use orirl::inference::{InferenceResult, Observation, Settings, infer};
 use orirl::prediction::{PredictionPoint, prediction_experiment_at};
 use orirl::task::Task;
-use orirl::trajectory::Trajectory;
 use serde::{Deserialize, Serialize};
 use sqlx::SqliteConnection;
 
@@ -69,7 +68,7 @@ pub async fn load_input(
     patient_id: &str,
 ) -> anyhow::Result<EngineInput> {
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
-    let catalogue = Catalogue::from_protocol(&entries).context("building the catalogue")?;
+    let catalogue = protocol::engine::catalogue(&entries).context("building the catalogue")?;
     let stored = db::sessions::list_stored_for_patient(conn, patient_id).await?;
     let mut lengths: BTreeMap<String, f64> = BTreeMap::new();
     let mut sessions = Vec::with_capacity(stored.len());
@@ -79,7 +78,7 @@ pub async fn load_input(
             .with_context(|| format!("session {}: goal version missing", s.log.session_id))?;
         // The task's session length is the latest one its goals asked for.
         lengths.insert(s.advice_set.clone(), goal.session_length_s);
-        let trajectory = Trajectory::from_log(&s.log, &catalogue, goal.session_length_s)
+        let trajectory = protocol::engine::trajectory(&s.log, &catalogue, goal.session_length_s)
             .with_context(|| format!("session {}", s.log.session_id))?;
         sessions.push((
             s.log.session_id.to_string(),
@@ -305,7 +304,7 @@ fn prediction_experiment(
 mod tests {
     use super::*;
     use orirl::simulator::{SimulatedPatient, Traits};
-    use time::OffsetDateTime;
+    use orirl::trajectory::Trajectory;
 
     fn observations(preset: &str, n: usize, seed: u64) -> Vec<(String, Observation)> {
         let catalogue = Catalogue::prehab_rsi();
@@ -315,9 +314,8 @@ mod tests {
                 .unwrap();
         (0..n)
             .map(|i| {
-                let log =
-                    sim.run_session(&task, uuid::Uuid::new_v4(), 1, 0, OffsetDateTime::now_utc());
-                let trajectory = Trajectory::from_log(&log, &catalogue, 600.0).unwrap();
+                let session = sim.run_session(&task).record;
+                let trajectory = Trajectory::from_record(&session, &catalogue, 600.0).unwrap();
                 (
                     format!("{preset}-{i}"),
                     Observation {

@@ -1,10 +1,18 @@
 //! Ranking options for a goal with the patient's model, or with the advice alone before any
 //! model exists (θ = 0, k = 1: advised groups first, the rest tied).
+//!
+//! Every plan request and `POST /robot/rank` of a patient ranks under the same model, so the
+//! server keeps the rankers of its last few models ([`RANKERS`]): a new model costs one planner
+//! build (a few milliseconds), the same model again microseconds.
 use anyhow::Context;
-use orirl::catalogue::Catalogue;
 use orirl::features::{Group, N_FEATURES};
+use orirl::ranking::RankerCache;
 use orirl::task::Task;
+use orirl::trajectory::SessionSoFar;
 use protocol::{CatalogueEntry, RankedOption, SessionState};
+
+/// The server's ranker cache, shared by every request (it locks inside).
+pub static RANKERS: RankerCache = RankerCache::new(orirl::ranking::DEFAULT_RANKER_CACHE);
 
 /// Every option for the state, best first. `theta` is `None` before the first model.
 pub fn rank(
@@ -15,7 +23,28 @@ pub fn rank(
     k: f64,
     state: &SessionState,
 ) -> anyhow::Result<Vec<RankedOption>> {
-    let catalogue = Catalogue::from_protocol(entries).context("catalogue")?;
+    rank_with(
+        &RANKERS,
+        entries,
+        target_groups,
+        session_length_s,
+        theta,
+        k,
+        state,
+    )
+}
+
+/// [`rank`] with a given ranker cache.
+pub fn rank_with(
+    rankers: &RankerCache,
+    entries: &[CatalogueEntry],
+    target_groups: &[String],
+    session_length_s: f64,
+    theta: Option<&[f64]>,
+    k: f64,
+    state: &SessionState,
+) -> anyhow::Result<Vec<RankedOption>> {
+    let catalogue = protocol::engine::catalogue(entries).context("catalogue")?;
     let groups = target_groups
         .iter()
         .map(|g| Group::parse(g))
@@ -23,11 +52,12 @@ pub fn rank(
         .context("advice set groups")?;
     let task = Task::new("today", groups, session_length_s);
     let zero = [0.0; N_FEATURES];
-    Ok(orirl::ranking::rank_protocol(
+    let ranked = rankers.rank(
         &catalogue,
         &task,
         theta.unwrap_or(&zero),
         k,
-        state,
-    )?)
+        &SessionSoFar::from(state),
+    )?;
+    Ok(ranked.into_iter().map(RankedOption::from).collect())
 }
