@@ -26,6 +26,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod catalogue;
+pub mod contrasts;
 pub mod error;
 pub mod features;
 pub mod inference;

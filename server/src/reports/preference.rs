@@ -1,32 +1,21 @@
 //! The preference report: the patient's strongest likes and dislikes in plain words (SPEC §6).
 //!
-//! Raw θ entries mislead: several features move together (the first time a group is done,
-//! `act.group.g`, `X.g` and `X2.g` are all 1), and a constant shifted between one-hot blocks
-//! changes nothing (SPEC §3). So statements are made about *behavioural contrasts* computed from
-//! θ, each a difference the patient's choices can actually reveal:
-//! - group appeal: the reward of doing a group for the first time, centred over groups;
-//! - repetition: the extra reward of doing a group a second time rather than the first;
-//! - standing: first standing activity minus first seated one;
-//! - duration: the duration-bucket weights, centred over buckets;
-//! - session length: late time buckets (≥ 5 min) against early ones.
+//! The statements are about the *behavioural contrasts* of θ that `orirl::contrasts` computes
+//! (each a difference the patient's choices can actually reveal): group appeal, standing,
+//! repetition, duration and session length.
+use orirl::contrasts::Contrasts;
+use orirl::features::{DurationBucket, Group, N_FEATURES, feature_index};
 use serde::Serialize;
 
-const GROUPS: [&str; 8] = [
-    "neck",
-    "pecs",
-    "traps",
-    "wrists",
-    "back",
-    "hips",
-    "hamstrings",
-    "toes",
-];
-const BUCKETS: [(&str, &str); 4] = [
-    ("d0", "under a minute"),
-    ("d1", "one to two minutes"),
-    ("d2", "two to three minutes"),
-    ("d3", "three minutes or more"),
-];
+/// A duration bucket in words.
+fn bucket_words(b: DurationBucket) -> &'static str {
+    match b {
+        DurationBucket::D0 => "under a minute",
+        DurationBucket::D1 => "one to two minutes",
+        DurationBucket::D2 => "two to three minutes",
+        DurationBucket::D3 => "three minutes or more",
+    }
+}
 /// Statements weaker than this are not worth a caregiver's attention.
 const MIN_WEIGHT: f64 = 0.05;
 
@@ -56,27 +45,22 @@ pub struct PreferenceReport {
 
 /// Build the report from θ given by feature name (unknown names are ignored, missing ones are 0).
 pub fn preference_report(theta: &[(String, f64)], strongest: usize) -> PreferenceReport {
-    let w = |name: &str| {
-        theta
-            .iter()
-            .find(|(n, _)| n == name)
-            .map_or(0.0, |(_, v)| *v)
-    };
-    let first_time =
-        |g: &str| w(&format!("act.group.{g}")) + w(&format!("X.{g}")) + w(&format!("X2.{g}"));
-    // Second time: X = 2, X2 = 4, XX = 2·1.
-    let second_time = |g: &str| {
-        w(&format!("act.group.{g}"))
-            + 2.0 * w(&format!("X.{g}"))
-            + 4.0 * w(&format!("X2.{g}"))
-            + 2.0 * w(&format!("XX.{g}"))
-    };
-    let appeal: Vec<f64> = GROUPS.iter().map(|g| first_time(g)).collect();
-    let mean_appeal = appeal.iter().sum::<f64>() / GROUPS.len() as f64;
+    // θ in SPEC order; the first entry of a name counts.
+    let mut th = [0.0; N_FEATURES];
+    let mut seen = [false; N_FEATURES];
+    for (name, v) in theta {
+        if let Some(i) = feature_index(name)
+            && !seen[i]
+        {
+            th[i] = *v;
+            seen[i] = true;
+        }
+    }
+    let c = Contrasts::of(&th);
     let mut all = vec![];
-    for (g, a) in GROUPS.iter().zip(&appeal) {
-        let c = a - mean_appeal;
-        let text = if c >= 0.0 {
+    for g in Group::ALL {
+        let weight = c.appeal(g);
+        let text = if weight >= 0.0 {
             format!("likes {g} exercises")
         } else {
             format!("dislikes {g} exercises")
@@ -84,59 +68,44 @@ pub fn preference_report(theta: &[(String, f64)], strongest: usize) -> Preferenc
         all.push(Statement {
             key: format!("group.{g}"),
             text,
-            weight: c,
+            weight,
         });
     }
-    let standing = w("act.standing") + w("V.standing") + w("V2.standing")
-        - w("V.non_standing")
-        - w("V2.non_standing");
     all.push(Statement {
         key: "standing".into(),
-        text: if standing >= 0.0 {
+        text: if c.standing >= 0.0 {
             "prefers standing exercises".into()
         } else {
             "prefers seated or lying exercises".into()
         },
-        weight: standing,
+        weight: c.standing,
     });
-    let repetition = GROUPS
-        .iter()
-        .map(|g| second_time(g) - first_time(g))
-        .sum::<f64>()
-        / GROUPS.len() as f64;
     all.push(Statement {
         key: "repetition".into(),
-        text: if repetition >= 0.0 {
+        text: if c.repetition >= 0.0 {
             "likes repeating the same exercise".into()
         } else {
             "seeks variety between exercises".into()
         },
-        weight: repetition,
+        weight: c.repetition,
     });
-    let dur: Vec<f64> = BUCKETS
-        .iter()
-        .map(|(b, _)| w(&format!("act.dur.{b}")))
-        .collect();
-    let mean_dur = dur.iter().sum::<f64>() / dur.len() as f64;
-    for ((b, words), d) in BUCKETS.iter().zip(&dur) {
-        let c = d - mean_dur;
-        let verb = if c >= 0.0 { "prefers" } else { "avoids" };
+    for b in DurationBucket::ALL {
+        let weight = c.duration_of(b);
+        let verb = if weight >= 0.0 { "prefers" } else { "avoids" };
         all.push(Statement {
-            key: format!("duration.{b}"),
-            text: format!("{verb} activities of {words}"),
-            weight: c,
+            key: format!("duration.{}", b.as_str()),
+            text: format!("{verb} activities of {}", bucket_words(b)),
+            weight,
         });
     }
-    let t = |i: usize| w(&format!("T.{i}"));
-    let late = (5..=10).map(t).sum::<f64>() / 6.0 - (0..5).map(t).sum::<f64>() / 5.0;
     all.push(Statement {
         key: "session_length".into(),
-        text: if late >= 0.0 {
+        text: if c.session_length >= 0.0 {
             "keeps going past five minutes".into()
         } else {
             "prefers short sessions".into()
         },
-        weight: late,
+        weight: c.session_length,
     });
     let strong = |positive: bool| {
         let mut s: Vec<Statement> = all
@@ -191,7 +160,7 @@ mod tests {
     fn a_constant_added_to_every_group_changes_nothing() {
         let base = theta(&[("act.group.back", 1.0), ("act.group.neck", -0.5)]);
         let mut shifted = base.clone();
-        shifted.extend(GROUPS.iter().map(|g| (format!("X.{g}"), 3.0)));
+        shifted.extend(Group::ALL.iter().map(|g| (format!("X.{g}"), 3.0)));
         let a = preference_report(&base, 3);
         let b = preference_report(&shifted, 3);
         for (x, y) in a
@@ -206,7 +175,10 @@ mod tests {
 
     #[test]
     fn negative_second_occurrence_reads_as_variety_seeking() {
-        let t: Vec<(String, f64)> = GROUPS.iter().map(|g| (format!("XX.{g}"), -0.5)).collect();
+        let t: Vec<(String, f64)> = Group::ALL
+            .iter()
+            .map(|g| (format!("XX.{g}"), -0.5))
+            .collect();
         let r = preference_report(&t, 3);
         assert_eq!(r.dislikes[0].key, "repetition");
         assert_eq!(r.dislikes[0].text, "seeks variety between exercises");
