@@ -55,7 +55,13 @@ pub async fn simulate_week(
         for day in (1..=DAYS).rev() {
             for hour in PER_DAY {
                 let at = today - Duration::days(day) + Duration::hours(hour.into());
-                let log = sim.run_session(&task, goal_id.0, goal.current_version, 0, at);
+                let log = protocol::engine::session_log(
+                    &sim.run_session(&task),
+                    goal_id.0,
+                    goal.current_version,
+                    0,
+                    at,
+                );
                 if db::sessions::insert(&mut tx, patient_id, robot_id, &goal.advice_set, &log)
                     .await?
                 {
