@@ -4,6 +4,7 @@ use axum::http::request::Parts;
 use axum::response::{IntoResponse, Redirect, Response};
 use axum_extra::extract::CookieJar;
 use axum_extra::extract::cookie::{Cookie, SameSite};
+use subtle::ConstantTimeEq;
 use time::Duration;
 
 use super::token;
@@ -57,13 +58,9 @@ pub async fn end_session(state: &AppState, jar: &CookieJar) -> anyhow::Result<()
     Ok(())
 }
 
-/// Compares secrets without an early exit.
+/// Compares secrets in constant time (for equal lengths; a length is no secret).
 pub fn same_secret(a: &str, b: &str) -> bool {
-    a.len() == b.len()
-        && a.bytes()
-            .zip(b.bytes())
-            .fold(0u8, |acc, (x, y)| acc | (x ^ y))
-            == 0
+    a.as_bytes().ct_eq(b.as_bytes()).into()
 }
 
 /// A signed-in staff user on a page, with the session's CSRF token for forms.
@@ -113,5 +110,26 @@ impl axum::extract::OptionalFromRequestParts<AppState> for PageUser {
                 .await
                 .ok(),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::same_secret;
+
+    #[test]
+    fn a_secret_is_the_same_as_itself_only() {
+        assert!(same_secret("csrf-token-1234", "csrf-token-1234"));
+        assert!(same_secret("", ""));
+        assert!(!same_secret("csrf-token-1234", "csrf-token-1235"));
+        assert!(!same_secret("csrf-token-1234", "Csrf-token-1234"));
+    }
+
+    #[test]
+    fn a_prefix_or_extension_of_a_secret_is_not_the_secret() {
+        assert!(!same_secret("csrf-token-1234", "csrf-token-123"));
+        assert!(!same_secret("csrf-token-1234", "csrf-token-12345"));
+        assert!(!same_secret("csrf-token-1234", ""));
+        assert!(!same_secret("", "csrf-token-1234"));
     }
 }
