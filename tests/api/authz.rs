@@ -1,7 +1,7 @@
 //! The authorisation matrix: each role × linked / unlinked patient × each resource, and robot
 //! tokens against staff routes and against another patient's data.
 use reqwest::Method;
-use robota_e2e::{TestApp, session_log, spawn_app};
+use robota_e2e::{TestApp, assert_error, session_log, spawn_app};
 use serde_json::{Value, json};
 
 /// One patient-scoped resource and the status each caller gets:
@@ -335,15 +335,7 @@ async fn a_robot_reaches_only_its_own_patient() {
             &session_log(&app.a.goal_id),
         )
         .await;
-    assert_eq!(r.status(), 422);
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("goal_id")
-    );
+    assert_error(r, 422, "goal_id").await;
     // A's session cannot be read or overwritten by B's robot.
     let log = session_log(&app.a.goal_id);
     assert_eq!(

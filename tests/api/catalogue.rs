@@ -1,5 +1,5 @@
 //! The activity catalogue and advice sets.
-use robota_e2e::spawn_app;
+use robota_e2e::{assert_error, spawn_app};
 use serde_json::{Value, json};
 
 #[tokio::test]
@@ -80,15 +80,7 @@ async fn admins_add_options_that_name_group_and_variant() {
             &bad,
         )
         .await;
-    assert_eq!(r.status(), 422);
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("id")
-    );
+    assert_error(r, 422, "id").await;
     let mismatch = json!({ "id": "hips.standing", "group": "back", "variant": "standing", "title": "x", "instructions": "y" });
     let r = app
         .post(
@@ -97,14 +89,7 @@ async fn admins_add_options_that_name_group_and_variant() {
             &mismatch,
         )
         .await;
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("group")
-    );
+    assert_error(r, 422, "group").await;
     let options: Vec<Value> = app
         .get("/api/v1/catalogues/prehab-rsi/options", &app.admin.token)
         .await
@@ -197,13 +182,5 @@ async fn therapists_add_advice_sets_over_existing_groups() {
     let r = app
         .post("/api/v1/advice-sets", &app.therapist.token, &bad)
         .await;
-    assert_eq!(r.status(), 422);
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("target_groups[1]")
-    );
+    assert_error(r, 422, "target_groups[1]").await;
 }

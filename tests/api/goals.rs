@@ -1,5 +1,5 @@
 //! Goals: create, validation, versioned updates, status changes.
-use robota_e2e::spawn_app;
+use robota_e2e::{assert_error, spawn_app};
 use serde_json::{Value, json};
 
 #[tokio::test]
@@ -77,9 +77,7 @@ async fn goal_settings_out_of_range_are_refused_by_field() {
     let before = app.count("goal_versions").await;
     for (body, field) in cases {
         let r = app.post(&path, &app.therapist.token, &body).await;
-        assert_eq!(r.status(), 422, "{body}");
-        let e: protocol::ErrorBody = r.json().await.unwrap();
-        assert_eq!(e.field.as_deref(), Some(field), "{body}");
+        assert_error(r, 422, field).await;
     }
     let r = app
         .post(
@@ -88,15 +86,7 @@ async fn goal_settings_out_of_range_are_refused_by_field() {
             &json!({ "advice_set": "pelvic_tilt", "status": "done" }),
         )
         .await;
-    assert_eq!(r.status(), 400);
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("status")
-    );
+    assert_error(r, 400, "status").await;
     assert_eq!(app.count("goal_versions").await, before);
 }
 

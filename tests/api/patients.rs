@@ -1,5 +1,5 @@
 //! Patients: create, read, update, archive (never deleted), staff links, audit.
-use robota_e2e::spawn_app;
+use robota_e2e::{assert_error, spawn_app};
 use serde_json::{Value, json};
 
 #[tokio::test]
@@ -57,9 +57,7 @@ async fn patient_fields_are_validated_by_name() {
         let r = app
             .post("/api/v1/patients", &app.therapist.token, &body)
             .await;
-        assert_eq!(r.status(), 422, "{body}");
-        let e: protocol::ErrorBody = r.json().await.unwrap();
-        assert_eq!(e.field.as_deref(), Some(field));
+        assert_error(r, 422, field).await;
     }
     let r = app
         .post(

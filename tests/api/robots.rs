@@ -1,5 +1,5 @@
 //! Robots: registration (token once), listing, last seen, heartbeat, revocation.
-use robota_e2e::{session_log, spawn_app};
+use robota_e2e::{assert_error, session_log, spawn_app};
 use serde_json::{Value, json};
 
 #[tokio::test]
@@ -87,15 +87,7 @@ async fn heartbeat_records_agent_version_plan_version_and_last_seen() {
             &json!({ "agent_version": "" }),
         )
         .await;
-    assert_eq!(r.status(), 422);
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("agent_version")
-    );
+    assert_error(r, 422, "agent_version").await;
 }
 
 #[tokio::test]

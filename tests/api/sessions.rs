@@ -1,6 +1,6 @@
 //! `POST /api/v1/robot/sessions`: storage, idempotency, and every kind of bad input answered
 //! 4xx naming the field with nothing stored.
-use robota_e2e::{TestApp, session_log, spawn_app, spawn_app_with};
+use robota_e2e::{TestApp, assert_error, session_log, spawn_app, spawn_app_with};
 use serde_json::{Value, json};
 
 async fn row_counts(app: &TestApp) -> (i64, i64, i64) {
@@ -130,10 +130,8 @@ async fn refused(app: &TestApp, edit: impl FnOnce(&mut Value), status: u16, fiel
     let r = app
         .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
         .await;
-    assert_eq!(r.status().as_u16(), status, "{log}");
-    let e: protocol::ErrorBody = r.json().await.unwrap();
-    assert_eq!(e.field.as_deref(), field, "{e:?}");
-    assert!(!e.message.is_empty());
+    let e = assert_error(r, status, field).await;
+    assert!(!e.message.is_empty(), "{log}");
     assert_eq!(row_counts(app).await, before, "nothing stored for {log}");
 }
 

@@ -1,5 +1,5 @@
 //! Staff accounts and tokens: /auth/login, /me, /tokens, /users.
-use robota_e2e::spawn_app;
+use robota_e2e::{assert_error, spawn_app};
 use serde_json::{Value, json};
 
 #[tokio::test]
@@ -152,15 +152,7 @@ async fn duplicate_username_and_bad_role_are_refused() {
             &json!({ "username": "therapist", "role": "therapist" }),
         )
         .await;
-    assert_eq!(r.status(), 409);
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("username")
-    );
+    assert_error(r, 409, "username").await;
     let r = app
         .post(
             "/api/v1/users",
@@ -168,13 +160,5 @@ async fn duplicate_username_and_bad_role_are_refused() {
             &json!({ "username": "x-doc", "role": "doctor" }),
         )
         .await;
-    assert_eq!(r.status(), 400);
-    assert_eq!(
-        r.json::<protocol::ErrorBody>()
-            .await
-            .unwrap()
-            .field
-            .as_deref(),
-        Some("role")
-    );
+    assert_error(r, 400, "role").await;
 }

@@ -1,6 +1,6 @@
 //! The robot plan: compiled graph, ranking from the learned model, ETag/304, re-ranking.
 use protocol::{Plan, RankResponse};
-use robota_e2e::spawn_app;
+use robota_e2e::{assert_error, spawn_app};
 use serde_json::{Value, json};
 
 use crate::harness::{simulated_logs, upload_all, wait_for_jobs};
@@ -174,7 +174,5 @@ async fn a_back_and_standing_lover_gets_standing_back_above_every_wrist_option()
     let bad = app
         .post("/api/v1/robot/rank", &app.a.robot.token, &json!({ "state": { "activities": [ { "option": "elbow.standing", "duration_s": 10.0 } ] } }))
         .await;
-    assert_eq!(bad.status(), 422);
-    let body: Value = bad.json().await.unwrap();
-    assert_eq!(body["field"], "state.activities[0].option");
+    assert_error(bad, 422, "state.activities[0].option").await;
 }

@@ -1,6 +1,7 @@
 //! Shared helpers for the end-to-end tests: the server in-process on 127.0.0.1:0 with its own
-//! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), and the real
-//! `server` binary as a child process for restart and crash tests ([`ServerProcess`]).
+//! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), the error shape
+//! every API error has ([`assert_error`]), and the real `server` binary as a child process for
+//! restart and crash tests ([`ServerProcess`]).
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::sync::OnceLock;
@@ -390,4 +391,20 @@ impl ServerProcess {
         let _ = tokio::time::timeout(Duration::from_secs(10), self.child.wait()).await;
         let _ = self.child.kill().await;
     }
+}
+
+/// Asserts that `response` is an API error with `status` whose JSON body is `{error, message,
+/// field}` naming `field` (`None`: none); returns the body for further checks.
+pub async fn assert_error<'a>(
+    response: Response,
+    status: u16,
+    field: impl Into<Option<&'a str>>,
+) -> protocol::ErrorBody {
+    let got = response.status().as_u16();
+    let text = response.text().await.expect("error body");
+    assert_eq!(got, status, "{text}");
+    let body: protocol::ErrorBody =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("not an error body ({e}): {text}"));
+    assert_eq!(body.field.as_deref(), field.into(), "{text}");
+    body
 }
