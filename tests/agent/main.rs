@@ -1,10 +1,8 @@
 //! End-to-end tests of the robot agent: the real `server` binary (demo data) and the real
 //! `robot-agent` binary on 127.0.0.1, each test with its own database and data directories.
-mod harness;
-
 use std::time::Duration;
 
-use harness::{Robot, Server, reported_sessions};
+use robota_e2e::agent::{Robot, Server, reported_sessions};
 use serde_json::{Value, json};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 

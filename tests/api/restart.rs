@@ -1,7 +1,7 @@
 //! The real `server` binary: demo seeding, data surviving kill -9 and restart, admin commands.
 use std::path::Path;
 
-use robota_e2e::{ServerProcess, client, count_rows, server_binary, session_log};
+use robota_e2e::{ServerProcess, client, count_rows, run_admin, session_log};
 use serde_json::{Value, json};
 
 async fn get_json(http: &reqwest::Client, url: &str, token: &str) -> Value {
@@ -113,24 +113,11 @@ async fn data_written_before_a_crash_is_all_there_after_restart() {
 async fn admin_commands_create_users_tokens_and_backups() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("robota.db");
-    let run = |args: &[&str]| {
-        let out = std::process::Command::new(server_binary())
-            .arg("--db")
-            .arg(&db)
-            .args(args)
-            .env("ROBOTA_LOG", "warn")
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{args:?}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8(out.stdout).unwrap()
-    };
-    let out = run(&["create-user", "--username", "root", "--role", "admin"]);
+    let run = async |args: &[&str]| run_admin(&db, args, "warn").await.0;
+    let out = run(&["create-user", "--username", "root", "--role", "admin"]).await;
     assert!(out.contains("one-time password: "), "{out}");
     let token = run(&["create-token", "--username", "root", "--name", "ops"])
+        .await
         .trim()
         .to_string();
     assert!(token.starts_with("stf_"));
@@ -145,7 +132,7 @@ async fn admin_commands_create_users_tokens_and_backups() {
     assert_eq!(r.status(), 200);
     // Backup while the server runs: a consistent copy.
     let copy = dir.path().join("copy.db");
-    let out = run(&["backup", copy.to_str().unwrap()]);
+    let out = run(&["backup", copy.to_str().unwrap()]).await;
     assert!(out.contains("backup written"));
     server.stop().await;
     let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", copy.display()))

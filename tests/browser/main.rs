@@ -6,50 +6,17 @@
 mod webdriver;
 
 use std::path::{Path, PathBuf};
-use std::process::Stdio;
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
+use robota_e2e::process::{Bin, Profile, binary};
+use robota_e2e::{ServerCommand, ServerProcess};
 use serde_json::Value;
 use server::demo::DemoCredentials;
-use tokio::io::{AsyncBufReadExt, BufReader};
 use webdriver::Browser;
 
-/// The release server binary, built once (the tests run against what a clinic would run).
-fn release_server() -> &'static Path {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let exe = std::env::current_exe().expect("current exe");
-        // target/<profile>/deps/<test-binary> → target/
-        let target = exe
-            .ancestors()
-            .nth(3)
-            .expect("test binary under target/<profile>/deps")
-            .to_path_buf();
-        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-        let status = std::process::Command::new(cargo)
-            .args([
-                "build",
-                "--quiet",
-                "--release",
-                "-p",
-                "server",
-                "--bin",
-                "server",
-            ])
-            .arg("--target-dir")
-            .arg(&target)
-            .status()
-            .expect("run cargo build --release");
-        assert!(status.success(), "building the release server failed");
-        target.join("release").join("server")
-    })
-}
-
 struct Server {
-    base: String,
+    process: ServerProcess,
     creds: DemoCredentials,
-    _child: tokio::process::Child,
     _dir: tempfile::TempDir,
 }
 
@@ -57,43 +24,24 @@ impl Server {
     async fn start_demo() -> Server {
         let dir = tempfile::tempdir().expect("tempdir");
         let db = dir.path().join("robota.db");
-        let mut child = tokio::process::Command::new(release_server())
-            .arg("--db")
-            .arg(&db)
-            .args(["--listen", "127.0.0.1:0", "--demo"])
-            .env("ROBOTA_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .kill_on_drop(true)
-            .spawn()
-            .expect("spawn server");
-        let mut lines = BufReader::new(child.stdout.take().expect("stdout")).lines();
-        let base = tokio::time::timeout(Duration::from_secs(60), async {
-            while let Some(line) = lines.next_line().await.expect("stdout") {
-                if let Some(url) = line.strip_prefix("listening on ") {
-                    return url.trim().to_string();
-                }
-            }
-            panic!("server exited before listening");
-        })
-        .await
-        .expect("server did not start within 60 s");
-        tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+        // The release build: the tests run against what a clinic would run.
+        let process = ServerCommand::new(binary(Bin::Server, Profile::Release), &db)
+            .arg("--demo")
+            .start()
+            .await;
         let path = server::demo::credentials_path(&db);
         let creds: DemoCredentials =
             serde_json::from_slice(&std::fs::read(&path).expect("demo-credentials.json"))
                 .expect("credentials json");
         Server {
-            base,
+            process,
             creds,
-            _child: child,
             _dir: dir,
         }
     }
 
     fn url(&self, path: &str) -> String {
-        format!("{}{}", self.base, path)
+        self.process.url(path)
     }
 
     fn staff(&self, role: &str) -> &server::demo::DemoStaff {

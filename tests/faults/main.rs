@@ -12,17 +12,13 @@
 //!
 //! CI runs a short campaign (`ROBOTA_FAULTS`, default 12 faults); the full run is
 //! `scripts/fault-campaign.sh` (120 faults, release build).
-#[path = "../agent/harness.rs"]
-#[allow(dead_code)]
-mod harness;
-
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use harness::{Robot, Server, free_port};
 use rand::{RngExt, SeedableRng};
+use robota_e2e::agent::{Robot, Server, free_port};
 use sqlx::SqlitePool;
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::Child;

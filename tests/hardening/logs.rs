@@ -2,28 +2,10 @@
 //! level) serves logins, tokens, robot uploads and page sessions, and its whole stderr is
 //! searched for every password, token, cookie and CSRF value that went over the wire.
 use std::process::Stdio;
-use std::time::Duration;
 
+use robota_e2e::{ServerProcess, run_admin};
 use serde_json::{Value, json};
 use tokio::io::{AsyncBufReadExt, BufReader};
-
-async fn admin_command(db: &std::path::Path, args: &[&str]) -> String {
-    let out = tokio::process::Command::new(robota_e2e::server_binary())
-        .arg("--db")
-        .arg(db)
-        .args(args)
-        .env("ROBOTA_LOG", "trace")
-        .output()
-        .await
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    format!("{}\u{0}{stderr}", String::from_utf8_lossy(&out.stdout))
-}
 
 fn after(text: &str, marker: &str) -> String {
     let at = text
@@ -41,29 +23,26 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
     let mut secrets: Vec<String> = Vec::new();
 
     for (name, role) in [("alice", "admin"), ("tom", "therapist")] {
-        let out = admin_command(&db, &["create-user", "--username", name, "--role", role]).await;
-        let (stdout, stderr) = out.split_once('\u{0}').unwrap();
-        secrets.push(after(stdout, "one-time password: "));
-        logs.push_str(stderr);
+        let (stdout, stderr) = run_admin(
+            &db,
+            &["create-user", "--username", name, "--role", role],
+            "trace",
+        )
+        .await;
+        secrets.push(after(&stdout, "one-time password: "));
+        logs.push_str(&stderr);
     }
-    let out = admin_command(&db, &["create-token", "--username", "alice"]).await;
-    let (stdout, stderr) = out.split_once('\u{0}').unwrap();
+    let (stdout, stderr) = run_admin(&db, &["create-token", "--username", "alice"], "trace").await;
     let admin_token = stdout.trim().to_string();
     secrets.push(admin_token.clone());
-    logs.push_str(stderr);
+    logs.push_str(&stderr);
 
-    let mut child = tokio::process::Command::new(robota_e2e::server_binary())
-        .arg("--db")
-        .arg(&db)
-        .args(["--listen", "127.0.0.1:0"])
+    let mut server = ServerProcess::command(&db)
         .env("ROBOTA_LOG", "trace")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()
-        .unwrap();
-    let stderr = child.stderr.take().unwrap();
+        .start()
+        .await;
+    let stderr = server.take_stderr().unwrap();
     let collected = tokio::spawn(async move {
         let mut all = String::new();
         let mut lines = BufReader::new(stderr).lines();
@@ -73,20 +52,8 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
         }
         all
     });
-    let mut out = BufReader::new(child.stdout.take().unwrap()).lines();
-    let base = loop {
-        let line = tokio::time::timeout(Duration::from_secs(60), out.next_line())
-            .await
-            .unwrap()
-            .unwrap()
-            .expect("server exited");
-        if let Some(url) = line.strip_prefix("listening on ") {
-            break url.trim().to_string();
-        }
-    };
-    tokio::spawn(async move { while let Ok(Some(_)) = out.next_line().await {} });
     let http = robota_e2e::client();
-    let url = |p: &str| format!("{base}{p}");
+    let url = |p: &str| server.url(p);
 
     // API login (right and wrong password), token use, a token created over the API.
     let tom_password = secrets[1].clone();
@@ -235,14 +202,7 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
         );
     }
 
-    #[cfg(unix)]
-    {
-        let _ = std::process::Command::new("kill")
-            .arg(child.id().unwrap().to_string())
-            .status();
-    }
-    let _ = tokio::time::timeout(Duration::from_secs(10), child.wait()).await;
-    let _ = child.kill().await;
+    server.stop().await;
     logs.push_str(&collected.await.unwrap());
 
     assert!(

@@ -153,20 +153,7 @@ async fn a_backup_restores_to_the_same_rows_in_every_table() {
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("backup.db");
     // The real admin command, while the server keeps running (WAL: readers do not block).
-    let out = tokio::process::Command::new(robota_e2e::server_binary())
-        .arg("--db")
-        .arg(&app.db_path)
-        .arg("backup")
-        .arg(&copy)
-        .env("ROBOTA_LOG", "warn")
-        .output()
-        .await
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    robota_e2e::run_admin(&app.db_path, &["backup", copy.to_str().unwrap()], "warn").await;
     // Restore: open the copy as a server database would (migrations are a no-op on it).
     let restored = server::db::connect(&copy)
         .await

@@ -13,14 +13,13 @@
 //! ```
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::process::Stdio;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use reqwest::{Client, StatusCode};
+use robota_e2e::ServerCommand;
 use serde_json::{Value, json};
-use tokio::io::{AsyncBufReadExt, BufReader};
 
 struct Options {
     robots: usize,
@@ -248,33 +247,15 @@ async fn main() -> anyhow::Result<()> {
     );
     let dir = tempfile::tempdir()?;
     let db = dir.path().join("robota.db");
-    let mut cmd = tokio::process::Command::new(&o.server_bin);
-    cmd.arg("--demo")
-        .arg("--db")
-        .arg(&db)
-        .args(["--listen", "127.0.0.1:0"]);
+    let mut cmd = ServerCommand::new(&o.server_bin, &db)
+        .arg("--demo")
+        .timeout(Duration::from_secs(600));
     if let Some(w) = &o.workers {
-        cmd.args(["--workers", w]);
+        cmd = cmd.args(["--workers", w]);
     }
-    let mut server = cmd
-        .env("ROBOTA_LOG", "warn")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .kill_on_drop(true)
-        .spawn()?;
-    let pid = server.id().context("server pid")?;
-    let mut lines = BufReader::new(server.stdout.take().unwrap()).lines();
-    let base = loop {
-        let line = lines
-            .next_line()
-            .await?
-            .context("server exited before listening")?;
-        if let Some(url) = line.strip_prefix("listening on ") {
-            break url.trim().to_string();
-        }
-    };
-    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    let server = cmd.try_start().await?;
+    let pid = server.pid().context("server pid")?;
+    let base = server.base.clone();
     let creds: Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("demo-credentials.json"))?)?;
     let staff = |role: &str| -> String {
@@ -388,11 +369,7 @@ async fn main() -> anyhow::Result<()> {
     let (_, ticks1) = proc_sample(pid).context("reading /proc")?;
     let (rss_max, rss_avg) = sampler.await?;
     let cpu_s = (ticks1 - ticks0) as f64 / 100.0; // USER_HZ is 100 on Linux
-    let _ = std::process::Command::new("kill")
-        .arg(pid.to_string())
-        .status();
-    let _ = tokio::time::timeout(Duration::from_secs(20), server.wait()).await;
-    let _ = server.kill().await;
+    server.stop_within(Duration::from_secs(20)).await;
 
     // Every accepted upload is stored (demo history excluded by goal).
     let pool =

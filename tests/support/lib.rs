@@ -1,10 +1,11 @@
 //! Shared helpers for the end-to-end tests: the server in-process on 127.0.0.1:0 with its own
 //! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), the error shape
-//! every API error has ([`assert_error`]), and the real `server` binary as a child process for
-//! restart and crash tests ([`ServerProcess`]).
-use std::path::{Path, PathBuf};
-use std::process::Stdio;
-use std::sync::OnceLock;
+//! every API error has ([`assert_error`]), the real `server` binary as a child process for
+//! restart and crash tests ([`process`]), and the real `robot-agent` against it ([`agent`]).
+pub mod agent;
+pub mod process;
+
+use std::path::PathBuf;
 use std::time::Duration;
 
 use reqwest::{Client, Response};
@@ -15,7 +16,8 @@ use server::startup::Application;
 use server::{accounts, db};
 use sqlx::SqlitePool;
 use tempfile::TempDir;
-use tokio::io::{AsyncBufReadExt, BufReader};
+
+pub use process::{ServerCommand, ServerProcess, run_admin, server_binary};
 
 /// A staff account with its password and a personal API token.
 #[derive(Debug, Clone)]
@@ -289,108 +291,6 @@ pub fn session_log(goal_id: &str) -> Value {
         ],
         "events": [ { "kind": "break_prompt", "at": "2026-03-01T10:05:05Z" } ]
     })
-}
-
-/// The `server` binary, built once per test process with the same profile and target
-/// directory as the running tests (like `escargot`, via the `CARGO` that runs the tests).
-pub fn server_binary() -> &'static Path {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let exe = std::env::current_exe().expect("current exe");
-        // target/<profile>/deps/<test-binary>
-        let profile_dir = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("test binary under target/<profile>/deps")
-            .to_path_buf();
-        let target_dir = profile_dir.parent().expect("target dir");
-        let profile = profile_dir
-            .file_name()
-            .and_then(|s| s.to_str())
-            .expect("profile dir name")
-            .to_string();
-        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-        let mut cmd = std::process::Command::new(cargo);
-        cmd.args(["build", "--quiet", "-p", "server", "--bin", "server"])
-            .arg("--target-dir")
-            .arg(target_dir);
-        match profile.as_str() {
-            "debug" => {}
-            "release" => {
-                cmd.arg("--release");
-            }
-            other => {
-                cmd.args(["--profile", other]);
-            }
-        }
-        let status = cmd.status().expect("run cargo build");
-        assert!(status.success(), "building the server binary failed");
-        let bin = profile_dir.join(format!("server{}", std::env::consts::EXE_SUFFIX));
-        assert!(bin.exists(), "{} missing after build", bin.display());
-        bin
-    })
-}
-
-/// The real `server` binary running as a child process on a free port.
-pub struct ServerProcess {
-    pub base: String,
-    pub port: u16,
-    child: tokio::process::Child,
-}
-
-impl ServerProcess {
-    /// Starts `server --db <db> --listen 127.0.0.1:0 <extra>` and waits until it listens.
-    pub async fn start(db: &Path, extra: &[&str]) -> ServerProcess {
-        let mut child = tokio::process::Command::new(server_binary())
-            .arg("--db")
-            .arg(db)
-            .args(["--listen", "127.0.0.1:0"])
-            .args(extra)
-            .env("ROBOTA_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .kill_on_drop(true)
-            .spawn()
-            .expect("spawn server");
-        let stdout = child.stdout.take().expect("stdout");
-        let mut lines = BufReader::new(stdout).lines();
-        let base = tokio::time::timeout(Duration::from_secs(60), async {
-            while let Some(line) = lines.next_line().await.expect("read stdout") {
-                if let Some(url) = line.strip_prefix("listening on ") {
-                    return url.trim().to_string();
-                }
-            }
-            panic!("server exited before listening");
-        })
-        .await
-        .expect("server did not start within 60 s");
-        // Keep draining stdout so the child never blocks on a full pipe.
-        tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
-        let port = base.rsplit(':').next().unwrap().parse().expect("port");
-        ServerProcess { base, port, child }
-    }
-
-    pub fn url(&self, path: &str) -> String {
-        format!("{}{}", self.base, path)
-    }
-
-    /// Kills the process at once (SIGKILL), as a crash would.
-    pub async fn kill(mut self) {
-        self.child.kill().await.expect("kill server");
-    }
-
-    /// Asks the process to stop (SIGTERM) and waits for it.
-    pub async fn stop(mut self) {
-        #[cfg(unix)]
-        if let Some(pid) = self.child.id() {
-            let _ = std::process::Command::new("kill")
-                .arg(pid.to_string())
-                .status();
-        }
-        let _ = tokio::time::timeout(Duration::from_secs(10), self.child.wait()).await;
-        let _ = self.child.kill().await;
-    }
 }
 
 /// Asserts that `response` is an API error with `status` whose JSON body is `{error, message,

@@ -1,75 +1,16 @@
-//! Running the real `server` and `robot-agent` binaries on 127.0.0.1 for the agent's end-to-end
-//! tests: build them once, start a demo server on a chosen port (so it can be restarted on the same
-//! one), and drive agents against it.
+//! The real `server` and `robot-agent` binaries on 127.0.0.1 for the agent and fault suites: a
+//! demo server on a chosen port (so it can be restarted on the same one) and agents driven
+//! against it.
 use std::collections::HashSet;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
-use std::sync::OnceLock;
 use std::time::Duration;
 
 use serde_json::Value;
-use tokio::process::{Child, Command};
+use tokio::process::Command;
 
-/// Paths of the two binaries, built with the same profile and target dir as this test.
-pub struct Bins {
-    pub server: PathBuf,
-    pub agent: PathBuf,
-}
-
-/// Build `server` and `robot-agent` once per test run. Integration tests only get
-/// `CARGO_BIN_EXE_*` for their own package, so the binaries are built here with the same cargo,
-/// profile and target dir. `ROBOTA_E2E_SERVER_BIN` / `ROBOTA_E2E_AGENT_BIN` name prebuilt ones
-/// instead (e.g. release builds for measurements).
-pub fn bins() -> &'static Bins {
-    static BINS: OnceLock<Result<Bins, String>> = OnceLock::new();
-    let built = BINS.get_or_init(|| {
-        // …/target/<profile>/deps/agent-<hash>
-        let exe = std::env::current_exe().expect("test executable path");
-        let profile_dir = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("target/<profile>")
-            .to_path_buf();
-        let given = |var: &str| std::env::var_os(var).map(PathBuf::from);
-        if let (Some(server), Some(agent)) = (
-            given("ROBOTA_E2E_SERVER_BIN"),
-            given("ROBOTA_E2E_AGENT_BIN"),
-        ) {
-            return Ok(Bins { server, agent });
-        }
-        let target_dir = profile_dir.parent().expect("target dir").to_path_buf();
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = std::process::Command::new(cargo);
-        cmd.args([
-            "build",
-            "--quiet",
-            "-p",
-            "server",
-            "-p",
-            "robot-agent",
-            "--bins",
-        ])
-        .env("CARGO_TARGET_DIR", &target_dir)
-        .current_dir(env!("CARGO_MANIFEST_DIR"));
-        if profile_dir.file_name().is_some_and(|n| n == "release") {
-            cmd.arg("--release");
-        }
-        match cmd.status() {
-            Ok(s) if s.success() => Ok(Bins {
-                server: given("ROBOTA_E2E_SERVER_BIN")
-                    .unwrap_or_else(|| profile_dir.join("server")),
-                agent: given("ROBOTA_E2E_AGENT_BIN")
-                    .unwrap_or_else(|| profile_dir.join("robot-agent")),
-            }),
-            other => Err(format!(
-                "building the server and agent binaries failed: {other:?}"
-            )),
-        }
-    });
-    // Fail every test at once instead of rebuilding per test.
-    built.as_ref().unwrap_or_else(|e| panic!("{e}"))
-}
+use crate::process::{ServerProcess, agent_binary};
 
 /// A free loopback port (bound and released; the server binds it right after).
 pub fn free_port() -> u16 {
@@ -82,7 +23,7 @@ pub fn free_port() -> u16 {
 
 /// A demo server process.
 pub struct Server {
-    child: Option<Child>,
+    process: Option<ServerProcess>,
     pub port: u16,
     pub creds: Value,
     http: reqwest::Client,
@@ -98,47 +39,32 @@ impl Server {
 
     /// Start (or restart) the demo server over `dir`'s database on `port`.
     pub async fn start_on(dir: &Path, port: u16) -> Server {
+        let log_path = dir.join("server.log");
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
-            .open(dir.join("server.log"))
+            .open(&log_path)
             .unwrap();
-        let child = Command::new(&bins().server)
+        let process = ServerProcess::command(&dir.join("robota.db"))
+            .port(port)
             .arg("--demo")
-            .arg("--db")
-            .arg(dir.join("robota.db"))
-            .arg("--listen")
-            .arg(format!("127.0.0.1:{port}"))
-            .env("ROBOTA_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
             .stderr(log)
-            .kill_on_drop(true)
-            .spawn()
-            .expect("spawn server");
+            .timeout(Duration::from_secs(30))
+            .try_start()
+            .await
+            .unwrap_or_else(|e| {
+                panic!(
+                    "server did not come up ({e:#}): {}",
+                    std::fs::read_to_string(&log_path).unwrap_or_default()
+                )
+            });
         let http = reqwest::Client::new();
-        let health = format!("http://127.0.0.1:{port}/api/v1/health");
-        let mut up = false;
-        for _ in 0..600 {
-            if let Ok(r) = http.get(&health).send().await
-                && r.status().is_success()
-            {
-                up = true;
-                break;
-            }
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-        assert!(
-            up,
-            "server did not come up: {}",
-            std::fs::read_to_string(dir.join("server.log")).unwrap_or_default()
-        );
         let creds: Value = serde_json::from_slice(
             &std::fs::read(dir.join("demo-credentials.json")).expect("demo-credentials.json"),
         )
         .unwrap();
         let mut server = Server {
-            child: Some(child),
+            process: Some(process),
             port,
             creds,
             http,
@@ -166,9 +92,8 @@ impl Server {
 
     /// Stop the server process (SIGKILL: the harshest way a server goes away).
     pub async fn stop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill().await;
-            let _ = c.wait().await;
+        if let Some(p) = self.process.take() {
+            p.kill().await;
         }
     }
 
@@ -280,7 +205,7 @@ impl Robot {
 
     /// A `robot-agent` command for this robot (fast polls and short backoff, as tests need).
     pub fn cmd(&self, args: &[&str]) -> Command {
-        let mut c = Command::new(&bins().agent);
+        let mut c = Command::new(agent_binary());
         c.args(args)
             .env_remove("ROBOTA_TOKEN")
             .env_remove("ROBOTA_CONFIG")
@@ -343,7 +268,6 @@ pub fn reported_sessions(stderr: &str) -> Vec<String> {
 }
 
 /// VmRSS of a process in kB.
-#[allow(dead_code)] // used by the footprint measurement
 pub fn rss_kb(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     s.lines()
