@@ -1,19 +1,6 @@
 //! The browser path: login with CSRF and cookie session, patient pages, HTML errors.
+use robota_e2e::web::{cookie_client, hidden_csrf, submit_login};
 use robota_e2e::{TestApp, spawn_app};
-
-fn cookie_client() -> reqwest::Client {
-    reqwest::Client::builder()
-        .cookie_store(true)
-        .redirect(reqwest::redirect::Policy::none())
-        .build()
-        .unwrap()
-}
-
-fn hidden_csrf(html: &str) -> String {
-    let at =
-        html.find("name=\"csrf\" value=\"").expect("csrf field") + "name=\"csrf\" value=\"".len();
-    html[at..].split('"').next().unwrap().to_string()
-}
 
 fn set_cookie(r: &reqwest::Response, name: &str) -> Option<String> {
     r.headers()
@@ -27,19 +14,7 @@ fn set_cookie(r: &reqwest::Response, name: &str) -> Option<String> {
 /// Signs in through the login form; returns the client and the session cookie header.
 async fn sign_in(app: &TestApp, username: &str, password: &str) -> (reqwest::Client, String) {
     let client = cookie_client();
-    let page = client.get(app.url("/login")).send().await.unwrap();
-    assert_eq!(page.status(), 200);
-    let csrf = hidden_csrf(&page.text().await.unwrap());
-    let r = client
-        .post(app.url("/login"))
-        .form(&[
-            ("username", username),
-            ("password", password),
-            ("csrf", &csrf),
-        ])
-        .send()
-        .await
-        .unwrap();
+    let (_, r) = submit_login(&client, &app.base, username, password).await;
     assert_eq!(r.status(), 303);
     assert_eq!(r.headers()["location"], "/patients");
     let cookie = set_cookie(&r, "robota_session").expect("session cookie");
@@ -137,18 +112,7 @@ async fn wrong_password_on_the_form_is_401_then_429() {
     let client = cookie_client();
     let mut last = 0;
     for _ in 0..6 {
-        let page = client.get(app.url("/login")).send().await.unwrap();
-        let csrf = hidden_csrf(&page.text().await.unwrap());
-        let r = client
-            .post(app.url("/login"))
-            .form(&[
-                ("username", "therapist"),
-                ("password", "nope"),
-                ("csrf", &csrf),
-            ])
-            .send()
-            .await
-            .unwrap();
+        let (_, r) = submit_login(&client, &app.base, "therapist", "nope").await;
         last = r.status().as_u16();
         assert!(r.text().await.unwrap().contains("<form"));
     }

@@ -75,7 +75,7 @@ async fn every_api_read_of_patient_data_writes_an_audit_row() {
 #[tokio::test]
 async fn every_page_showing_a_patient_writes_an_audit_row() {
     let app = spawn_app().await;
-    let client = crate::web::cookie_client();
+    let client = robota_e2e::web::cookie_client();
     crate::web::sign_in(&app, &client, "therapist", &app.therapist.password).await;
     let pages: Vec<String> = crate::routes::pages_from_source()
         .into_iter()

@@ -3,6 +3,7 @@
 //! searched for every password, token, cookie and CSRF value that went over the wire.
 use std::process::Stdio;
 
+use robota_e2e::web::{cookie_client, find_csrf, submit_login};
 use robota_e2e::{ServerProcess, run_admin};
 use serde_json::{Value, json};
 use tokio::io::{AsyncBufReadExt, BufReader};
@@ -145,36 +146,9 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
         .unwrap();
 
     // A page session: the login form's CSRF token, the session cookie, the form CSRF token.
-    let browser = reqwest::Client::builder()
-        .cookie_store(true)
-        .redirect(reqwest::redirect::Policy::none())
-        .build()
-        .unwrap();
-    let page = browser
-        .get(url("/login"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
-    let key = "name=\"csrf\" value=\"";
-    let csrf = page[page.find(key).unwrap() + key.len()..]
-        .split('"')
-        .next()
-        .unwrap()
-        .to_string();
-    secrets.push(csrf.clone());
-    let r = browser
-        .post(url("/login"))
-        .form(&[
-            ("username", "tom"),
-            ("password", tom_password.as_str()),
-            ("csrf", csrf.as_str()),
-        ])
-        .send()
-        .await
-        .unwrap();
+    let browser = cookie_client();
+    let (csrf, r) = submit_login(&browser, &server.base, "tom", &tom_password).await;
+    secrets.push(csrf);
     assert_eq!(r.status(), 303);
     for c in r.headers().get_all("set-cookie") {
         let v = c.to_str().unwrap().split(';').next().unwrap();
@@ -192,15 +166,7 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
         .text()
         .await
         .unwrap();
-    if let Some(at) = page.find(key) {
-        secrets.push(
-            page[at + key.len()..]
-                .split('"')
-                .next()
-                .unwrap()
-                .to_string(),
-        );
-    }
+    secrets.extend(find_csrf(&page));
 
     server.stop().await;
     logs.push_str(&collected.await.unwrap());

@@ -1,21 +1,8 @@
 //! Browser-facing checks: CSRF on every form POST, session fixation, login brute force, and
 //! the security headers on pages.
+use robota_e2e::web::{cookie_client, hidden_csrf, submit_login};
 use robota_e2e::{TestApp, spawn_app};
 use serde_json::json;
-
-pub fn cookie_client() -> reqwest::Client {
-    reqwest::Client::builder()
-        .cookie_store(true)
-        .redirect(reqwest::redirect::Policy::none())
-        .build()
-        .unwrap()
-}
-
-fn hidden_csrf(html: &str) -> String {
-    let key = "name=\"csrf\" value=\"";
-    let at = html.find(key).expect("csrf field") + key.len();
-    html[at..].split('"').next().unwrap().to_string()
-}
 
 fn session_cookie(r: &reqwest::Response) -> Option<String> {
     r.headers()
@@ -33,18 +20,7 @@ pub async fn sign_in(
     username: &str,
     password: &str,
 ) -> String {
-    let page = client.get(app.url("/login")).send().await.unwrap();
-    let csrf = hidden_csrf(&page.text().await.unwrap());
-    let r = client
-        .post(app.url("/login"))
-        .form(&[
-            ("username", username),
-            ("password", password),
-            ("csrf", &csrf),
-        ])
-        .send()
-        .await
-        .unwrap();
+    let (_, r) = submit_login(client, &app.base, username, password).await;
     assert_eq!(r.status(), 303, "login failed");
     session_cookie(&r).expect("a session cookie at login")
 }

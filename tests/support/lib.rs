@@ -1,9 +1,11 @@
 //! Shared helpers for the end-to-end tests: the server in-process on 127.0.0.1:0 with its own
 //! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), the error shape
 //! every API error has ([`assert_error`]), the real `server` binary as a child process for
-//! restart and crash tests ([`process`]), and the real `robot-agent` against it ([`agent`]).
+//! restart and crash tests ([`process`]), the real `robot-agent` against it ([`agent`]), and
+//! the pages through a cookie session ([`web`]).
 pub mod agent;
 pub mod process;
+pub mod web;
 
 use std::path::PathBuf;
 use std::time::Duration;
