@@ -44,7 +44,7 @@ pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Res
         "INSERT INTO patients (id, display_name, date_of_birth, notes, timezone, created_at, updated_at) \
          VALUES (?, ?, ?, ?, ?, ?, ?)",
     )
-    .bind(&p.id)
+    .bind(p.id)
     .bind(&p.display_name)
     .bind(&p.date_of_birth)
     .bind(&p.notes)

@@ -77,7 +77,7 @@ pub async fn record_fetch(
     sqlx::query("UPDATE robots SET plan_fetched_version = ?, plan_fetched_at = ? WHERE id = ?")
         .bind(version)
         .bind(super::timestamp(now))
-        .bind(&robot.id)
+        .bind(robot.id)
         .execute(conn)
         .await?;
     Ok(())

@@ -49,8 +49,8 @@ pub async fn insert(
     sqlx::query(
         "INSERT INTO robots (id, patient_id, name, token_hash, created_at) VALUES (?, ?, ?, ?, ?)",
     )
-    .bind(&robot.id)
-    .bind(&robot.patient_id)
+    .bind(robot.id)
+    .bind(robot.patient_id)
     .bind(&robot.name)
     .bind(token_hash)
     .bind(&robot.created_at)
@@ -92,7 +92,7 @@ pub async fn authenticate(
         let at = super::timestamp(now);
         sqlx::query("UPDATE robots SET last_seen_at = ? WHERE id = ?")
             .bind(&at)
-            .bind(&robot.id)
+            .bind(robot.id)
             .execute(conn)
             .await?;
         robot.last_seen_at = Some(at);

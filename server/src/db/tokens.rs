@@ -32,8 +32,8 @@ pub async fn insert(
     sqlx::query(
         "INSERT INTO api_tokens (id, user_id, name, token_hash, created_at) VALUES (?, ?, ?, ?, ?)",
     )
-    .bind(&token.id)
-    .bind(&token.user_id)
+    .bind(token.id)
+    .bind(token.user_id)
     .bind(&token.name)
     .bind(token_hash)
     .bind(&token.created_at)

@@ -44,10 +44,10 @@ pub async fn insert(
         "INSERT INTO users (id, username, display_name, role, password_hash, disabled, created_at) \
          VALUES (?, ?, ?, ?, ?, ?, ?)",
     )
-    .bind(&user.id)
+    .bind(user.id)
     .bind(&user.username)
     .bind(&user.display_name)
-    .bind(&user.role)
+    .bind(user.role)
     .bind(&user.password_hash)
     .bind(user.disabled)
     .bind(&user.created_at)

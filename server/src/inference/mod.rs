@@ -85,7 +85,7 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
         match claimed {
             Ok(Some(job)) => {
                 let started = std::time::Instant::now();
-                let id = job.id.clone();
+                let id = job.id;
                 let result = run_job(&pool, &settings, job).await;
                 crate::ops::recorder::job_finished(
                     result.as_ref().map_or("failed", |o| o.as_str()),

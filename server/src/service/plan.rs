@@ -75,7 +75,7 @@ pub enum Poll {
     /// The robot already has this version (its `If-None-Match` named the ETag).
     NotModified { etag: String },
     /// The plan (a new version for this robot, or one it asked for without an ETag).
-    Plan(PublishedPlan),
+    Plan(Box<PublishedPlan>),
 }
 
 /// A robot's poll: records the version it fetched; audited when the plan is sent.
@@ -101,7 +101,7 @@ pub async fn poll(
             Some(published.plan.plan_version.to_string()),
         )
         .await?;
-    Ok(Poll::Plan(published))
+    Ok(Poll::Plan(Box::new(published)))
 }
 
 /// The ranking for a session state under the current plan's goal and model.
