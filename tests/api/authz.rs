@@ -303,13 +303,7 @@ async fn robot_tokens_are_refused_on_every_staff_route() {
 async fn staff_tokens_are_refused_on_robot_routes() {
     let app = spawn_app().await;
     for token in [&app.admin.token, &app.therapist.token, &app.caregiver.token] {
-        let r = app
-            .post(
-                "/api/v1/robot/sessions",
-                token,
-                &session_log(&app.a.goal_id),
-            )
-            .await;
+        let r = app.upload(token, &session_log(&app.a.goal_id)).await;
         assert_eq!(r.status(), 403);
         let r = app
             .post(
@@ -329,29 +323,15 @@ async fn a_robot_reaches_only_its_own_patient() {
     let app = spawn_app().await;
     // B's robot cannot file a session under A's goal.
     let r = app
-        .post(
-            "/api/v1/robot/sessions",
-            &app.b.robot.token,
-            &session_log(&app.a.goal_id),
-        )
+        .upload(&app.b.robot.token, &session_log(&app.a.goal_id))
         .await;
     assert_error(r, 422, "goal_id").await;
     // A's session cannot be read or overwritten by B's robot.
     let log = session_log(&app.a.goal_id);
-    assert_eq!(
-        app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-            .await
-            .status(),
-        201
-    );
+    assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
     let mut stolen = session_log(&app.b.goal_id);
     stolen["session_id"] = log["session_id"].clone();
-    assert_eq!(
-        app.post("/api/v1/robot/sessions", &app.b.robot.token, &stolen)
-            .await
-            .status(),
-        409
-    );
+    assert_eq!(app.upload(&app.b.robot.token, &stolen).await.status(), 409);
     assert_eq!(
         app.get(
             &format!("/api/v1/patients/{}/sessions", app.a.patient_id),

@@ -13,9 +13,7 @@ async fn upload_latency() {
     for _ in 0..n {
         let log = session_log(&app.a.goal_id);
         let t = Instant::now();
-        let r = app
-            .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-            .await;
+        let r = app.upload(&app.a.robot.token, &log).await;
         times.push(t.elapsed());
         assert_eq!(r.status(), 201);
     }

@@ -111,11 +111,7 @@ async fn a_revoked_robot_token_is_refused_and_uploads_nothing() {
     assert_eq!(r.status(), 200);
     assert!(r.json::<Value>().await.unwrap()["revoked_at"].is_string());
     let r = app
-        .post(
-            "/api/v1/robot/sessions",
-            &app.a.robot.token,
-            &session_log(&app.a.goal_id),
-        )
+        .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
         .await;
     assert_eq!(r.status(), 401);
     assert_eq!(
@@ -141,12 +137,8 @@ async fn a_revoked_robot_token_is_refused_and_uploads_nothing() {
 #[tokio::test]
 async fn every_robot_request_updates_last_seen() {
     let app = spawn_app().await;
-    app.post(
-        "/api/v1/robot/sessions",
-        &app.a.robot.token,
-        &session_log(&app.a.goal_id),
-    )
-    .await;
+    app.upload(&app.a.robot.token, &session_log(&app.a.goal_id))
+        .await;
     let seen: Option<String> = sqlx::query_scalar("SELECT last_seen_at FROM robots WHERE id = ?")
         .bind(&app.a.robot.robot_id)
         .fetch_one(&app.pool)

@@ -15,9 +15,7 @@ async fn row_counts(app: &TestApp) -> (i64, i64, i64) {
 async fn a_session_log_is_stored_with_its_activities_and_events() {
     let app = spawn_app().await;
     let log = session_log(&app.a.goal_id);
-    let r = app
-        .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-        .await;
+    let r = app.upload(&app.a.robot.token, &log).await;
     assert_eq!(r.status(), 201);
     let receipt: protocol::SessionReceipt = r.json().await.unwrap();
     assert!(receipt.created);
@@ -62,19 +60,12 @@ async fn a_session_log_is_stored_with_its_activities_and_events() {
 async fn re_uploading_the_same_session_id_succeeds_and_stores_nothing_new() {
     let app = spawn_app().await;
     let log = session_log(&app.a.goal_id);
-    assert_eq!(
-        app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-            .await
-            .status(),
-        201
-    );
+    assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
     let counts = row_counts(&app).await;
     let mut changed = log.clone();
     changed["activities"] = json!([]);
     for body in [&log, &changed] {
-        let r = app
-            .post("/api/v1/robot/sessions", &app.a.robot.token, body)
-            .await;
+        let r = app.upload(&app.a.robot.token, body).await;
         assert_eq!(r.status(), 200);
         assert!(!r.json::<protocol::SessionReceipt>().await.unwrap().created);
     }
@@ -127,9 +118,7 @@ async fn refused(app: &TestApp, edit: impl FnOnce(&mut Value), status: u16, fiel
     let mut log = session_log(&app.a.goal_id);
     edit(&mut log);
     let before = row_counts(app).await;
-    let r = app
-        .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-        .await;
+    let r = app.upload(&app.a.robot.token, &log).await;
     let e = assert_error(r, status, field).await;
     assert!(!e.message.is_empty(), "{log}");
     assert_eq!(row_counts(app).await, before, "nothing stored for {log}");
@@ -321,12 +310,7 @@ async fn a_goal_of_another_patient_or_an_unknown_version_is_refused() {
 async fn a_session_id_stored_for_another_patient_is_a_conflict() {
     let app = spawn_app().await;
     let log_b = session_log(&app.b.goal_id);
-    assert_eq!(
-        app.post("/api/v1/robot/sessions", &app.b.robot.token, &log_b)
-            .await
-            .status(),
-        201
-    );
+    assert_eq!(app.upload(&app.b.robot.token, &log_b).await.status(), 201);
     let id = log_b["session_id"].clone();
     refused(&app, |l| l["session_id"] = id, 409, Some("session_id")).await;
 }
@@ -339,9 +323,7 @@ async fn an_oversize_body_is_refused_with_413() {
         .map(|_| json!({ "option": "back.standing", "started_at": "2026-03-01T10:00:30Z", "duration_s": 0.1 }))
         .collect();
     log["activities"] = json!(acts);
-    let r = app
-        .post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-        .await;
+    let r = app.upload(&app.a.robot.token, &log).await;
     assert_eq!(r.status(), 413);
     assert_eq!(
         r.json::<protocol::ErrorBody>().await.unwrap().error,
@@ -357,12 +339,7 @@ async fn an_empty_session_is_stored() {
     log["activities"] = json!([]);
     log["end_reason"] = json!("patient_stopped");
     log.as_object_mut().unwrap().remove("events");
-    assert_eq!(
-        app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-            .await
-            .status(),
-        201
-    );
+    assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
     assert_eq!(row_counts(&app).await, (1, 0, 0));
 }
 
@@ -373,14 +350,9 @@ async fn logs_load_back_per_patient_in_upload_order() {
     for _ in 0..3 {
         let log = session_log(&app.a.goal_id);
         ids.push(log["session_id"].as_str().unwrap().to_string());
-        app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
+        app.upload(&app.a.robot.token, &log).await;
+        app.upload(&app.b.robot.token, &session_log(&app.b.goal_id))
             .await;
-        app.post(
-            "/api/v1/robot/sessions",
-            &app.b.robot.token,
-            &session_log(&app.b.goal_id),
-        )
-        .await;
     }
     let mut conn = app.pool.acquire().await.unwrap();
     let logs = server::db::sessions::list_logs_for_patient(&mut conn, &app.a.patient_id)

@@ -23,12 +23,7 @@ async fn every_api_read_of_patient_data_writes_an_audit_row() {
     let app = spawn_app().await;
     let logs = crate::matrix::simulated_logs(&app.a.goal_id, 4);
     for log in &logs {
-        assert_eq!(
-            app.post("/api/v1/robot/sessions", &app.a.robot.token, log)
-                .await
-                .status(),
-            201
-        );
+        assert_eq!(app.upload(&app.a.robot.token, log).await.status(), 201);
     }
     crate::matrix::wait_for_jobs(&app).await;
     let job: String =

@@ -50,11 +50,7 @@ async fn metrics_count_requests_by_route_template_never_by_raw_id() {
         assert_eq!(app.get(&path, &app.therapist.token).await.status(), 200);
     }
     let r = app
-        .post(
-            "/api/v1/robot/sessions",
-            &app.a.robot.token,
-            &session_log(&app.a.goal_id),
-        )
+        .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
         .await;
     assert_eq!(r.status(), 201);
     let r = app.client.get(app.url("/metrics")).send().await.unwrap();
@@ -88,12 +84,7 @@ async fn metrics_count_requests_by_route_template_never_by_raw_id() {
 async fn inference_job_durations_are_recorded() {
     let app = spawn_app().await;
     for log in crate::matrix::simulated_logs(&app.a.goal_id, 3) {
-        assert_eq!(
-            app.post("/api/v1/robot/sessions", &app.a.robot.token, &log)
-                .await
-                .status(),
-            201
-        );
+        assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
     }
     crate::matrix::wait_for_jobs(&app).await;
     let text = app
@@ -141,11 +132,7 @@ async fn a_backup_restores_to_the_same_rows_in_every_table() {
     let app = spawn_app().await;
     for _ in 0..5 {
         let r = app
-            .post(
-                "/api/v1/robot/sessions",
-                &app.a.robot.token,
-                &session_log(&app.a.goal_id),
-            )
+            .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
             .await;
         assert_eq!(r.status(), 201);
     }

@@ -108,9 +108,7 @@ async fn uploads_queue_one_coalesced_job_that_stores_a_current_model() {
 }
 
 async fn upload_all_again(app: &robota_e2e::TestApp, log: &Value) {
-    let r = app
-        .post("/api/v1/robot/sessions", &app.a.robot.token, log)
-        .await;
+    let r = app.upload(&app.a.robot.token, log).await;
     assert_eq!(r.status(), 200);
     let jobs: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM inference_jobs")
         .fetch_one(&app.pool)

@@ -249,6 +249,11 @@ impl TestApp {
             .expect("request")
     }
 
+    /// Uploads a session log with a robot token.
+    pub async fn upload(&self, token: &str, log: &Value) -> Response {
+        self.post("/api/v1/robot/sessions", token, log).await
+    }
+
     /// Uploads a raw session-log body with a robot token.
     pub async fn upload_raw(&self, token: &str, body: impl Into<reqwest::Body>) -> Response {
         self.client
