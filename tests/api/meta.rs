@@ -5,12 +5,7 @@ use serde_json::Value;
 #[tokio::test]
 async fn health_answers_ok_without_auth() {
     let app = spawn_app().await;
-    let r = app
-        .client
-        .get(app.url("/api/v1/health"))
-        .send()
-        .await
-        .unwrap();
+    let r = app.get_anonymous("/api/v1/health").await;
     assert_eq!(r.status(), 200);
     assert_eq!(r.json::<Value>().await.unwrap()["status"], "ok");
 }
@@ -18,12 +13,7 @@ async fn health_answers_ok_without_auth() {
 #[tokio::test]
 async fn openapi_document_lists_the_robot_session_endpoint() {
     let app = spawn_app().await;
-    let r = app
-        .client
-        .get(app.url("/api/v1/openapi.json"))
-        .send()
-        .await
-        .unwrap();
+    let r = app.get_anonymous("/api/v1/openapi.json").await;
     assert_eq!(r.status(), 200);
     let doc: Value = r.json().await.unwrap();
     assert!(doc["paths"]["/api/v1/robot/sessions"]["post"].is_object());
@@ -51,12 +41,7 @@ async fn wrong_method_is_a_json_405() {
 #[tokio::test]
 async fn missing_or_bad_token_is_a_json_401() {
     let app = spawn_app().await;
-    let r = app
-        .client
-        .get(app.url("/api/v1/patients"))
-        .send()
-        .await
-        .unwrap();
+    let r = app.get_anonymous("/api/v1/patients").await;
     assert_eq!(r.status(), 401);
     assert_eq!(
         r.json::<protocol::ErrorBody>().await.unwrap().error,

@@ -170,12 +170,7 @@ async fn logout_needs_the_csrf_token_and_ends_the_session() {
 #[tokio::test]
 async fn the_stylesheet_is_served_locally() {
     let app = spawn_app().await;
-    let r = app
-        .client
-        .get(app.url("/static/style.css"))
-        .send()
-        .await
-        .unwrap();
+    let r = app.get_anonymous("/static/style.css").await;
     assert_eq!(r.status(), 200);
     assert!(
         r.headers()["content-type"]

@@ -6,7 +6,7 @@ use robota_e2e::{count_rows, session_log, spawn_app};
 async fn healthz_and_readyz_answer_anonymously() {
     let app = spawn_app().await;
     for path in ["/healthz", "/readyz"] {
-        let r = app.client.get(app.url(path)).send().await.unwrap();
+        let r = app.get_anonymous(path).await;
         assert_eq!(r.status(), 200, "{path}");
         assert!(
             r.headers()["content-type"]
@@ -26,20 +26,12 @@ async fn readyz_is_503_when_a_migration_is_missing() {
     .execute(&app.pool)
     .await
     .unwrap();
-    let r = app.client.get(app.url("/readyz")).send().await.unwrap();
+    let r = app.get_anonymous("/readyz").await;
     assert_eq!(r.status(), 503);
     let body: serde_json::Value = r.json().await.unwrap();
     assert_eq!(body["status"], "not_ready");
     // Liveness is unaffected: the process is fine, it is just not ready.
-    assert_eq!(
-        app.client
-            .get(app.url("/healthz"))
-            .send()
-            .await
-            .unwrap()
-            .status(),
-        200
-    );
+    assert_eq!(app.get_anonymous("/healthz").await.status(), 200);
 }
 
 #[tokio::test]
@@ -53,7 +45,7 @@ async fn metrics_count_requests_by_route_template_never_by_raw_id() {
         .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
         .await;
     assert_eq!(r.status(), 201);
-    let r = app.client.get(app.url("/metrics")).send().await.unwrap();
+    let r = app.get_anonymous("/metrics").await;
     assert_eq!(r.status(), 200);
     let text = r.text().await.unwrap();
     assert!(text.contains("robota_http_requests_total{"), "{text}");
@@ -87,15 +79,7 @@ async fn inference_job_durations_are_recorded() {
         assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
     }
     crate::matrix::wait_for_jobs(&app).await;
-    let text = app
-        .client
-        .get(app.url("/metrics"))
-        .send()
-        .await
-        .unwrap()
-        .text()
-        .await
-        .unwrap();
+    let text = app.get_anonymous("/metrics").await.text().await.unwrap();
     assert!(
         text.contains("robota_inference_job_duration_seconds_bucket{"),
         "{text}"
@@ -106,12 +90,7 @@ async fn inference_job_durations_are_recorded() {
 #[tokio::test]
 async fn every_response_carries_a_request_id_and_a_given_one_is_kept() {
     let app = spawn_app().await;
-    let r = app
-        .client
-        .get(app.url("/api/v1/health"))
-        .send()
-        .await
-        .unwrap();
+    let r = app.get_anonymous("/api/v1/health").await;
     let id = r.headers()["x-request-id"].to_str().unwrap().to_string();
     assert_eq!(id.len(), 36, "a UUID: {id}");
     let r = app
@@ -123,7 +102,7 @@ async fn every_response_carries_a_request_id_and_a_given_one_is_kept() {
         .unwrap();
     assert_eq!(r.status(), 404);
     assert_eq!(r.headers()["x-request-id"], "trace-me-42");
-    let r = app.client.get(app.url("/login")).send().await.unwrap();
+    let r = app.get_anonymous("/login").await;
     assert!(r.headers().contains_key("x-request-id"));
 }
 

@@ -140,11 +140,8 @@ pub fn pages_from_source() -> BTreeSet<Route> {
 async fn every_api_route_in_the_router_is_in_the_openapi_document_and_back() {
     let app = robota_e2e::spawn_app().await;
     let doc: Value = app
-        .client
-        .get(app.url("/api/v1/openapi.json"))
-        .send()
+        .get_anonymous("/api/v1/openapi.json")
         .await
-        .unwrap()
         .json()
         .await
         .unwrap();

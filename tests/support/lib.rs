@@ -220,6 +220,15 @@ impl TestApp {
             .expect("request")
     }
 
+    /// A GET without credentials (health, metrics, static files, pages signed out).
+    pub async fn get_anonymous(&self, path: &str) -> Response {
+        self.client
+            .get(self.url(path))
+            .send()
+            .await
+            .expect("request")
+    }
+
     pub async fn post(&self, path: &str, token: &str, body: &Value) -> Response {
         self.client
             .post(self.url(path))
