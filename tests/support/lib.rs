@@ -222,6 +222,15 @@ impl TestApp {
             .expect("request")
     }
 
+    /// A GET without credentials (health, metrics, static files, pages signed out).
+    pub async fn get_anonymous(&self, path: &str) -> Response {
+        self.client
+            .get(self.url(path))
+            .send()
+            .await
+            .expect("request")
+    }
+
     pub async fn post(&self, path: &str, token: &str, body: &Value) -> Response {
         self.client
             .post(self.url(path))
@@ -249,6 +258,11 @@ impl TestApp {
             .send()
             .await
             .expect("request")
+    }
+
+    /// Uploads a session log with a robot token.
+    pub async fn upload(&self, token: &str, log: &Value) -> Response {
+        self.post("/api/v1/robot/sessions", token, log).await
     }
 
     /// Uploads a raw session-log body with a robot token.
