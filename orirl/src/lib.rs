@@ -30,7 +30,6 @@ pub mod contrasts;
 pub mod error;
 pub mod features;
 pub mod inference;
-mod lattice;
 pub mod likelihood;
 mod newton;
 mod optimize;
