@@ -1,14 +1,14 @@
 //! The Boltzmann choice model P(a|s) ∝ exp(α·Q*(s,a)) (thesis §5.3): negative log-likelihood of
 //! observed choices, the maximum-likelihood α, the baselines it is judged against (uniform
-//! choice, option frequencies), and the data of the likelihood estimator.
+//! choice, option frequencies), and the Q* of observed choices that inference's diagnostics read.
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
 use crate::catalogue::Catalogue;
 use crate::error::Result;
-use crate::features::{DurationBucket, N_FEATURES};
-use crate::inference::{Observation, check_observations};
+use crate::features::DurationBucket;
+use crate::observation::{Observation, check_observations};
 use crate::planner::{Planner, PlannerOptions};
 use crate::task::{Task, omega};
 use crate::trajectory::Action;
@@ -267,111 +267,4 @@ pub fn frequency_nll(catalogue: &Catalogue, train: &[Observation], test: &[Obser
         }
     }
     if m == 0 { 0.0 } else { sum / m as f64 }
-}
-
-/// One observed choice for the likelihood estimator: ψ of every kind (scaled), R_i·ψ, and the
-/// observed kind. Utility of kind j is θ′·ψ′_j + k_i·r_j.
-pub(crate) struct MnlChoice {
-    pub task: usize,
-    pub psi: Vec<[f64; N_FEATURES]>,
-    pub r: Vec<f64>,
-    pub log_mult: Vec<f64>,
-    pub obs: usize,
-    /// ψ′ of kinds 4b … 4b + 3 interleaved by feature (`psi4[b][f][l]` = ψ′_{4b+l}[f]), so the
-    /// four sums of a block read one contiguous group of four per feature.
-    psi4: Vec<[[f64; 4]; N_FEATURES]>,
-}
-
-impl MnlChoice {
-    pub fn new(
-        task: usize,
-        psi: Vec<[f64; N_FEATURES]>,
-        r: Vec<f64>,
-        log_mult: Vec<f64>,
-        obs: usize,
-    ) -> MnlChoice {
-        let psi4 = psi
-            .chunks_exact(4)
-            .map(|c| {
-                let mut b = [[0.0; 4]; N_FEATURES];
-                for (f, v) in b.iter_mut().enumerate() {
-                    *v = [c[0][f], c[1][f], c[2][f], c[3][f]];
-                }
-                b
-            })
-            .collect();
-        MnlChoice {
-            task,
-            psi,
-            r,
-            log_mult,
-            obs,
-            psi4,
-        }
-    }
-}
-
-/// Negative log-likelihood plus ridge, and its gradient, over z = [θ′, K].
-pub(crate) fn mnl_objective(
-    data: &[MnlChoice],
-    n_tasks: usize,
-    ridge: f64,
-    z: &[f64],
-    grad: &mut [f64],
-) -> f64 {
-    grad.iter_mut().for_each(|g| *g = 0.0);
-    let mut f = 0.0;
-    let mut u = Vec::new();
-    let mut e = Vec::new();
-    let th = &z[..N_FEATURES];
-    for c in data {
-        let k = z[N_FEATURES + c.task];
-        let nj = c.psi.len();
-        u.clear();
-        u.resize(nj, 0.0);
-        // Utilities four kinds at a time: four independent dot products (each summed in
-        // feature order, as one at a time would) keep the floating-point units busy.
-        let mut j = 0;
-        for blk in &c.psi4 {
-            let mut s = [0.0; 4];
-            for (l, v) in s.iter_mut().enumerate() {
-                *v = k * c.r[j + l] + c.log_mult[j + l];
-            }
-            for (&t, p) in th.iter().zip(blk) {
-                s[0] += t * p[0];
-                s[1] += t * p[1];
-                s[2] += t * p[2];
-                s[3] += t * p[3];
-            }
-            u[j..j + 4].copy_from_slice(&s);
-            j += 4;
-        }
-        for (j, uj) in u.iter_mut().enumerate().skip(j) {
-            let mut s = k * c.r[j] + c.log_mult[j];
-            for (t, p) in th.iter().zip(&c.psi[j]) {
-                s += t * p;
-            }
-            *uj = s;
-        }
-        let max = u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        e.clear();
-        e.extend(u.iter().map(|v| (v - max).exp()));
-        let z_sum: f64 = e.iter().sum();
-        f += max + z_sum.ln() - (u[c.obs] - c.log_mult[c.obs]);
-        for j in 0..nj {
-            let p = e[j] / z_sum - if j == c.obs { 1.0 } else { 0.0 };
-            if p == 0.0 {
-                continue;
-            }
-            for (g, x) in grad[..N_FEATURES].iter_mut().zip(&c.psi[j]) {
-                *g += p * x;
-            }
-            grad[N_FEATURES + c.task] += p * c.r[j];
-        }
-    }
-    for i in 0..N_FEATURES + n_tasks {
-        f += ridge * z[i] * z[i];
-        grad[i] += 2.0 * ridge * z[i];
-    }
-    f
 }

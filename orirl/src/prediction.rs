@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
 use crate::features::Counts;
-use crate::inference::{InferenceResult, Observation, Settings, infer};
+use crate::inference::{InferenceResult, Settings, infer};
+use crate::observation::Observation;
 use crate::planner::Planner;
 use crate::task::{Task, omega};
 

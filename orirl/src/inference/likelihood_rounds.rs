@@ -1,0 +1,218 @@
+//! The likelihood phase (the default estimator): maximises the Boltzmann likelihood of the
+//! observed choices over θ′ and K in rounds. Each round re-plans the optimal continuations (ψ)
+//! under the current ω, and with them fixed Q* = ω·ψ is linear and the choice likelihood
+//! concave: it is refitted by L-BFGS, finished by Newton's method when L-BFGS is slow. The first
+//! round from θ = 0 uses the myopic ψ = φ(s′). The round with the best training NLL is kept.
+use std::time::Instant;
+
+use super::job::{Estimate, Job};
+use super::result::{IterationRecord, Progress};
+use super::settings::{Estimator, Settings};
+use crate::catalogue::Catalogue;
+use crate::error::{Error, Result};
+use crate::features::{Counts, DurationBucket, N_FEATURES, add_phi};
+use crate::likelihood::{kind_index, kinds};
+use crate::mnl::{MnlChoice, mnl_objective, mnl_objective_hessian};
+use crate::newton::newton;
+use crate::optimize::lbfgs;
+use crate::planner::{ActionFeatures, Planner, dot};
+
+/// L-BFGS steps of a likelihood round before Newton takes over (see [`fit`]).
+const LBFGS_STEPS: usize = 60;
+
+/// Runs the likelihood rounds from `est` (θ = 0, K = 1, or the max-margin solution at its fitted
+/// α when warm-starting) and leaves the best round's θ, K in `est` and its α in `alpha`.
+pub(super) fn run(
+    job: &mut Job<'_>,
+    est: &mut Estimate,
+    alpha: &mut f64,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<()> {
+    let settings = job.settings;
+    let nt = job.tasks.len();
+    let t0 = Instant::now();
+    // Start at zero, or at the max-margin solution at its fitted α (α is absorbed into θ, K).
+    let mut z: Vec<f64> = if settings.likelihood_warm_start {
+        let a0 = if *alpha > 0.0 { *alpha } else { 1.0 };
+        est.theta
+            .iter()
+            .zip(&job.scale)
+            .map(|(t, s)| a0 * t * s)
+            .chain(est.k.iter().map(|v| a0 * v))
+            .collect()
+    } else {
+        vec![0.0; N_FEATURES]
+            .into_iter()
+            .chain(std::iter::repeat_n(1.0, nt))
+            .collect()
+    };
+    let mut best: Option<(f64, Vec<f64>, Vec<f64>, f64)> = None;
+    let first = est.records.len();
+    for round in 0..=settings.likelihood_iterations {
+        progress(Progress {
+            iteration: est.records.len() + 1,
+            max_iterations: job.max_total,
+        });
+        let th: Vec<f64> = z[..N_FEATURES]
+            .iter()
+            .zip(&job.scale)
+            .map(|(t, s)| t / s)
+            .collect();
+        let kk = z[N_FEATURES..].to_vec();
+        let mut planners = job.planners(&th, &kk)?;
+        let mut settled = false;
+        if round > 0 || first == 0 {
+            let (_, rep) = job.diagnostics(&mut planners);
+            let total = rep.total.sum;
+            // Settled: the training NLL no longer improves by 0.001 per action.
+            settled = best
+                .as_ref()
+                .is_some_and(|b| b.0 - total < 1e-3 * rep.total.actions.max(1) as f64)
+                && round > 1;
+            if best.as_ref().is_none_or(|b| total < b.0) {
+                best = Some((total, th.clone(), kk.clone(), rep.alpha));
+            }
+            est.records.push(IterationRecord {
+                iteration: est.records.len(),
+                phase: Estimator::Likelihood,
+                theta: th,
+                k: job.k_map(&kk),
+                nll: rep,
+                mse_to_final: 0.0,
+                constraints: 0,
+            });
+        }
+        if round == settings.likelihood_iterations || settled {
+            break;
+        }
+        let tp = Instant::now();
+        // From θ = 0 the first continuations (plans under ω = R alone) say little about the
+        // patient, so the first round fits the myopic model Q ≈ ω·φ(s′) to get a sensible
+        // start; every later round uses the optimal continuations.
+        let myopic = round == 0 && !settings.likelihood_warm_start;
+        let data = choice_data(job, &mut planners, myopic);
+        job.timings.planning_ms += tp.elapsed().as_secs_f64() * 1e3;
+        let before = z.clone();
+        let (znew, ok) = fit(settings, &data, nt, z, est.records.len())?;
+        // Beyond a forced cap, an unconverged fit still improved the likelihood; keep it and say so.
+        est.status = if ok {
+            "Solved".into()
+        } else {
+            "MaxIterations (likelihood fit stopped at its cap)".into()
+        };
+        z = znew;
+        let change = z
+            .iter()
+            .zip(&before)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        if change < 1e-5 {
+            break;
+        }
+    }
+    if let Some(b) = best {
+        est.theta = b.1;
+        est.k = b.2;
+        *alpha = b.3;
+    }
+    job.timings.likelihood_ms += t0.elapsed().as_secs_f64() * 1e3;
+    Ok(())
+}
+
+/// ψ of every action kind at every observed choice, under the current continuations (or the
+/// myopic ψ = φ(s′)): with them fixed, Q* = ω·ψ is linear and the choice likelihood is concave.
+fn choice_data(job: &Job<'_>, planners: &mut [Option<Planner>], myopic: bool) -> Vec<MnlChoice> {
+    let (catalogue, scale) = (job.catalogue, &job.scale);
+    let (kind_list, log_mult) = kinds(catalogue);
+    let mut data = Vec::new();
+    for &(ti, o) in &job.obs {
+        let Some(p) = planners[ti].as_mut() else {
+            continue;
+        };
+        let r = job.tasks[ti].reward();
+        for c in o.trajectory.choices() {
+            let af = if myopic {
+                myopic_features(catalogue, &c.state)
+            } else {
+                p.action_features(&c.state)
+            };
+            let mut psi: Vec<[f64; N_FEATURES]> = af
+                .iter()
+                .map(|a| {
+                    let mut x = a.psi;
+                    x.iter_mut().zip(scale).for_each(|(v, s)| *v /= s);
+                    x
+                })
+                .collect();
+            let mut rr: Vec<f64> = af.iter().map(|a| dot(&r, &a.psi)).collect();
+            psi.push([0.0; N_FEATURES]);
+            rr.push(0.0);
+            let mut lm = log_mult.clone();
+            lm.push(0.0);
+            data.push(MnlChoice::new(
+                ti,
+                psi,
+                rr,
+                lm,
+                kind_index(catalogue, &kind_list, &c.action),
+            ));
+        }
+    }
+    data
+}
+
+/// One round's fit from `z`: L-BFGS first (cheap steps, and enough on well-conditioned data);
+/// where it has not converged within [`LBFGS_STEPS`] (long histories make the problem badly
+/// conditioned), Newton steps finish from its point. A cap of 0 or 1 is kept as is, so that it
+/// deterministically forces a failure ([`Error::Solver`] at iteration `iteration`). Returns the
+/// new z and whether the fit converged.
+fn fit(
+    settings: &Settings,
+    data: &[MnlChoice],
+    n_tasks: usize,
+    z: Vec<f64>,
+    iteration: usize,
+) -> Result<(Vec<f64>, bool)> {
+    let ridge = settings.ridge;
+    let cap = settings.solver_max_iter as usize;
+    let objective = |x: &[f64], g: &mut [f64]| mnl_objective(data, n_tasks, ridge, x, g);
+    let (z1, converged) = lbfgs(objective, z, cap.min(LBFGS_STEPS), 1e-5);
+    let (znew, ok) = if converged || cap <= 1 {
+        (z1, converged)
+    } else {
+        newton(
+            |x, g, h| mnl_objective_hessian(data, n_tasks, ridge, x, g, h),
+            z1,
+            cap,
+            1e-10,
+        )
+    };
+    if !ok && cap <= 1 {
+        return Err(Error::Solver {
+            status: "MaxIterations".into(),
+            iteration,
+        });
+    }
+    Ok((znew, ok))
+}
+
+/// ψ = φ(s′) of every action kind (no continuation), for the first likelihood round.
+fn myopic_features(catalogue: &Catalogue, s: &Counts) -> Vec<ActionFeatures> {
+    let mut out = Vec::with_capacity(64);
+    for g in catalogue.groups() {
+        for v in catalogue.variants() {
+            for b in DurationBucket::ALL {
+                let mut psi = [0.0; N_FEATURES];
+                add_phi(s, g, v, b, b.representative_seconds(), 1.0, &mut psi);
+                out.push(ActionFeatures {
+                    group: g,
+                    variant: v,
+                    bucket: b,
+                    q: 0.0,
+                    psi,
+                });
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,141 @@
+//! ORIRL inference with two estimators sharing the structure ω_i = θ + k_i·R_i:
+//!
+//! - **max-margin** (thesis eq. 4.5–4.6): Clarabel QP over θ, K, ξ with constraint generation —
+//!   each iteration plans the optimal policy of every task under the current ω_i (exact planner),
+//!   adds its feature sums as a constraint when violated by more than the tolerance, re-solves;
+//! - **likelihood** (default): maximises the Boltzmann likelihood of the observed choices,
+//!   P(a|s) ∝ exp(Q*(s,a)), over θ and K (α is absorbed into their scale). Q* is convex and
+//!   piecewise linear in ω; with the optimal continuations held fixed, Q*(s,a) = ω·ψ(s,a) is
+//!   linear and the likelihood concave, so each round re-plans the continuations (ψ) under the
+//!   current ω and refits (L-BFGS, finished by Newton when it is slow); the first round, from
+//!   θ = 0, uses the myopic ψ = φ(s′). Rounds stop when the training NLL improves by less than
+//!   0.001 per action. The round with the best training NLL (true Q*) is kept.
+//!
+//! Both record per iteration θ, K, per-task NLL at the ML-fitted α, and MSE to the final θ.
+//!
+//! Feature scaling: the QP and the likelihood fit work in scaled units θ′_f = θ_f·s_b, where s_b
+//! is the largest |μ̂| of feature block b over the tasks, so that the ridge ‖θ′‖² weighs each
+//! block by its effect on returns rather than by its units (X2 reaches ~100, act.standing ≤ 1).
+//! θ is always reported in the units of SPEC §3. The unrevealable directions (SPEC §3) have zero
+//! effect on every constraint and every likelihood term, so the ridge sets them to zero; reports
+//!
+//! The job is written one module per part: `settings` (estimator, margin, caps, builder),
+//! `result` (what a job reports), `job` (shared state: μ̂, scales, planners, diagnostics),
+//! `max_margin` and `likelihood_rounds` (the two phases); [`infer`] runs them in turn.
+//! Observations are [`crate::observation`]'s, the multinomial-logit objective is in `mnl`.
+use std::time::Instant;
+
+mod job;
+mod likelihood_rounds;
+mod max_margin;
+mod result;
+mod settings;
+
+pub use crate::observation::Observation;
+pub use result::{InferenceResult, IterationRecord, Progress, Timings};
+pub use settings::{Estimator, Margin, Settings, SettingsBuilder};
+
+use crate::catalogue::Catalogue;
+use crate::error::{Error, Result};
+use crate::features::{FEATURE_NAMES, N_FEATURES, centre};
+use crate::observation::check_observations;
+use crate::task::Task;
+use job::{Estimate, Job};
+
+/// Runs one inference job. `progress` is called before every iteration.
+pub fn infer(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    progress: &mut dyn FnMut(Progress),
+) -> Result<InferenceResult> {
+    let start = Instant::now();
+    settings.validate()?;
+    if observations.is_empty() {
+        return Err(Error::NoSessions);
+    }
+    let obs = check_observations(catalogue, tasks, observations)?;
+    if !catalogue.is_product() {
+        return Err(Error::invalid(
+            "catalogue",
+            "every group must offer every variant the catalogue has",
+        ));
+    }
+    let mut job = Job::new(settings, catalogue, tasks, obs);
+    let mut est = Estimate::start(tasks.len());
+    let run_mm = settings.estimator == Estimator::MaxMargin || settings.likelihood_warm_start;
+    if run_mm {
+        max_margin::run(&mut job, &mut est, progress)?;
+    }
+    let mm = run_mm.then(|| (est.theta.clone(), est.k.clone()));
+    let mut alpha = est.records.last().map_or(1.0, |r| r.nll.alpha);
+    if settings.estimator == Estimator::Likelihood {
+        likelihood_rounds::run(&mut job, &mut est, &mut alpha, progress)?;
+    }
+    Ok(finish(job, est, mm, alpha, start))
+}
+
+/// The result: each record's distance to its phase's final θ, timings, and the final model.
+fn finish(
+    mut job: Job<'_>,
+    est: Estimate,
+    mm: Option<(Vec<f64>, Vec<f64>)>,
+    alpha: f64,
+    start: Instant,
+) -> InferenceResult {
+    let Estimate {
+        theta,
+        k,
+        mut records,
+        converged,
+        status,
+    } = est;
+    // Each phase's convergence is measured against that phase's own final θ (thesis Fig. 5.4).
+    let final_c = centre(&theta).theta;
+    let final_mm = mm
+        .as_ref()
+        .map_or_else(|| final_c.clone(), |m| centre(&m.0).theta);
+    for r in &mut records {
+        let c = centre(&r.theta).theta;
+        let final_c = if r.phase == Estimator::MaxMargin {
+            &final_mm
+        } else {
+            &final_c
+        };
+        r.mse_to_final = c
+            .iter()
+            .zip(final_c.iter())
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            / N_FEATURES as f64;
+    }
+    job.timings.total_ms = start.elapsed().as_secs_f64() * 1e3;
+    let choices = job
+        .obs
+        .iter()
+        .map(|(_, o)| o.trajectory.choices().len())
+        .sum();
+    InferenceResult {
+        estimator: job.settings.estimator,
+        feature_names: FEATURE_NAMES.iter().map(|s| s.to_string()).collect(),
+        theta_by_name: FEATURE_NAMES
+            .iter()
+            .zip(&theta)
+            .map(|(n, v)| (n.to_string(), *v))
+            .collect(),
+        theta_centred: centre(&theta),
+        theta,
+        k: job.k_map(&k),
+        alpha,
+        iterations: records,
+        max_margin_k: mm.as_ref().map(|m| job.k_map(&m.1)),
+        max_margin_theta: mm.map(|m| m.0),
+        converged,
+        solver_status: status,
+        exact_planning: job.exact,
+        sessions: job.obs.len(),
+        choices,
+        timings: job.timings,
+    }
+}

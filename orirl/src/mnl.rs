@@ -1,0 +1,266 @@
+//! The multinomial-logit objective of the likelihood estimator: each observed choice is a
+//! choice among action kinds with utility θ′·ψ′_j + k_i·r_j (plus the log number of options of the
+//! kind); the objective is the negative log-likelihood plus a ridge over z = [θ′, K], with its
+//! gradient and, for Newton's method, its Hessian.
+use crate::features::N_FEATURES;
+
+/// One observed choice for the likelihood estimator: ψ of every kind (scaled), R_i·ψ, and the
+/// observed kind. Utility of kind j is θ′·ψ′_j + k_i·r_j.
+pub(crate) struct MnlChoice {
+    pub task: usize,
+    pub psi: Vec<[f64; N_FEATURES]>,
+    pub r: Vec<f64>,
+    pub log_mult: Vec<f64>,
+    pub obs: usize,
+    /// ψ′ of kinds 4b … 4b + 3 interleaved by feature (`psi4[b][f][l]` = ψ′_{4b+l}[f]), so the
+    /// four sums of a block read one contiguous group of four per feature.
+    psi4: Vec<[[f64; 4]; N_FEATURES]>,
+}
+
+impl MnlChoice {
+    pub fn new(
+        task: usize,
+        psi: Vec<[f64; N_FEATURES]>,
+        r: Vec<f64>,
+        log_mult: Vec<f64>,
+        obs: usize,
+    ) -> MnlChoice {
+        let psi4 = psi
+            .chunks_exact(4)
+            .map(|c| {
+                let mut b = [[0.0; 4]; N_FEATURES];
+                for (f, v) in b.iter_mut().enumerate() {
+                    *v = [c[0][f], c[1][f], c[2][f], c[3][f]];
+                }
+                b
+            })
+            .collect();
+        MnlChoice {
+            task,
+            psi,
+            r,
+            log_mult,
+            obs,
+            psi4,
+        }
+    }
+}
+
+/// Negative log-likelihood plus ridge, and its gradient, over z = [θ′, K].
+pub(crate) fn mnl_objective(
+    data: &[MnlChoice],
+    n_tasks: usize,
+    ridge: f64,
+    z: &[f64],
+    grad: &mut [f64],
+) -> f64 {
+    grad.iter_mut().for_each(|g| *g = 0.0);
+    let mut f = 0.0;
+    let mut u = Vec::new();
+    let mut e = Vec::new();
+    let th = &z[..N_FEATURES];
+    for c in data {
+        let k = z[N_FEATURES + c.task];
+        let nj = c.psi.len();
+        u.clear();
+        u.resize(nj, 0.0);
+        // Utilities four kinds at a time: four independent dot products (each summed in
+        // feature order, as one at a time would) keep the floating-point units busy.
+        let mut j = 0;
+        for blk in &c.psi4 {
+            let mut s = [0.0; 4];
+            for (l, v) in s.iter_mut().enumerate() {
+                *v = k * c.r[j + l] + c.log_mult[j + l];
+            }
+            for (&t, p) in th.iter().zip(blk) {
+                s[0] += t * p[0];
+                s[1] += t * p[1];
+                s[2] += t * p[2];
+                s[3] += t * p[3];
+            }
+            u[j..j + 4].copy_from_slice(&s);
+            j += 4;
+        }
+        for (j, uj) in u.iter_mut().enumerate().skip(j) {
+            let mut s = k * c.r[j] + c.log_mult[j];
+            for (t, p) in th.iter().zip(&c.psi[j]) {
+                s += t * p;
+            }
+            *uj = s;
+        }
+        let max = u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        e.clear();
+        e.extend(u.iter().map(|v| (v - max).exp()));
+        let z_sum: f64 = e.iter().sum();
+        f += max + z_sum.ln() - (u[c.obs] - c.log_mult[c.obs]);
+        for j in 0..nj {
+            let p = e[j] / z_sum - if j == c.obs { 1.0 } else { 0.0 };
+            if p == 0.0 {
+                continue;
+            }
+            for (g, x) in grad[..N_FEATURES].iter_mut().zip(&c.psi[j]) {
+                *g += p * x;
+            }
+            grad[N_FEATURES + c.task] += p * c.r[j];
+        }
+    }
+    for i in 0..N_FEATURES + n_tasks {
+        f += ridge * z[i] * z[i];
+        grad[i] += 2.0 * ridge * z[i];
+    }
+    f
+}
+
+/// [`mnl_objective`] with, when `hess` is given, its Hessian over z = [θ′, K]: for every choice
+/// the covariance of x_j = (ψ′_j, r_j in its task's k slot) under the choice probabilities, plus
+/// 2·ridge·I. Row-major, both triangles filled.
+pub(crate) fn mnl_objective_hessian(
+    data: &[MnlChoice],
+    n_tasks: usize,
+    ridge: f64,
+    z: &[f64],
+    grad: &mut [f64],
+    hess: Option<&mut [f64]>,
+) -> f64 {
+    let f = mnl_objective(data, n_tasks, ridge, z, grad);
+    let Some(hess) = hess else {
+        return f;
+    };
+    const M: usize = N_FEATURES + 1;
+    let d = N_FEATURES + n_tasks;
+    // Per task, the lower triangle over (θ′, k_task).
+    let mut acc = vec![vec![0.0; M * M]; n_tasks];
+    let th = &z[..N_FEATURES];
+    let (mut p, mut xbar) = (Vec::new(), [0.0; M]);
+    let (mut active, mut row, mut local) =
+        (Vec::with_capacity(M), Vec::with_capacity(M), Vec::new());
+    for c in data {
+        let k = z[N_FEATURES + c.task];
+        p.clear();
+        p.extend(c.psi.iter().enumerate().map(|(j, psi)| {
+            k * c.r[j] + c.log_mult[j] + th.iter().zip(psi).map(|(t, x)| t * x).sum::<f64>()
+        }));
+        let max = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        p.iter_mut().for_each(|u| *u = (*u - max).exp());
+        let total: f64 = p.iter().sum();
+        p.iter_mut().for_each(|v| *v /= total);
+        xbar.fill(0.0);
+        for (j, &pj) in p.iter().enumerate() {
+            for (m, x) in xbar[..N_FEATURES].iter_mut().zip(&c.psi[j]) {
+                *m += pj * x;
+            }
+            xbar[N_FEATURES] += pj * c.r[j];
+        }
+        // Only the coordinates that differ between the kinds of this choice contribute (in the
+        // others every x_j equals x̄, so x_j − x̄ is zero).
+        active.clear();
+        active.extend((0..M).filter(|&i| {
+            if i < N_FEATURES {
+                c.psi.iter().any(|psi| psi[i] != c.psi[0][i])
+            } else {
+                c.r.iter().any(|&r| r != c.r[0])
+            }
+        }));
+        let na = active.len();
+        // Σ_j p_j (x_j − x̄)(x_j − x̄)ᵀ over the active coordinates, as a sum of outer products
+        // of the compact rows √p_j (x_j − x̄): contiguous loops the compiler vectorises.
+        local.clear();
+        local.resize(na * na, 0.0);
+        for (j, &pj) in p.iter().enumerate() {
+            if pj == 0.0 {
+                continue;
+            }
+            let w = pj.sqrt();
+            row.clear();
+            row.extend(active.iter().map(|&i| {
+                let x = if i < N_FEATURES { c.psi[j][i] } else { c.r[j] };
+                w * (x - xbar[i])
+            }));
+            for (r, &v) in row.iter().enumerate() {
+                for (h, &u) in local[r * na..r * na + r + 1].iter_mut().zip(&row[..=r]) {
+                    *h += v * u;
+                }
+            }
+        }
+        let a = &mut acc[c.task];
+        for (r, &ir) in active.iter().enumerate() {
+            for (s, &is) in active[..=r].iter().enumerate() {
+                a[ir * M + is] += local[r * na + s];
+            }
+        }
+    }
+    hess.fill(0.0);
+    let slot = |i: usize, t: usize| if i < N_FEATURES { i } else { N_FEATURES + t };
+    for (t, a) in acc.iter().enumerate() {
+        for r in 0..M {
+            for s in 0..=r {
+                hess[slot(r, t) * d + slot(s, t)] += a[r * M + s];
+            }
+        }
+    }
+    for i in 0..d {
+        hess[i * d + i] += 2.0 * ridge;
+        for j in 0..i {
+            hess[j * d + i] = hess[i * d + j];
+        }
+    }
+    f
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A small random multinomial-logit problem over two tasks.
+    pub(crate) fn problem(seed: u64) -> Vec<MnlChoice> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        (0..60)
+            .map(|i| {
+                let kinds = 3 + i % 5;
+                let psi: Vec<[f64; N_FEATURES]> = (0..kinds)
+                    .map(|_| {
+                        std::array::from_fn(|f| {
+                            if f % 7 == 0 {
+                                rng.random_range(-2.0..2.0)
+                            } else {
+                                0.0
+                            }
+                        })
+                    })
+                    .collect();
+                let r: Vec<f64> = (0..kinds).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let log_mult: Vec<f64> = (0..kinds).map(|_| rng.random_range(0.0..1.0)).collect();
+                let obs = rng.random_range(0..kinds);
+                MnlChoice::new(i % 2, psi, r, log_mult, obs)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_hessian_is_the_derivative_of_the_gradient() {
+        let data = problem(1);
+        let d = N_FEATURES + 2;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let z: Vec<f64> = (0..d).map(|_| rng.random_range(-0.5..0.5)).collect();
+        let (mut g, mut h) = (vec![0.0; d], vec![0.0; d * d]);
+        mnl_objective_hessian(&data, 2, 0.3, &z, &mut g, Some(&mut h));
+        let eps = 1e-6;
+        for i in 0..d {
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            zp[i] += eps;
+            zm[i] -= eps;
+            let (mut gp, mut gm) = (vec![0.0; d], vec![0.0; d]);
+            mnl_objective(&data, 2, 0.3, &zp, &mut gp);
+            mnl_objective(&data, 2, 0.3, &zm, &mut gm);
+            for j in 0..d {
+                let fd = (gp[j] - gm[j]) / (2.0 * eps);
+                assert!(
+                    (fd - h[j * d + i]).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "H[{j},{i}] {} vs {fd}",
+                    h[j * d + i]
+                );
+            }
+        }
+    }
+}
