@@ -5,11 +5,11 @@ use axum::routing::get;
 use serde::Deserialize;
 
 use crate::auth::Staff;
-use crate::db::audit::AuditEntry;
 use crate::domain::PatientId;
 use crate::error::Result;
 use crate::extract::ApiJson;
 use crate::service::audit as service;
+use crate::service::audit::AuditEntry;
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {

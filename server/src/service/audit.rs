@@ -5,7 +5,7 @@ use sqlx::SqliteConnection;
 
 use crate::auth::access::require_role;
 use crate::db;
-use crate::db::audit::AuditEntry;
+pub use crate::db::audit::AuditEntry;
 use crate::db::users::User;
 use crate::domain::{Action, ActorKind, Entity, PatientId, RobotId, Role, UserId};
 use crate::error::Result;

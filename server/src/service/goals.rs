@@ -155,9 +155,8 @@ pub async fn create(
     patient: PatientId,
     req: CreateGoal,
 ) -> Result<Goal> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, patient).await?;
-    guard.allow(PatientAction::EditGoals)?;
+    let (mut tx, guard) =
+        PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
     let set = db::advice_sets::get(&mut tx, &req.advice_set)
         .await?
         .ok_or_else(|| ApiError::invalid("advice_set", "no such advice set"))?;
@@ -195,9 +194,8 @@ pub async fn update(
     id: GoalId,
     req: UpdateGoal,
 ) -> Result<Goal> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, patient).await?;
-    guard.allow(PatientAction::EditGoals)?;
+    let (mut tx, guard) =
+        PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
     let goal = goal_of(&mut tx, patient, id).await?;
     let old = goal.current.settings()?;
     let settings = check(GoalSettings {
@@ -233,9 +231,8 @@ pub async fn set_status(
     id: GoalId,
     status: GoalStatus,
 ) -> Result<Goal> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, patient).await?;
-    guard.allow(PatientAction::EditGoals)?;
+    let (mut tx, guard) =
+        PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
     let goal = goal_of(&mut tx, patient, id).await?;
     if goal.status != status {
         let settings = goal.current.settings()?;

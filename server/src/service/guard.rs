@@ -7,7 +7,7 @@
 //! functions then take `&PatientGuard`, check the role rule for what they do
 //! ([`PatientGuard::allow`], 403) and write the audit row themselves
 //! ([`PatientGuard::audit`]), so no handler or page can forget or misname one.
-use sqlx::SqliteConnection;
+use sqlx::{Sqlite, SqliteConnection, SqlitePool, Transaction};
 
 use super::audit::{self, Actor};
 use crate::auth::access::{PatientAction, role_allows};
@@ -49,6 +49,20 @@ impl PatientGuard {
             patient_id,
             patient: Some(patient),
         })
+    }
+
+    /// The opening of a change to a patient's data: a write transaction (`BEGIN IMMEDIATE`), the
+    /// staff guard obtained inside it, and the role rule for `action` (403).
+    pub async fn write(
+        pool: &SqlitePool,
+        user: &User,
+        patient_id: PatientId,
+        action: PatientAction,
+    ) -> Result<(Transaction<'static, Sqlite>, PatientGuard)> {
+        let mut tx = db::begin_write(pool).await?;
+        let guard = PatientGuard::staff(&mut tx, user, patient_id).await?;
+        guard.allow(action)?;
+        Ok((tx, guard))
     }
 
     /// A robot's access to its own patient (authentication already tied the two).

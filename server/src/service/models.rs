@@ -71,9 +71,8 @@ async fn current_version(conn: &mut SqliteConnection, patient: PatientId) -> Res
 
 /// Queues an inference job for the patient (coalesced with one already queued; therapists).
 pub async fn request_job(pool: &SqlitePool, caller: &User, patient: PatientId) -> Result<Job> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, patient).await?;
-    guard.allow(PatientAction::EditGoals)?;
+    let (mut tx, guard) =
+        PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
     let job = db::jobs::enqueue(&mut tx, patient, JobReason::OnDemand, Some(caller.id)).await?;
     guard
         .audit(

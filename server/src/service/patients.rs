@@ -161,9 +161,7 @@ pub async fn update(
     id: PatientId,
     req: UpdatePatient,
 ) -> Result<Patient> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
-    guard.allow(PatientAction::EditRecord)?;
+    let (mut tx, guard) = PatientGuard::write(pool, caller, id, PatientAction::EditRecord).await?;
     let old = guard.patient()?.clone();
     let fields = check_fields(PatientFields {
         display_name: req.display_name.unwrap_or(old.display_name),
@@ -189,9 +187,7 @@ pub async fn update(
 
 /// Archives the record (its data is kept; admins and linked therapists).
 pub async fn archive(pool: &SqlitePool, caller: &User, id: PatientId) -> Result<Patient> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
-    guard.allow(PatientAction::EditRecord)?;
+    let (mut tx, guard) = PatientGuard::write(pool, caller, id, PatientAction::EditRecord).await?;
     db::patients::archive(&mut tx, id).await?;
     guard
         .audit(
@@ -229,9 +225,7 @@ pub async fn link(
     id: PatientId,
     user_id: UserId,
 ) -> Result<Vec<LinkedStaff>> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
-    guard.allow(PatientAction::ManageLinks)?;
+    let (mut tx, guard) = PatientGuard::write(pool, caller, id, PatientAction::ManageLinks).await?;
     let target = db::users::find_by_id(&mut tx, user_id)
         .await?
         .ok_or_else(|| ApiError::invalid("user_id", "no such user"))?;
@@ -262,9 +256,7 @@ pub async fn unlink(
     id: PatientId,
     user_id: UserId,
 ) -> Result<()> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, id).await?;
-    guard.allow(PatientAction::ManageLinks)?;
+    let (mut tx, guard) = PatientGuard::write(pool, caller, id, PatientAction::ManageLinks).await?;
     if !db::patients::unlink(&mut tx, id, user_id).await? {
         return Err(ApiError::NotFound);
     }

@@ -68,9 +68,8 @@ pub async fn register(
     patient: PatientId,
     name: &str,
 ) -> Result<RegisteredRobot> {
-    let mut tx = db::begin_write(pool).await?;
-    let guard = PatientGuard::staff(&mut tx, caller, patient).await?;
-    guard.allow(PatientAction::ManageRobots)?;
+    let (mut tx, guard) =
+        PatientGuard::write(pool, caller, patient, PatientAction::ManageRobots).await?;
     if guard.patient()?.archived_at.is_some() {
         return Err(ApiError::Conflict {
             message: "the patient is archived".into(),
