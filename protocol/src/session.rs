@@ -53,6 +53,36 @@ impl EndReason {
     }
 }
 
+impl std::fmt::Display for EndReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for EndReason {
+    type Err = String;
+
+    /// Parses the wire name.
+    fn from_str(s: &str) -> Result<Self, String> {
+        [
+            EndReason::TimeBudget,
+            EndReason::PatientStopped,
+            EndReason::Aborted,
+        ]
+        .into_iter()
+        .find(|r| r.as_str() == s)
+        .ok_or_else(|| format!("unknown end reason `{s}`"))
+    }
+}
+
+impl TryFrom<String> for EndReason {
+    type Error = String;
+
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
 /// One activity the patient performed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,11 +1,16 @@
-//! Model versions per patient (kept forever) and which one is current.
-use serde::Serialize;
+//! Model versions per patient (kept forever) and which one is current. The engine's result,
+//! the prediction experiment and the shadow check are JSON columns read and written as typed
+//! values (`sqlx::types::Json`).
+use orirl::inference::InferenceResult;
+use orirl::prediction::PredictionPoint;
 use sqlx::SqliteConnection;
+use sqlx::types::Json;
 
-use crate::domain::{JobId, PatientId};
+use crate::domain::{JobId, PatientId, SessionId};
+use crate::inference::engine::ShadowCheck;
 
-/// A stored model version. The JSON columns are kept as text and parsed by the API layer.
-#[derive(Debug, Clone, sqlx::FromRow, Serialize)]
+/// A stored model version.
+#[derive(Debug, Clone, sqlx::FromRow)]
 pub struct ModelRow {
     pub patient_id: PatientId,
     pub version: i64,
@@ -13,10 +18,29 @@ pub struct ModelRow {
     pub estimator: String,
     pub solver_status: String,
     pub sessions_used: i64,
-    pub session_ids: String,
-    pub result_json: String,
-    pub prediction_json: String,
-    pub shadow_json: String,
+    /// The sessions it learned from, oldest first.
+    pub session_ids: Json<Vec<SessionId>>,
+    #[sqlx(rename = "result_json")]
+    pub result: Json<InferenceResult>,
+    #[sqlx(rename = "prediction_json")]
+    pub prediction: Json<Vec<PredictionPoint>>,
+    #[sqlx(rename = "shadow_json")]
+    pub shadow: Json<ShadowCheck>,
+    pub accepted: bool,
+    pub created_at: String,
+}
+
+/// A model version as listed: everything but the engine's result and the prediction points,
+/// which a list does not show and which are the bulk of a row.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct ModelSummaryRow {
+    pub version: i64,
+    pub job_id: JobId,
+    pub estimator: String,
+    pub solver_status: String,
+    pub sessions_used: i64,
+    #[sqlx(rename = "shadow_json")]
+    pub shadow: Json<ShadowCheck>,
     pub accepted: bool,
     pub created_at: String,
 }
@@ -27,10 +51,10 @@ pub struct NewModel<'a> {
     pub job_id: JobId,
     pub estimator: &'a str,
     pub solver_status: &'a str,
-    pub session_ids: &'a [String],
-    pub result_json: &'a str,
-    pub prediction_json: &'a str,
-    pub shadow_json: &'a str,
+    pub session_ids: &'a [SessionId],
+    pub result: &'a InferenceResult,
+    pub prediction: &'a [PredictionPoint],
+    pub shadow: &'a ShadowCheck,
     pub accepted: bool,
 }
 
@@ -58,10 +82,10 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
     .bind(m.estimator)
     .bind(m.solver_status)
     .bind(m.session_ids.len() as i64)
-    .bind(serde_json::to_string(m.session_ids)?)
-    .bind(m.result_json)
-    .bind(m.prediction_json)
-    .bind(m.shadow_json)
+    .bind(Json(m.session_ids))
+    .bind(Json(m.result))
+    .bind(Json(m.prediction))
+    .bind(Json(m.shadow))
     .bind(m.accepted)
     .bind(&now)
     .execute(&mut *conn)
@@ -84,10 +108,11 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
 pub async fn list_for_patient(
     conn: &mut SqliteConnection,
     patient_id: PatientId,
-) -> sqlx::Result<Vec<ModelRow>> {
-    sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? ORDER BY version DESC"
-    )))
+) -> sqlx::Result<Vec<ModelSummaryRow>> {
+    sqlx::query_as(
+        "SELECT version, job_id, estimator, solver_status, sessions_used, shadow_json, accepted, \
+         created_at FROM model_versions WHERE patient_id = ? ORDER BY version DESC",
+    )
     .bind(patient_id)
     .fetch_all(conn)
     .await

@@ -35,7 +35,9 @@ pub struct SessionSummary {
     pub plan_version: i64,
     pub started_at: String,
     pub ended_at: String,
-    pub end_reason: String,
+    #[sqlx(try_from = "String")]
+    #[schema(value_type = String)]
+    pub end_reason: EndReason,
     pub received_at: String,
     pub activity_count: i64,
     pub active_seconds: f64,
@@ -150,7 +152,8 @@ struct HeaderRow {
     plan_version: i64,
     started_at: String,
     ended_at: String,
-    end_reason: String,
+    #[sqlx(try_from = "String")]
+    end_reason: EndReason,
     received_at: String,
 }
 
@@ -197,9 +200,6 @@ fn assemble(
     headers
         .into_iter()
         .map(|h| {
-            let end_reason: EndReason =
-                serde_json::from_value(serde_json::Value::String(h.end_reason.clone()))
-                    .with_context(|| format!("stored end reason `{}`", h.end_reason))?;
             Ok(StoredSession {
                 log: SessionLog {
                     session_id: h.id.parse()?,
@@ -208,7 +208,7 @@ fn assemble(
                     plan_version: h.plan_version,
                     started_at: parse_timestamp(&h.started_at)?,
                     ended_at: parse_timestamp(&h.ended_at)?,
-                    end_reason,
+                    end_reason: h.end_reason,
                     activities: acts.remove(&h.id).unwrap_or_default(),
                     events: evs.remove(&h.id).unwrap_or_default(),
                 },

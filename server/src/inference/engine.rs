@@ -16,7 +16,7 @@ use sqlx::SqliteConnection;
 use super::JobSettings;
 use crate::db;
 use crate::db::models::ModelRow;
-use crate::domain::{GoalId, PatientId};
+use crate::domain::{GoalId, PatientId, SessionId};
 
 /// The catalogue every built-in advice set uses.
 pub const CATALOGUE: &str = protocol::CATALOGUE_PREHAB_RSI;
@@ -32,17 +32,17 @@ pub struct EngineInput {
     pub catalogue: Catalogue,
     pub tasks: Vec<Task>,
     /// Session ids and observations, oldest first.
-    pub sessions: Vec<(String, Observation)>,
+    pub sessions: Vec<(SessionId, Observation)>,
 }
 
 /// What a job stores.
 pub struct EngineOutput {
     pub estimator: String,
     pub solver_status: String,
-    pub session_ids: Vec<String>,
-    pub result_json: String,
-    pub prediction_json: String,
-    pub shadow_json: String,
+    pub session_ids: Vec<SessionId>,
+    pub result: InferenceResult,
+    pub prediction: Vec<PredictionPoint>,
+    pub shadow: ShadowCheck,
     pub accepted: bool,
 }
 
@@ -82,7 +82,7 @@ pub async fn load_input(
         let trajectory = protocol::engine::trajectory(&s.log, &catalogue, goal.session_length_s)
             .with_context(|| format!("session {}", s.log.session_id))?;
         sessions.push((
-            s.log.session_id.to_string(),
+            SessionId(s.log.session_id),
             Observation {
                 task: s.advice_set.clone(),
                 trajectory,
@@ -150,17 +150,17 @@ pub fn run(
     Ok(EngineOutput {
         estimator: result.estimator.as_str().to_string(),
         solver_status: result.solver_status.clone(),
-        session_ids: input.sessions.iter().map(|(id, _)| id.clone()).collect(),
-        result_json: serde_json::to_string(&result)?,
-        prediction_json: serde_json::to_string(&prediction)?,
-        shadow_json: serde_json::to_string(&shadow)?,
+        session_ids: input.sessions.iter().map(|(id, _)| *id).collect(),
         accepted: shadow.accepted,
+        result,
+        prediction,
+        shadow,
     })
 }
 
 /// The engine result stored in a model row.
-pub fn stored_result(row: &ModelRow) -> anyhow::Result<InferenceResult> {
-    serde_json::from_str(&row.result_json).context("stored model result")
+pub fn stored_result(row: &ModelRow) -> &InferenceResult {
+    &row.result
 }
 
 fn shadow_check(
@@ -205,7 +205,7 @@ fn shadow_check(
         ));
     }
     let candidate = infer(settings, &input.catalogue, &input.tasks, train, &mut |_| {})?;
-    let prev = stored_result(previous)?;
+    let prev = stored_result(previous);
     let nll = |r: &InferenceResult| -> anyhow::Result<f64> {
         Ok(orirl::likelihood::boltzmann_nll(
             &input.catalogue,
@@ -219,7 +219,7 @@ fn shadow_check(
         .total
         .mean_per_action)
     };
-    let (c, p) = (nll(&candidate)?, nll(&prev)?);
+    let (c, p) = (nll(&candidate)?, nll(prev)?);
     let accepted = c <= p + SHADOW_TOLERANCE;
     let reason = if accepted {
         format!("candidate {c:.3} vs previous {p:.3} nats per choice on the {held} newest sessions")
@@ -258,22 +258,17 @@ fn reusable_points(
     let Some(row) = newest.filter(|r| r.estimator == estimator) else {
         return BTreeMap::new();
     };
-    let (Ok(ids), Ok(points)) = (
-        serde_json::from_str::<Vec<String>>(&row.session_ids),
-        serde_json::from_str::<Vec<PredictionPoint>>(&row.prediction_json),
-    ) else {
-        return BTreeMap::new();
-    };
-    let shared = ids
+    let shared = row
+        .session_ids
         .iter()
         .zip(&input.sessions)
         .take_while(|(old, (new, _))| *old == new)
         .count();
     // Point n used sessions 1 … n + 1 (n learned, one predicted).
-    points
-        .into_iter()
+    row.prediction
+        .iter()
         .filter(|p| p.n < shared)
-        .map(|p| (p.n, p))
+        .map(|p| (p.n, p.clone()))
         .collect()
 }
 
@@ -306,8 +301,9 @@ mod tests {
     use super::*;
     use orirl::simulator::{SimulatedPatient, Traits};
     use orirl::trajectory::Trajectory;
+    use sqlx::types::Json;
 
-    fn observations(preset: &str, n: usize, seed: u64) -> Vec<(String, Observation)> {
+    fn observations(preset: &str, n: usize, seed: u64) -> Vec<(SessionId, Observation)> {
         let catalogue = Catalogue::prehab_rsi();
         let task = Task::new("pelvic_tilt", vec![Group::Back], 600.0);
         let mut sim =
@@ -318,7 +314,7 @@ mod tests {
                 let session = sim.run_session(&task).record;
                 let trajectory = Trajectory::from_record(&session, &catalogue, 600.0).unwrap();
                 (
-                    format!("{preset}-{i}"),
+                    session_id(preset, i),
                     Observation {
                         task: "pelvic_tilt".into(),
                         trajectory,
@@ -328,7 +324,15 @@ mod tests {
             .collect()
     }
 
-    fn input(sessions: Vec<(String, Observation)>) -> EngineInput {
+    /// A stable id per (preset, index), so that two histories share their first sessions.
+    fn session_id(preset: &str, i: usize) -> SessionId {
+        let h = preset.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+        });
+        SessionId(uuid::Uuid::from_u128((u128::from(h) << 64) | i as u128))
+    }
+
+    fn input(sessions: Vec<(SessionId, Observation)>) -> EngineInput {
         EngineInput {
             catalogue: Catalogue::prehab_rsi(),
             tasks: vec![Task::new("pelvic_tilt", vec![Group::Back], 600.0)],
@@ -344,10 +348,10 @@ mod tests {
             estimator: output.estimator.clone(),
             solver_status: output.solver_status.clone(),
             sessions_used: output.session_ids.len() as i64,
-            session_ids: serde_json::to_string(&output.session_ids).unwrap(),
-            result_json: output.result_json.clone(),
-            prediction_json: output.prediction_json.clone(),
-            shadow_json: output.shadow_json.clone(),
+            session_ids: Json(output.session_ids.clone()),
+            result: Json(output.result.clone()),
+            prediction: Json(output.prediction.clone()),
+            shadow: Json(output.shadow.clone()),
             accepted: output.accepted,
             created_at: String::new(),
         }
@@ -364,9 +368,9 @@ mod tests {
         )
         .unwrap();
         assert!(out.accepted);
-        let shadow: ShadowCheck = serde_json::from_str(&out.shadow_json).unwrap();
+        let shadow: ShadowCheck = out.shadow.clone();
         assert_eq!(shadow.previous_version, None);
-        let prediction: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        let prediction: Vec<PredictionPoint> = out.prediction.clone();
         assert_eq!(
             prediction.iter().map(|p| p.n).collect::<Vec<_>>(),
             (1..8).collect::<Vec<_>>()
@@ -415,14 +419,13 @@ mod tests {
         .unwrap();
         let mut newest = row(1, &first);
         // Mark the stored points so that a reused one can be told from a refitted one.
-        let mut marked: Vec<PredictionPoint> =
-            serde_json::from_str(&first.prediction_json).unwrap();
+        let mut marked: Vec<PredictionPoint> = first.prediction.clone();
         assert_eq!(
             marked.iter().map(|p| p.n).collect::<Vec<_>>(),
             (1..=8).collect::<Vec<_>>()
         );
         marked.iter_mut().for_each(|p| p.predicted_s = -1.0);
-        newest.prediction_json = serde_json::to_string(&marked).unwrap();
+        newest.prediction = Json(marked);
 
         let out = run(
             &input(sessions.clone()),
@@ -432,7 +435,7 @@ mod tests {
             &mut |_, _| {},
         )
         .unwrap();
-        let points: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        let points: Vec<PredictionPoint> = out.prediction.clone();
         assert_eq!(
             points.iter().map(|p| p.n).collect::<Vec<_>>(),
             vec![1, 2, 3, 4, 5, 6, 7, 8, 10]
@@ -447,9 +450,9 @@ mod tests {
 
         // A history whose fifth session differs keeps only the points learned before it.
         let mut changed = sessions.clone();
-        changed[4].0 = "another".into();
+        changed[4].0 = SessionId::new();
         let out = run(&input(changed), None, Some(&newest), &job, &mut |_, _| {}).unwrap();
-        let points: Vec<PredictionPoint> = serde_json::from_str(&out.prediction_json).unwrap();
+        let points: Vec<PredictionPoint> = out.prediction.clone();
         let reused: Vec<usize> = points
             .iter()
             .filter(|p| p.predicted_s == -1.0)
@@ -481,7 +484,7 @@ mod tests {
             &mut |_, _| {},
         )
         .unwrap();
-        let shadow: ShadowCheck = serde_json::from_str(&out.shadow_json).unwrap();
+        let shadow: ShadowCheck = out.shadow.clone();
         assert_eq!(shadow.held_out_sessions, 5);
         let (c, p) = (shadow.candidate_nll.unwrap(), shadow.previous_nll.unwrap());
         assert!(c > p + SHADOW_TOLERANCE, "candidate {c} previous {p}");
@@ -511,7 +514,7 @@ mod tests {
             &mut |_, _| {},
         )
         .unwrap();
-        let shadow: ShadowCheck = serde_json::from_str(&out.shadow_json).unwrap();
+        let shadow: ShadowCheck = out.shadow.clone();
         assert!(shadow.accepted, "{shadow:?}");
         assert!(out.accepted);
     }

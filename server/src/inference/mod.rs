@@ -182,9 +182,9 @@ async fn run_job(
             estimator: &output.estimator,
             solver_status: &output.solver_status,
             session_ids: &output.session_ids,
-            result_json: &output.result_json,
-            prediction_json: &output.prediction_json,
-            shadow_json: &output.shadow_json,
+            result: &output.result,
+            prediction: &output.prediction,
+            shadow: &output.shadow,
             accepted: output.accepted,
         },
     )

@@ -8,7 +8,7 @@ use axum::routing::{get, post};
 use axum::{Form, Json, Router};
 use serde::Deserialize;
 
-use super::layout::{Nav, PagePath, open, require_csrf};
+use super::layout::{Nav, PagePath, require_csrf};
 use super::{HtmlTemplate, PageError};
 use crate::auth::web::PageUser;
 use crate::db::jobs::Job;
@@ -73,9 +73,7 @@ async fn show_job(
     PagePath(job_id): PagePath<JobId>,
 ) -> Result<HtmlTemplate<JobPage>, PageError> {
     let mut conn = state.db.acquire().await?;
-    let job = models::job(&mut conn, &user.user, job_id).await?;
-    drop(conn);
-    let (mut conn, guard) = open(&state, &user, job.patient_id).await?;
+    let (job, guard) = models::job_and_guard(&mut conn, &user.user, job_id).await?;
     let patient = patients::get(&mut conn, &guard).await?;
     Ok(HtmlTemplate(JobPage {
         title: format!("Inference job · {}", patient.display_name),

@@ -120,7 +120,7 @@ async fn compute(
     }
     let chosen = today::todays_goal(&candidates, today).cloned();
     let model_row = db::models::current(conn, patient_id).await?;
-    let model = model_row.as_ref().map(stored_result).transpose()?;
+    let model = model_row.as_ref().map(stored_result);
     let (mut goal, mut graph, mut ranking, mut plan_model) = (None, None, vec![], None);
     if let Some(choice) = chosen {
         let g = goals

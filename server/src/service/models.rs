@@ -7,10 +7,13 @@ use super::PatientGuard;
 use crate::auth::access::PatientAction;
 use crate::db;
 use crate::db::jobs::Job;
-use crate::db::models::ModelRow;
+use crate::db::models::{ModelRow, ModelSummaryRow};
 use crate::db::users::User;
 use crate::domain::{Action, Entity, JobId, JobReason, PatientId, SessionId};
 use crate::error::{ApiError, Result};
+use crate::inference::engine::ShadowCheck;
+use orirl::inference::InferenceResult;
+use orirl::prediction::PredictionPoint;
 
 /// A model version as listed.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
@@ -26,7 +29,8 @@ pub struct ModelSummary {
     pub current: bool,
     pub created_at: String,
     /// The shadow check: both scores and the decision.
-    pub shadow: serde_json::Value,
+    #[schema(value_type = Object)]
+    pub shadow: ShadowCheck,
 }
 
 /// A model version in full.
@@ -37,13 +41,15 @@ pub struct ModelView {
     pub session_ids: Vec<SessionId>,
     /// The engine's result: θ (by name, raw and block-centred), K by advice set, α, the
     /// per-iteration θ, K, NLL and MSE, the max-margin solution, solver status and timings.
-    pub result: serde_json::Value,
+    #[schema(value_type = Object)]
+    pub result: InferenceResult,
     /// Prediction experiment (thesis Fig. 5.3): squared duration error by sessions seen.
-    pub prediction: serde_json::Value,
+    #[schema(value_type = Vec<Object>)]
+    pub prediction: Vec<PredictionPoint>,
 }
 
-fn summary(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelSummary> {
-    Ok(ModelSummary {
+fn summary(row: &ModelSummaryRow, current: Option<i64>) -> ModelSummary {
+    ModelSummary {
         version: row.version,
         job_id: row.job_id,
         estimator: row.estimator.clone(),
@@ -52,17 +58,27 @@ fn summary(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelSummary>
         accepted: row.accepted,
         current: current == Some(row.version),
         created_at: row.created_at.clone(),
-        shadow: serde_json::from_str(&row.shadow_json)?,
-    })
+        shadow: row.shadow.0.clone(),
+    }
 }
 
-fn view(row: &ModelRow, current: Option<i64>) -> anyhow::Result<ModelView> {
-    Ok(ModelView {
-        summary: summary(row, current)?,
-        session_ids: serde_json::from_str(&row.session_ids)?,
-        result: serde_json::from_str(&row.result_json)?,
-        prediction: serde_json::from_str(&row.prediction_json)?,
-    })
+fn view(row: ModelRow, current: Option<i64>) -> ModelView {
+    ModelView {
+        summary: ModelSummary {
+            version: row.version,
+            job_id: row.job_id,
+            estimator: row.estimator,
+            solver_status: row.solver_status,
+            sessions_used: row.sessions_used,
+            accepted: row.accepted,
+            current: current == Some(row.version),
+            created_at: row.created_at,
+            shadow: row.shadow.0,
+        },
+        session_ids: row.session_ids.0,
+        result: row.result.0,
+        prediction: row.prediction.0,
+    }
 }
 
 async fn current_version(conn: &mut SqliteConnection, patient: PatientId) -> Result<Option<i64>> {
@@ -88,6 +104,16 @@ pub async fn request_job(pool: &SqlitePool, caller: &User, patient: PatientId) -
 
 /// A job's state and progress (its patient's linked staff).
 pub async fn job(conn: &mut SqliteConnection, caller: &User, id: JobId) -> Result<Job> {
+    Ok(job_and_guard(conn, caller, id).await?.0)
+}
+
+/// A job and the guard of its patient (a page that also shows the patient needs no second
+/// authorisation).
+pub async fn job_and_guard(
+    conn: &mut SqliteConnection,
+    caller: &User,
+    id: JobId,
+) -> Result<(Job, PatientGuard)> {
     let job = db::jobs::get(conn, id).await?.ok_or(ApiError::NotFound)?;
     let guard = PatientGuard::staff(conn, caller, job.patient_id).await?;
     guard
@@ -99,7 +125,7 @@ pub async fn job(conn: &mut SqliteConnection, caller: &User, id: JobId) -> Resul
             Some(id.to_string()),
         )
         .await?;
-    Ok(job)
+    Ok((job, guard))
 }
 
 /// The patient's latest jobs, newest first.
@@ -133,10 +159,7 @@ pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<V
         .await?;
     let current = current_version(conn, guard.patient_id()).await?;
     let rows = db::models::list_for_patient(conn, guard.patient_id()).await?;
-    Ok(rows
-        .iter()
-        .map(|r| summary(r, current))
-        .collect::<anyhow::Result<_>>()?)
+    Ok(rows.iter().map(|r| summary(r, current)).collect())
 }
 
 /// The model rankings and reports use now; 404 before the first.
@@ -153,7 +176,8 @@ pub async fn current(conn: &mut SqliteConnection, guard: &PatientGuard) -> Resul
             Some(row.version.to_string()),
         )
         .await?;
-    Ok(view(&row, Some(row.version))?)
+    let version = row.version;
+    Ok(view(row, Some(version)))
 }
 
 /// One model version.
@@ -170,5 +194,5 @@ pub async fn get(
         .audit(conn, Action::Read, Entity::Model, Some(version.to_string()))
         .await?;
     let current = current_version(conn, guard.patient_id()).await?;
-    Ok(view(&row, current)?)
+    Ok(view(row, current))
 }

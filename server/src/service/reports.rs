@@ -55,7 +55,7 @@ pub async fn preferences(
             report: None,
         });
     };
-    let result = stored_result(&row)?;
+    let result = stored_result(&row);
     let theta: Vec<(String, f64)> = result
         .feature_names
         .iter()
@@ -108,7 +108,7 @@ pub async fn motivation(
     let patient = guard.patient_id();
     let row = db::models::current(conn, patient).await?;
     let k: BTreeMap<String, f64> = match &row {
-        Some(r) => stored_result(r)?.k,
+        Some(r) => stored_result(r).k.clone(),
         None => BTreeMap::new(),
     };
     let mut goals = vec![];
@@ -217,7 +217,7 @@ async fn quality_of(
             nll_by_task: BTreeMap::new(),
         });
     };
-    let result = stored_result(&row)?;
+    let result = stored_result(&row);
     let mut nll_by_task: BTreeMap<String, Vec<(usize, f64)>> = BTreeMap::new();
     for it in &result.iterations {
         for (task, nll) in &it.nll.per_task {
@@ -229,7 +229,7 @@ async fn quality_of(
     }
     Ok(QualityView {
         model_version: Some(row.version),
-        prediction: serde_json::from_str(&row.prediction_json)?,
+        prediction: row.prediction.0.clone(),
         theta_convergence: result
             .iterations
             .iter()
