@@ -79,7 +79,7 @@ async fn main() -> anyhow::Result<()> {
         prediction: sqlx::types::Json(first.prediction.clone()),
         shadow: sqlx::types::Json(first.shadow.clone()),
         accepted: first.accepted,
-        created_at: String::new(),
+        created_at: server::domain::Timestamp::now(),
     };
     let t = Instant::now();
     engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;

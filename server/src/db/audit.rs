@@ -3,13 +3,13 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{Action, ActorKind, Entity, PatientId};
+use crate::domain::{Action, ActorKind, Entity, PatientId, Timestamp};
 
 /// One audit entry.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
 pub struct AuditEntry {
     pub id: String,
-    pub at: String,
+    pub at: Timestamp,
     pub actor_kind: ActorKind,
     pub actor_id: Option<String>,
     pub action: Action,

@@ -2,7 +2,7 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{GoalId, GoalSettings, GoalStatus, PatientId, UserId};
+use crate::domain::{GoalId, GoalSettings, GoalStatus, PatientId, Timestamp, UserId};
 
 /// One version of a goal.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
@@ -18,7 +18,7 @@ pub struct GoalVersion {
     pub priority: i64,
     pub status: GoalStatus,
     pub created_by: UserId,
-    pub created_at: String,
+    pub created_at: Timestamp,
 }
 
 /// A goal with its current version.
@@ -31,9 +31,9 @@ pub struct Goal {
     pub status: GoalStatus,
     pub current_version: i64,
     #[sqlx(rename = "goal_created_at")]
-    pub created_at: String,
+    pub created_at: Timestamp,
     #[sqlx(rename = "goal_updated_at")]
-    pub updated_at: String,
+    pub updated_at: Timestamp,
     #[sqlx(flatten)]
     pub current: GoalVersion,
 }
@@ -53,7 +53,7 @@ async fn insert_version(
     s: &GoalSettings,
     status: GoalStatus,
     created_by: UserId,
-    at: &str,
+    at: Timestamp,
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO goal_versions (goal_id, version, advice_text, sessions_per_day, \
@@ -100,7 +100,7 @@ pub async fn insert(
     .bind(&now)
     .execute(&mut *conn)
     .await?;
-    insert_version(conn, id, 1, s, status, created_by, &now).await?;
+    insert_version(conn, id, 1, s, status, created_by, now).await?;
     Ok(id)
 }
 
@@ -122,7 +122,7 @@ pub async fn add_version(
     .bind(goal_id)
     .fetch_one(&mut *conn)
     .await?;
-    insert_version(conn, goal_id, version, s, status, created_by, &now).await?;
+    insert_version(conn, goal_id, version, s, status, created_by, now).await?;
     Ok(version)
 }
 

@@ -7,7 +7,7 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{JobId, JobOutcome, JobReason, JobState, PatientId, UserId};
+use crate::domain::{JobId, JobOutcome, JobReason, JobState, PatientId, Timestamp, UserId};
 
 /// A job as listed and polled.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
@@ -28,9 +28,9 @@ pub struct Job {
     /// `current` (became current), `kept_previous` (shadow check failed), `superseded` (a
     /// stop cut it off while a newer job for the patient was queued; state `failed`) or none yet.
     pub outcome: Option<JobOutcome>,
-    pub created_at: String,
-    pub started_at: Option<String>,
-    pub finished_at: Option<String>,
+    pub created_at: Timestamp,
+    pub started_at: Option<Timestamp>,
+    pub finished_at: Option<Timestamp>,
 }
 
 const COLUMNS: &str = "id, patient_id, state, reason, requested_by, iteration, max_iterations, \

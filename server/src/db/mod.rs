@@ -75,9 +75,9 @@ pub async fn backup(conn: &mut SqliteConnection, dest: &Path) -> anyhow::Result<
     Ok(())
 }
 
-/// Now, as stored: fixed-width RFC 3339 in UTC.
-pub fn now() -> String {
-    timestamp(OffsetDateTime::now_utc())
+/// Now, as stored.
+pub fn now() -> crate::domain::Timestamp {
+    crate::domain::Timestamp::now()
 }
 
 /// How times are stored: RFC 3339 in UTC with all nine digits of the second's fraction, so

@@ -6,7 +6,7 @@ use orirl::prediction::PredictionPoint;
 use sqlx::SqliteConnection;
 use sqlx::types::Json;
 
-use crate::domain::{JobId, PatientId, SessionId};
+use crate::domain::{JobId, PatientId, SessionId, Timestamp};
 use crate::inference::engine::ShadowCheck;
 
 /// A stored model version.
@@ -27,7 +27,7 @@ pub struct ModelRow {
     #[sqlx(rename = "shadow_json")]
     pub shadow: Json<ShadowCheck>,
     pub accepted: bool,
-    pub created_at: String,
+    pub created_at: Timestamp,
 }
 
 /// A model version as listed: everything but the engine's result and the prediction points,
@@ -42,7 +42,7 @@ pub struct ModelSummaryRow {
     #[sqlx(rename = "shadow_json")]
     pub shadow: Json<ShadowCheck>,
     pub accepted: bool,
-    pub created_at: String,
+    pub created_at: Timestamp,
 }
 
 /// What a new version carries.

@@ -2,7 +2,7 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{PatientId, Role, UserId};
+use crate::domain::{PatientId, Role, Timestamp, UserId};
 
 /// A patient record.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
@@ -12,9 +12,9 @@ pub struct Patient {
     pub date_of_birth: Option<String>,
     pub notes: String,
     pub timezone: String,
-    pub archived_at: Option<String>,
-    pub created_at: String,
-    pub updated_at: String,
+    pub archived_at: Option<Timestamp>,
+    pub created_at: Timestamp,
+    pub updated_at: Timestamp,
 }
 
 /// Fields of a new or edited patient.
@@ -181,7 +181,7 @@ pub struct LinkedStaff {
     pub username: String,
     pub display_name: String,
     pub role: Role,
-    pub linked_at: String,
+    pub linked_at: Timestamp,
 }
 
 pub async fn list_staff(

@@ -1,7 +1,7 @@
 //! Published plan versions and what robots last fetched.
 use sqlx::SqliteConnection;
 
-use crate::domain::{GoalId, PatientId, RobotId};
+use crate::domain::{GoalId, PatientId, RobotId, Timestamp};
 
 /// The newest published plan of a patient: `(version, content_hash)` (not its JSON: every poll
 /// asks this).
@@ -70,7 +70,7 @@ pub async fn record_fetch(
 ) -> sqlx::Result<()> {
     let now = time::OffsetDateTime::now_utc();
     if robot.plan_fetched_version == Some(version)
-        && !super::robots::seen_is_stale(robot.plan_fetched_at.as_deref(), now)
+        && !super::robots::seen_is_stale(robot.plan_fetched_at, now)
     {
         return Ok(());
     }
@@ -88,7 +88,7 @@ pub async fn record_fetch(
 pub async fn robot_fetches(
     conn: &mut SqliteConnection,
     patient_id: PatientId,
-) -> sqlx::Result<Vec<(RobotId, String, Option<i64>, Option<String>, Option<i64>)>> {
+) -> sqlx::Result<Vec<(RobotId, String, Option<i64>, Option<Timestamp>, Option<i64>)>> {
     sqlx::query_as(
         "SELECT id, name, plan_fetched_version, plan_fetched_at, plan_version FROM robots \
          WHERE patient_id = ? AND revoked_at IS NULL ORDER BY created_at, id",

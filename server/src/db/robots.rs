@@ -2,7 +2,7 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{PatientId, RobotId};
+use crate::domain::{PatientId, RobotId, Timestamp};
 
 /// A robot's record (never its token).
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
@@ -10,9 +10,9 @@ pub struct Robot {
     pub id: RobotId,
     pub patient_id: PatientId,
     pub name: String,
-    pub created_at: String,
-    pub revoked_at: Option<String>,
-    pub last_seen_at: Option<String>,
+    pub created_at: Timestamp,
+    pub revoked_at: Option<Timestamp>,
+    pub last_seen_at: Option<Timestamp>,
     pub agent_version: Option<String>,
     pub plan_version: Option<i64>,
     pub queued_sessions: Option<i64>,
@@ -21,7 +21,7 @@ pub struct Robot {
     #[serde(skip)]
     pub plan_fetched_version: Option<i64>,
     #[serde(skip)]
-    pub plan_fetched_at: Option<String>,
+    pub plan_fetched_at: Option<Timestamp>,
 }
 
 const COLUMNS: &str = "id, patient_id, name, created_at, revoked_at, last_seen_at, agent_version, \
@@ -67,9 +67,8 @@ pub async fn insert(
 pub const SEEN_REFRESH: time::Duration = time::Duration::seconds(30);
 
 /// Whether a stored "seen at" time is missing, unreadable or older than [`SEEN_REFRESH`].
-pub(super) fn seen_is_stale(at: Option<&str>, now: time::OffsetDateTime) -> bool {
-    at.and_then(|s| super::parse_timestamp(s).ok())
-        .is_none_or(|t| now - t >= SEEN_REFRESH)
+pub(super) fn seen_is_stale(at: Option<Timestamp>, now: time::OffsetDateTime) -> bool {
+    at.is_none_or(|t| now - t.0 >= SEEN_REFRESH)
 }
 
 /// The live robot holding this token, its `last_seen_at` refreshed when stale. A read first:
@@ -88,10 +87,10 @@ pub async fn authenticate(
         return Ok(None);
     };
     let now = time::OffsetDateTime::now_utc();
-    if seen_is_stale(robot.last_seen_at.as_deref(), now) {
-        let at = super::timestamp(now);
+    if seen_is_stale(robot.last_seen_at, now) {
+        let at = Timestamp(now);
         sqlx::query("UPDATE robots SET last_seen_at = ? WHERE id = ?")
-            .bind(&at)
+            .bind(at)
             .bind(robot.id)
             .execute(conn)
             .await?;

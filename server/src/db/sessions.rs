@@ -6,9 +6,9 @@ use protocol::{ActivityRecord, EndReason, EventKind, SessionEvent, SessionLog};
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{GoalId, PatientId, RobotId, SessionId};
+use crate::domain::{GoalId, PatientId, RobotId, SessionId, Timestamp};
 
-use super::{parse_timestamp, timestamp};
+use super::timestamp;
 
 /// A stored session: the log as uploaded plus what the server knows about it.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,7 +20,7 @@ pub struct StoredSession {
     pub advice_set: String,
     /// Position in the order of upload, increasing across the whole database.
     pub upload_seq: i64,
-    pub received_at: String,
+    pub received_at: Timestamp,
 }
 
 /// A session's header, as listed to staff.
@@ -33,12 +33,12 @@ pub struct SessionSummary {
     pub goal_version: i64,
     pub advice_set: String,
     pub plan_version: i64,
-    pub started_at: String,
-    pub ended_at: String,
+    pub started_at: Timestamp,
+    pub ended_at: Timestamp,
     #[sqlx(try_from = "String")]
     #[schema(value_type = String)]
     pub end_reason: EndReason,
-    pub received_at: String,
+    pub received_at: Timestamp,
     pub activity_count: i64,
     pub active_seconds: f64,
 }
@@ -150,18 +150,18 @@ struct HeaderRow {
     goal_version: i64,
     advice_set: String,
     plan_version: i64,
-    started_at: String,
-    ended_at: String,
+    started_at: Timestamp,
+    ended_at: Timestamp,
     #[sqlx(try_from = "String")]
     end_reason: EndReason,
-    received_at: String,
+    received_at: Timestamp,
 }
 
 #[derive(sqlx::FromRow)]
 struct ActivityRow {
     session_id: String,
     option_id: String,
-    started_at: String,
+    started_at: Timestamp,
     duration_s: f64,
 }
 
@@ -169,7 +169,7 @@ struct ActivityRow {
 struct EventRow {
     session_id: String,
     kind: String,
-    at: String,
+    at: Timestamp,
 }
 
 const HEADER_COLUMNS: &str = "id, upload_seq, patient_id, robot_id, goal_id, goal_version, \
@@ -184,7 +184,7 @@ fn assemble(
     for a in activities {
         acts.entry(a.session_id).or_default().push(ActivityRecord {
             option: a.option_id,
-            started_at: parse_timestamp(&a.started_at)?,
+            started_at: a.started_at.0,
             duration_s: a.duration_s,
         });
     }
@@ -192,10 +192,9 @@ fn assemble(
     for e in events {
         let kind: EventKind = serde_json::from_value(serde_json::Value::String(e.kind.clone()))
             .with_context(|| format!("stored event kind `{}`", e.kind))?;
-        evs.entry(e.session_id).or_default().push(SessionEvent {
-            kind,
-            at: parse_timestamp(&e.at)?,
-        });
+        evs.entry(e.session_id)
+            .or_default()
+            .push(SessionEvent { kind, at: e.at.0 });
     }
     headers
         .into_iter()
@@ -206,8 +205,8 @@ fn assemble(
                     goal_id: h.goal_id.0,
                     goal_version: h.goal_version,
                     plan_version: h.plan_version,
-                    started_at: parse_timestamp(&h.started_at)?,
-                    ended_at: parse_timestamp(&h.ended_at)?,
+                    started_at: h.started_at.0,
+                    ended_at: h.ended_at.0,
                     end_reason: h.end_reason,
                     activities: acts.remove(&h.id).unwrap_or_default(),
                     events: evs.remove(&h.id).unwrap_or_default(),

@@ -2,7 +2,7 @@
 use sqlx::SqliteConnection;
 
 use super::users::User;
-use crate::domain::{TokenId, UserId};
+use crate::domain::{Timestamp, TokenId, UserId};
 
 /// A token's record (never the token itself).
 #[derive(Debug, Clone, sqlx::FromRow, serde::Serialize, utoipa::ToSchema)]
@@ -10,9 +10,9 @@ pub struct ApiToken {
     pub id: TokenId,
     pub user_id: UserId,
     pub name: String,
-    pub created_at: String,
-    pub last_used_at: Option<String>,
-    pub revoked_at: Option<String>,
+    pub created_at: Timestamp,
+    pub last_used_at: Option<Timestamp>,
+    pub revoked_at: Option<Timestamp>,
 }
 
 pub async fn insert(

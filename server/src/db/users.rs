@@ -1,7 +1,7 @@
 //! Staff users.
 use sqlx::SqliteConnection;
 
-use crate::domain::{Role, UserId};
+use crate::domain::{Role, Timestamp, UserId};
 
 /// A staff user as stored.
 #[derive(Debug, Clone, sqlx::FromRow)]
@@ -12,7 +12,7 @@ pub struct User {
     pub role: Role,
     pub password_hash: String,
     pub disabled: bool,
-    pub created_at: String,
+    pub created_at: Timestamp,
 }
 
 impl User {

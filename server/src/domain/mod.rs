@@ -4,6 +4,7 @@ mod goal;
 mod ids;
 mod job;
 mod role;
+mod timestamp;
 
 pub use audit::{Action, ActorKind, Entity};
 pub use goal::{GoalSettings, GoalStatus};
@@ -13,3 +14,4 @@ pub use ids::{
 };
 pub use job::{JobOutcome, JobReason, JobState};
 pub use role::Role;
+pub use timestamp::Timestamp;

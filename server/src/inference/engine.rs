@@ -353,7 +353,7 @@ mod tests {
             prediction: Json(output.prediction.clone()),
             shadow: Json(output.shadow.clone()),
             accepted: output.accepted,
-            created_at: String::new(),
+            created_at: crate::domain::Timestamp::now(),
         }
     }
 

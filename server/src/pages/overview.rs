@@ -3,10 +3,10 @@
 //! timeline per day and goal. Pure functions over rows the pages already read.
 use time::{Duration, OffsetDateTime};
 
-use crate::db;
 use crate::db::goals::Goal;
 use crate::db::robots::Robot;
 use crate::db::sessions::SessionSummary;
+use crate::domain::Timestamp;
 
 /// A robot not heard from for longer than this is shown offline (agents poll every few minutes).
 pub const ONLINE_WITHIN: Duration = Duration::minutes(15);
@@ -37,8 +37,8 @@ pub fn robot_state(r: &Robot, now: OffsetDateTime) -> RobotState {
     if r.revoked_at.is_some() {
         return RobotState::Revoked;
     }
-    match r.last_seen_at.as_deref().map(db::parse_timestamp) {
-        Some(Ok(t)) if now - t <= ONLINE_WITHIN => RobotState::Online,
+    match r.last_seen_at {
+        Some(t) if now - t.0 <= ONLINE_WITHIN => RobotState::Online,
         _ => RobotState::Offline,
     }
 }
@@ -97,10 +97,7 @@ pub fn week_progress(
     now: OffsetDateTime,
 ) -> WeekProgress {
     let since = now - Duration::days(7);
-    let done = sessions
-        .iter()
-        .filter(|s| db::parse_timestamp(&s.started_at).is_ok_and(|t| t >= since))
-        .count();
+    let done = sessions.iter().filter(|s| s.started_at.0 >= since).count();
     let target = goals
         .iter()
         .filter(|g| g.status == crate::domain::GoalStatus::Active)
@@ -151,7 +148,7 @@ pub fn timeline(goals: &[Goal], sessions: &[SessionSummary], now: OffsetDateTime
                     let day = d.to_string();
                     sessions
                         .iter()
-                        .filter(|s| s.goal_id == g.id && s.started_at.starts_with(&day))
+                        .filter(|s| s.goal_id == g.id && s.started_at.to_string().starts_with(&day))
                         .count()
                 })
                 .collect();
@@ -173,8 +170,8 @@ pub fn timeline(goals: &[Goal], sessions: &[SessionSummary], now: OffsetDateTime
 }
 
 /// A stored timestamp shortened for a table (`2026-12-13 09:30`).
-pub fn short_time(ts: &str) -> String {
-    ts.get(..16).unwrap_or(ts).replace('T', " ")
+pub fn short_time(ts: &Timestamp) -> String {
+    ts.minute()
 }
 
 #[cfg(test)]
@@ -186,9 +183,9 @@ mod tests {
             id: crate::domain::RobotId::new(),
             patient_id: crate::domain::PatientId::new(),
             name: "Robbie".into(),
-            created_at: "2026-01-01T00:00:00Z".into(),
+            created_at: Timestamp::parse("2026-01-01T00:00:00Z").unwrap(),
             revoked_at: None,
-            last_seen_at: last_seen.map(Into::into),
+            last_seen_at: last_seen.map(|s| Timestamp::parse(s).unwrap()),
             agent_version: None,
             plan_version: None,
             queued_sessions: None,
@@ -199,7 +196,7 @@ mod tests {
 
     #[test]
     fn a_robot_seen_minutes_ago_is_online_and_one_never_seen_offline() {
-        let now = db::parse_timestamp("2026-01-01T12:00:00Z").unwrap();
+        let now = crate::db::parse_timestamp("2026-01-01T12:00:00Z").unwrap();
         assert_eq!(
             robot_state(&robot(Some("2026-01-01T11:55:00Z")), now),
             RobotState::Online
@@ -213,7 +210,7 @@ mod tests {
 
     #[test]
     fn a_robot_behind_the_newest_plan_is_stale() {
-        let now = db::parse_timestamp("2026-01-01T12:00:00Z").unwrap();
+        let now = crate::db::parse_timestamp("2026-01-01T12:00:00Z").unwrap();
         let fetched = |v| Robot {
             plan_fetched_version: Some(v),
             ..robot(None)

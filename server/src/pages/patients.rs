@@ -17,7 +17,7 @@ use crate::db::goals::Goal;
 use crate::db::jobs::Job;
 use crate::db::patients::Patient;
 use crate::db::sessions::SessionSummary;
-use crate::domain::PatientId;
+use crate::domain::{PatientId, Timestamp};
 use crate::service::models::ModelSummary;
 use crate::service::patients::{self as service, CreatePatient};
 use crate::service::{PatientGuard, goals, models, plan, robots, sessions};
@@ -221,7 +221,7 @@ impl PatientPage {
     fn job_live(&self, job: &Job) -> bool {
         super::jobs::live(job)
     }
-    fn short(&self, ts: &str) -> String {
+    fn short(&self, ts: &Timestamp) -> String {
         overview::short_time(ts)
     }
 }

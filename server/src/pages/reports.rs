@@ -201,7 +201,7 @@ async fn show_report(
         nav: Nav::from(&user),
         prefs_chart: preference_chart(&prefs),
         motivation_chart: motivation_chart(&motivation),
-        generated_at: crate::db::now()[..16].replace('T', " "),
+        generated_at: crate::db::now().minute(),
         patient,
         prefs,
         motivation,

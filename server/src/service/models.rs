@@ -9,7 +9,7 @@ use crate::db;
 use crate::db::jobs::Job;
 use crate::db::models::{ModelRow, ModelSummaryRow};
 use crate::db::users::User;
-use crate::domain::{Action, Entity, JobId, JobReason, PatientId, SessionId};
+use crate::domain::{Action, Entity, JobId, JobReason, PatientId, SessionId, Timestamp};
 use crate::error::{ApiError, Result};
 use crate::inference::engine::ShadowCheck;
 use orirl::inference::InferenceResult;
@@ -27,7 +27,7 @@ pub struct ModelSummary {
     pub accepted: bool,
     /// Whether it is the current model now.
     pub current: bool,
-    pub created_at: String,
+    pub created_at: Timestamp,
     /// The shadow check: both scores and the decision.
     #[schema(value_type = Object)]
     pub shadow: ShadowCheck,

@@ -9,7 +9,7 @@ use super::PatientGuard;
 use crate::auth::access::PatientAction;
 use crate::db;
 use crate::db::robots::Robot;
-use crate::domain::{Action, Entity, RobotId};
+use crate::domain::{Action, Entity, RobotId, Timestamp};
 use crate::error::{ApiError, Result};
 use crate::plan::{self, PublishedPlan};
 
@@ -20,7 +20,7 @@ pub struct RobotPlanStatus {
     pub name: String,
     /// The plan version the robot last fetched (`None`: never).
     pub fetched_version: Option<i64>,
-    pub fetched_at: Option<String>,
+    pub fetched_at: Option<Timestamp>,
     /// The plan version the agent reports running (heartbeat).
     pub running_version: Option<i64>,
     /// Whether the robot has the current plan.

@@ -11,7 +11,7 @@ use super::PatientGuard;
 use crate::auth::access::PatientAction;
 use crate::db;
 use crate::db::sessions::SessionSummary;
-use crate::domain::{Action, Entity, JobReason, RobotId, SessionId};
+use crate::domain::{Action, Entity, JobReason, RobotId, SessionId, Timestamp};
 use crate::error::{ApiError, Result};
 
 /// The patient's session headers, newest first (`limit` clamped to 1–1000, default 100).
@@ -39,7 +39,7 @@ pub struct SessionView {
     pub log: SessionLog,
     pub robot_id: RobotId,
     pub advice_set: String,
-    pub received_at: String,
+    pub received_at: Timestamp,
 }
 
 /// One stored session of the patient.

@@ -8,7 +8,7 @@ use crate::auth::{password, token};
 use crate::db;
 use crate::db::tokens::ApiToken;
 use crate::db::users::User;
-use crate::domain::{Role, TokenId, UserId, Username};
+use crate::domain::{Role, Timestamp, TokenId, UserId, Username};
 use crate::error::{ApiError, Result};
 
 /// A staff user as the API shows it (never the password hash).
@@ -19,7 +19,7 @@ pub struct UserView {
     pub display_name: String,
     pub role: Role,
     pub disabled: bool,
-    pub created_at: String,
+    pub created_at: Timestamp,
 }
 
 impl From<User> for UserView {

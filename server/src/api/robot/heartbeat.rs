@@ -4,7 +4,7 @@ use protocol::Heartbeat;
 use serde::Serialize;
 
 use crate::auth::RobotAuth;
-use crate::domain::{PatientId, RobotId};
+use crate::domain::{PatientId, RobotId, Timestamp};
 use crate::error::Result;
 use crate::extract::ApiJson;
 use crate::service::robots;
@@ -16,7 +16,7 @@ pub struct RobotMe {
     pub robot_id: RobotId,
     pub patient_id: PatientId,
     pub name: String,
-    pub last_seen_at: Option<String>,
+    pub last_seen_at: Option<Timestamp>,
 }
 
 /// Records the agent's version, the plan version it runs and its outbox size.
