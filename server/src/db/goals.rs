@@ -96,8 +96,8 @@ pub async fn insert(
     .bind(patient_id)
     .bind(advice_set)
     .bind(status)
-    .bind(&now)
-    .bind(&now)
+    .bind(now)
+    .bind(now)
     .execute(&mut *conn)
     .await?;
     insert_version(conn, id, 1, s, status, created_by, now).await?;
@@ -118,7 +118,7 @@ pub async fn add_version(
          WHERE id = ? RETURNING current_version",
     )
     .bind(status)
-    .bind(&now)
+    .bind(now)
     .bind(goal_id)
     .fetch_one(&mut *conn)
     .await?;

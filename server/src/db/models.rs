@@ -87,7 +87,7 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
     .bind(Json(m.prediction))
     .bind(Json(m.shadow))
     .bind(m.accepted)
-    .bind(&now)
+    .bind(now)
     .execute(&mut *conn)
     .await?;
     if m.accepted {
@@ -97,7 +97,7 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
         )
         .bind(m.patient_id)
         .bind(version)
-        .bind(&now)
+        .bind(now)
         .execute(conn)
         .await?;
     }

@@ -37,7 +37,7 @@ pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Res
         notes: f.notes.clone(),
         timezone: f.timezone.clone(),
         archived_at: None,
-        created_at: now.clone(),
+        created_at: now,
         updated_at: now,
     };
     sqlx::query(
@@ -49,8 +49,8 @@ pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Res
     .bind(&p.date_of_birth)
     .bind(&p.notes)
     .bind(&p.timezone)
-    .bind(&p.created_at)
-    .bind(&p.updated_at)
+    .bind(p.created_at)
+    .bind(p.updated_at)
     .execute(conn)
     .await?;
     Ok(p)
@@ -121,8 +121,8 @@ pub async fn archive(conn: &mut SqliteConnection, id: PatientId) -> sqlx::Result
     let done = sqlx::query(
         "UPDATE patients SET archived_at = ?, updated_at = ? WHERE id = ? AND archived_at IS NULL",
     )
-    .bind(&now)
-    .bind(&now)
+    .bind(now)
+    .bind(now)
     .bind(id)
     .execute(conn)
     .await?;

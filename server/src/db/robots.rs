@@ -53,7 +53,7 @@ pub async fn insert(
     .bind(robot.patient_id)
     .bind(&robot.name)
     .bind(token_hash)
-    .bind(&robot.created_at)
+    .bind(robot.created_at)
     .execute(conn)
     .await?;
     Ok(robot)

@@ -36,7 +36,7 @@ pub async fn insert(
     .bind(token.user_id)
     .bind(&token.name)
     .bind(token_hash)
-    .bind(&token.created_at)
+    .bind(token.created_at)
     .execute(conn)
     .await?;
     Ok(token)

@@ -50,7 +50,7 @@ pub async fn insert(
     .bind(user.role)
     .bind(&user.password_hash)
     .bind(user.disabled)
-    .bind(&user.created_at)
+    .bind(user.created_at)
     .execute(conn)
     .await?;
     Ok(user)

@@ -57,7 +57,7 @@ fn summary(row: &ModelSummaryRow, current: Option<i64>) -> ModelSummary {
         sessions_used: row.sessions_used,
         accepted: row.accepted,
         current: current == Some(row.version),
-        created_at: row.created_at.clone(),
+        created_at: row.created_at,
         shadow: row.shadow.0.clone(),
     }
 }
