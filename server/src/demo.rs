@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use sqlx::SqlitePool;
 
 use crate::db;
-use crate::domain::{Action, Entity, UserId};
+use crate::domain::{Action, Entity, Timestamp, UserId};
 use crate::domain::{GoalSettings, GoalStatus, Role};
 use crate::service::audit::{self, Actor};
 use crate::service::{robots as robot_service, users};
@@ -157,8 +157,17 @@ pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<De
             } else {
                 GoalStatus::Paused
             };
-            let id = db::goals::insert(&mut tx, patient.id, key, &settings, status, therapist_id)
-                .await?;
+            let saved = Timestamp(settings.start_date.midnight().assume_utc());
+            let id = db::goals::insert_saved_at(
+                &mut tx,
+                patient.id,
+                key,
+                &settings,
+                status,
+                therapist_id,
+                saved,
+            )
+            .await?;
             goal_ids.push(id.to_string());
         }
         let registered = robot_service::insert(&mut tx, patient.id, &format!("robota-{}", i + 1))

@@ -1,4 +1,5 @@
 //! End-to-end API tests on a real listener: one binary, a module per feature.
+mod adherence;
 mod authz;
 mod bench;
 mod catalogue;

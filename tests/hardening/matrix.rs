@@ -286,6 +286,13 @@ fn rules() -> Vec<Rule> {
         ),
         r(
             "GET",
+            "/api/v1/patients/{patient_id}/adherence",
+            CLINICAL_READ,
+            none,
+            false,
+        ),
+        r(
+            "GET",
             "/api/v1/patients/{patient_id}/sessions/{session_id}",
             CLINICAL_READ,
             none,

@@ -1,4 +1,5 @@
 //! The JSON API under `/api/v1`: one router per resource, merged here.
+pub mod adherence;
 pub mod advice_sets;
 pub mod audit;
 pub mod auth;
@@ -71,6 +72,7 @@ pub fn router() -> Router<AppState> {
         .merge(inference::router())
         .merge(plans::router())
         .merge(reports::router())
+        .merge(adherence::router())
         .merge(audit::router())
         .nest("/robot", robot::router())
 }

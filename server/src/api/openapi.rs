@@ -69,6 +69,7 @@ use crate::state::AppState;
         reports::get_motivation,
         reports::get_capability,
         reports::get_quality,
+        adherence::get_adherence,
         openapi_json,
     ),
     components(schemas(protocol_error::ErrorBodySchema)),

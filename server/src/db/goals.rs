@@ -77,7 +77,7 @@ async fn insert_version(
     Ok(())
 }
 
-/// Creates a goal at version 1.
+/// Creates a goal at version 1, saved now.
 pub async fn insert(
     conn: &mut SqliteConnection,
     patient_id: PatientId,
@@ -86,8 +86,30 @@ pub async fn insert(
     status: GoalStatus,
     created_by: UserId,
 ) -> sqlx::Result<GoalId> {
+    insert_saved_at(
+        conn,
+        patient_id,
+        advice_set,
+        s,
+        status,
+        created_by,
+        super::now(),
+    )
+    .await
+}
+
+/// Creates a goal at version 1 as saved at `now` (the demo seeds a goal set a week ago, so
+/// that its simulated history is judged by it).
+pub async fn insert_saved_at(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+    advice_set: &str,
+    s: &GoalSettings,
+    status: GoalStatus,
+    created_by: UserId,
+    now: Timestamp,
+) -> sqlx::Result<GoalId> {
     let id = GoalId::new();
-    let now = super::now();
     sqlx::query(
         "INSERT INTO goals (id, patient_id, advice_set, current_version, status, created_at, \
          updated_at) VALUES (?, ?, ?, 1, ?, ?, ?)",
@@ -194,4 +216,28 @@ impl GoalVersion {
             priority: self.priority,
         })
     }
+}
+
+/// A goal version with its goal's advice set.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct PatientGoalVersion {
+    pub advice_set: String,
+    #[sqlx(flatten)]
+    pub version: GoalVersion,
+}
+
+/// Every version of every goal of a patient, by goal and version.
+pub async fn versions_for_patient(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+) -> sqlx::Result<Vec<PatientGoalVersion>> {
+    sqlx::query_as(
+        "SELECT g.advice_set, v.goal_id, v.version, v.advice_text, v.sessions_per_day, \
+         v.session_length_s, v.break_time_s, v.start_date, v.end_date, v.priority, v.status, \
+         v.created_by, v.created_at FROM goal_versions v JOIN goals g ON g.id = v.goal_id \
+         WHERE g.patient_id = ? ORDER BY g.created_at, g.id, v.version",
+    )
+    .bind(patient_id)
+    .fetch_all(conn)
+    .await
 }

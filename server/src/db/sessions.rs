@@ -292,3 +292,19 @@ pub async fn get(
     .await?;
     Ok(assemble(headers, activities, events)?.pop())
 }
+
+/// The goal and start of each of a patient's sessions that started at or after `since`.
+pub async fn starts_since(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+    since: Timestamp,
+) -> sqlx::Result<Vec<(GoalId, Timestamp)>> {
+    sqlx::query_as(
+        "SELECT goal_id, started_at FROM session_logs WHERE patient_id = ? AND started_at >= ? \
+         ORDER BY started_at",
+    )
+    .bind(patient_id)
+    .bind(since)
+    .fetch_all(conn)
+    .await
+}

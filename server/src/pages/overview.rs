@@ -5,14 +5,14 @@ use time::{Duration, OffsetDateTime};
 
 use crate::db::goals::Goal;
 use crate::db::robots::Robot;
-use crate::db::sessions::SessionSummary;
 use crate::domain::Timestamp;
+use crate::reports::adherence::{Adherence, DayState};
 
 /// A robot not heard from for longer than this is shown offline (agents poll every few minutes).
 pub const ONLINE_WITHIN: Duration = Duration::minutes(15);
 
 /// How many days the timeline shows.
-pub const TIMELINE_DAYS: i64 = 14;
+pub const TIMELINE_DAYS: u32 = 14;
 
 /// A robot's state as a badge.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,9 +76,9 @@ pub fn robot_badges(
         .collect()
 }
 
-/// Sessions of the last seven days against what the active goals ask for.
+/// Sessions of the last seven days (today included) against what the goals in force planned.
 pub struct WeekProgress {
-    pub done: usize,
+    pub done: i64,
     pub target: i64,
 }
 
@@ -87,23 +87,36 @@ impl WeekProgress {
         if self.target <= 0 {
             return 0;
         }
-        ((self.done as i64 * 100) / self.target).min(100)
+        ((self.done * 100) / self.target).min(100)
     }
 }
 
-pub fn week_progress(
-    goals: &[Goal],
-    sessions: &[SessionSummary],
-    now: OffsetDateTime,
-) -> WeekProgress {
-    let since = now - Duration::days(7);
-    let done = sessions.iter().filter(|s| s.started_at.0 >= since).count();
-    let target = goals
-        .iter()
-        .filter(|g| g.status == crate::domain::GoalStatus::Active)
-        .map(|g| g.current.sessions_per_day * 7)
-        .sum();
+/// The last seven days of an adherence report.
+pub fn week_progress(a: &Adherence) -> WeekProgress {
+    let (done, target) = a.totals(7);
     WeekProgress { done, target }
+}
+
+/// One goal on one day of the timeline.
+pub struct TimelineCell {
+    pub done: i64,
+    pub planned: i64,
+    pub state: DayState,
+}
+
+impl TimelineCell {
+    /// The cell's tooltip, in words.
+    pub fn title(&self) -> String {
+        match self.state {
+            DayState::BeforeStart | DayState::NothingPlanned => self.state.words().to_string(),
+            _ => format!(
+                "{} of {} planned · {}",
+                self.done,
+                self.planned,
+                self.state.words()
+            ),
+        }
+    }
 }
 
 /// One goal's row of the timeline.
@@ -111,59 +124,59 @@ pub struct TimelineRow {
     pub goal_id: String,
     pub advice_set: String,
     pub per_day: i64,
-    /// Sessions per day, oldest first, aligned with [`Timeline::days`].
-    pub cells: Vec<usize>,
+    /// Oldest first, aligned with [`Timeline::days`].
+    pub cells: Vec<TimelineCell>,
 }
 
-impl TimelineRow {
-    /// CSS class of a cell: none, some or all of the day's sessions done.
-    pub fn level(&self, count: &usize) -> &'static str {
-        match *count {
-            0 => "none",
-            n if (n as i64) < self.per_day => "some",
-            _ => "all",
-        }
-    }
-}
-
-/// Sessions per day and goal over the last [`TIMELINE_DAYS`] days (UTC dates).
+/// Sessions per day and goal in the patient's calendar, drawn from the adherence report.
 pub struct Timeline {
     /// `MM-DD` labels, oldest first.
     pub days: Vec<String>,
     pub rows: Vec<TimelineRow>,
 }
 
-pub fn timeline(goals: &[Goal], sessions: &[SessionSummary], now: OffsetDateTime) -> Timeline {
-    let today = now.date();
-    let dates: Vec<time::Date> = (0..TIMELINE_DAYS)
-        .rev()
-        .map(|i| today - Duration::days(i))
-        .collect();
+/// Every state a cell can show, for the legend.
+pub const LEGEND: [DayState; 6] = [
+    DayState::Done,
+    DayState::Partly,
+    DayState::Missed,
+    DayState::Today,
+    DayState::NothingPlanned,
+    DayState::BeforeStart,
+];
+
+pub fn timeline(goals: &[Goal], a: &Adherence) -> Timeline {
     let rows = goals
         .iter()
-        .map(|g| {
-            let cells = dates
+        .map(|g| TimelineRow {
+            goal_id: g.id.to_string(),
+            advice_set: g.advice_set.clone(),
+            per_day: g.current.sessions_per_day,
+            cells: a
+                .days
                 .iter()
                 .map(|d| {
-                    let day = d.to_string();
-                    sessions
-                        .iter()
-                        .filter(|s| s.goal_id == g.id && s.started_at.to_string().starts_with(&day))
-                        .count()
+                    d.goals.iter().find(|x| x.goal_id == g.id).map_or(
+                        TimelineCell {
+                            done: 0,
+                            planned: 0,
+                            state: DayState::BeforeStart,
+                        },
+                        |x| TimelineCell {
+                            done: x.done,
+                            planned: x.planned,
+                            state: x.state,
+                        },
+                    )
                 })
-                .collect();
-            TimelineRow {
-                goal_id: g.id.to_string(),
-                advice_set: g.advice_set.clone(),
-                per_day: g.current.sessions_per_day,
-                cells,
-            }
+                .collect(),
         })
         .collect();
     Timeline {
-        days: dates
+        days: a
+            .days
             .iter()
-            .map(|d| format!("{:02}-{:02}", u8::from(d.month()), d.day()))
+            .map(|d| d.date.get(5..).unwrap_or(&d.date).to_string())
             .collect(),
         rows,
     }

@@ -20,11 +20,13 @@ use crate::db::sessions::SessionSummary;
 use crate::domain::{PatientId, Timestamp};
 use crate::service::models::ModelSummary;
 use crate::service::patients::{self as service, CreatePatient};
-use crate::service::{PatientGuard, goals, models, plan, robots, sessions};
+use crate::service::{PatientGuard, adherence, goals, models, plan, robots, sessions};
 use crate::state::AppState;
 
 /// How many jobs the patient page lists.
 const JOBS_SHOWN: i64 = 8;
+/// How many recent sessions the patient page lists.
+const SESSIONS_SHOWN: i64 = 20;
 
 pub fn router() -> Router<AppState> {
     Router::new()
@@ -100,13 +102,13 @@ async fn list_patients(
         let robots = robot_badges(&mut conn, &guard, now).await?;
         // The badges summarise goals and sessions: read (and audited) as the API's lists.
         let (last_session, week) = if guard.may(PatientAction::ReadClinical) {
-            let goals = goals::list(&mut conn, &guard).await?;
-            let sessions = sessions::list(&mut conn, &guard, Some(200)).await?;
+            let sessions = sessions::list(&mut conn, &guard, Some(1)).await?;
+            let days = adherence::days(&mut conn, &guard, 7, now).await?;
             (
                 sessions
                     .first()
                     .map(|s| overview::short_time(&s.started_at)),
-                Some(overview::week_progress(&goals, &sessions, now)),
+                Some(overview::week_progress(&days)),
             )
         } else {
             (None, None)
@@ -221,6 +223,9 @@ impl PatientPage {
     fn job_live(&self, job: &Job) -> bool {
         super::jobs::live(job)
     }
+    fn legend(&self) -> [crate::reports::adherence::DayState; 6] {
+        overview::LEGEND
+    }
     fn short(&self, ts: &Timestamp) -> String {
         overview::short_time(ts)
     }
@@ -235,23 +240,30 @@ async fn show_patient(
     let (mut conn, guard) = open(&state, &user, patient_id).await?;
     let patient = service::get(&mut conn, &guard).await?;
     let clinical = guard.may(PatientAction::ReadClinical);
-    let (goals, sessions, jobs, models) = if clinical {
+    let now = time::OffsetDateTime::now_utc();
+    let (goals, sessions, jobs, models, days) = if clinical {
         (
             goals::list(&mut conn, &guard).await?,
-            sessions::list(&mut conn, &guard, Some(500)).await?,
+            sessions::list(&mut conn, &guard, Some(SESSIONS_SHOWN)).await?,
             models::jobs(&mut conn, &guard, JOBS_SHOWN).await?,
             models::list(&mut conn, &guard).await?,
+            Some(adherence::days(&mut conn, &guard, overview::TIMELINE_DAYS, now).await?),
         )
     } else {
-        (vec![], vec![], vec![], vec![])
+        (vec![], vec![], vec![], vec![], None)
     };
-    let now = time::OffsetDateTime::now_utc();
     let robots = robot_badges(&mut conn, &guard, now).await?;
     drop(conn);
-    let timeline = overview::timeline(&goals, &sessions, now);
-    let week = overview::week_progress(&goals, &sessions, now);
-    let mut sessions = sessions;
-    sessions.truncate(20);
+    let (timeline, week) = match &days {
+        Some(d) => (overview::timeline(&goals, d), overview::week_progress(d)),
+        None => (
+            overview::Timeline {
+                days: vec![],
+                rows: vec![],
+            },
+            overview::WeekProgress { done: 0, target: 0 },
+        ),
+    };
     Ok(HtmlTemplate(PatientPage {
         title: patient.display_name.clone(),
         nav: Nav::from(&user),

@@ -89,6 +89,36 @@ pub fn local_day(
     Ok((today, OffsetDateTime::from_unix_timestamp(start)?))
 }
 
+fn zone(timezone: &str) -> jiff::tz::TimeZone {
+    jiff::tz::TimeZone::get(timezone).unwrap_or(jiff::tz::TimeZone::UTC)
+}
+
+/// The patient's calendar date at moment `t` (UTC when the zone is unknown).
+pub fn local_date(timezone: &str, t: OffsetDateTime) -> anyhow::Result<time::Date> {
+    let d = jiff::Timestamp::from_second(t.unix_timestamp())?
+        .to_zoned_datetime(zone(timezone))
+        .date();
+    Ok(time::Date::from_calendar_date(
+        i32::from(d.year()),
+        time::Month::try_from(d.month() as u8)?,
+        d.day() as u8,
+    )?)
+}
+
+/// When the patient's calendar day `date` ends (the next day's local midnight).
+pub fn local_day_end(timezone: &str, date: time::Date) -> anyhow::Result<OffsetDateTime> {
+    let next = date.next_day().context("the last date")?;
+    let civil = jiff::civil::Date::new(
+        i16::try_from(next.year())?,
+        i8::try_from(u8::from(next.month()))?,
+        i8::try_from(next.day())?,
+    )?;
+    let start = civil.to_zoned_datetime(zone(timezone))?;
+    Ok(OffsetDateTime::from_unix_timestamp(
+        start.timestamp().as_second(),
+    )?)
+}
+
 /// The plan's content at `now` (version 0: `current_plan` numbers it).
 async fn compute(
     conn: &mut SqliteConnection,

@@ -17,10 +17,12 @@
 //! | [`models`] | inference jobs and model versions |
 //! | [`plan`] | the robot's poll and rankings, the staff view of the plan |
 //! | [`reports`] | preference, motivation, capability and quality reports |
+//! | [`adherence`] | planned and done sessions per day, by the goal versions in force |
 //! | [`users`] | staff accounts and personal tokens |
 //! | [`catalogue`] | catalogue options and advice sets |
 //! | [`audit`] | writing and listing the audit log |
 //! | [`guard`] | who may touch which patient's data |
+pub mod adherence;
 pub mod audit;
 pub mod catalogue;
 pub mod goals;
