@@ -186,3 +186,44 @@ async fn a_goal_of_another_patient_is_not_found_under_this_one() {
     );
     assert_eq!(app.get(&path, &app.therapist.token).await.status(), 404);
 }
+
+#[tokio::test]
+async fn an_archived_patients_goals_are_closed_to_changes() {
+    let app = spawn_app().await;
+    let path = format!("/api/v1/patients/{}", app.a.patient_id);
+    let r = app
+        .post(&format!("{path}/archive"), &app.therapist.token, &json!({}))
+        .await;
+    assert_eq!(r.status(), 200);
+    let goals = format!("{path}/goals");
+    let goal = format!("{goals}/{}", app.a.goal_id);
+    let r = app
+        .post(
+            &goals,
+            &app.therapist.token,
+            &json!({ "advice_set": "wrist_tension" }),
+        )
+        .await;
+    assert_error(r, 409, None).await;
+    let r = app
+        .patch(&goal, &app.therapist.token, &json!({ "priority": 5 }))
+        .await;
+    assert_error(r, 409, None).await;
+    let r = app
+        .post(
+            &format!("{goal}/status"),
+            &app.therapist.token,
+            &json!({ "status": "paused" }),
+        )
+        .await;
+    assert_error(r, 409, None).await;
+    // Still readable, and unchanged.
+    let g: Value = app
+        .get(&goal, &app.caregiver.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(g["current_version"], 1);
+    assert_eq!(g["status"], "active");
+}

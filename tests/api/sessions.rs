@@ -62,13 +62,116 @@ async fn re_uploading_the_same_session_id_succeeds_and_stores_nothing_new() {
     let log = session_log(&app.a.goal_id);
     assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
     let counts = row_counts(&app).await;
-    let mut changed = log.clone();
-    changed["activities"] = json!([]);
-    for body in [&log, &changed] {
+    // The same log, its times written in another offset: the same content.
+    let mut same = log.clone();
+    same["started_at"] = json!("2026-03-01T11:00:00+01:00");
+    for body in [&log, &same] {
         let r = app.upload(&app.a.robot.token, body).await;
         assert_eq!(r.status(), 200);
         assert!(!r.json::<protocol::SessionReceipt>().await.unwrap().created);
     }
+    assert_eq!(row_counts(&app).await, counts);
+}
+
+#[tokio::test]
+async fn the_same_session_id_with_different_content_is_a_conflict() {
+    let app = spawn_app().await;
+    let log = session_log(&app.a.goal_id);
+    assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
+    let counts = row_counts(&app).await;
+    let edits: [fn(&mut Value); 3] = [
+        |l| l["activities"] = json!([]),
+        |l| l["activities"][0]["duration_s"] = json!(96.0),
+        |l| l["end_reason"] = json!("patient_stopped"),
+    ];
+    for edit in edits {
+        let mut changed = log.clone();
+        edit(&mut changed);
+        let r = app.upload(&app.a.robot.token, &changed).await;
+        assert_error(r, 409, "session_id").await;
+    }
+    assert_eq!(row_counts(&app).await, counts);
+    let stored: Value = app
+        .get(
+            &format!(
+                "/api/v1/patients/{}/sessions/{}",
+                app.a.patient_id,
+                log["session_id"].as_str().unwrap()
+            ),
+            &app.therapist.token,
+        )
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(stored["log"]["activities"].as_array().unwrap().len(), 3);
+}
+
+#[tokio::test]
+async fn racing_uploads_of_one_id_with_different_content_store_one_and_refuse_the_rest() {
+    let app = spawn_app().await;
+    let log = session_log(&app.a.goal_id);
+    let tasks: Vec<_> = (0..6)
+        .map(|i| {
+            let mut body = log.clone();
+            body["activities"][0]["duration_s"] = json!(90.0 + i as f64);
+            let (client, url, token) = (
+                app.client.clone(),
+                app.url("/api/v1/robot/sessions"),
+                app.a.robot.token.clone(),
+            );
+            tokio::spawn(async move {
+                let r = client
+                    .post(url)
+                    .bearer_auth(token)
+                    .json(&body)
+                    .send()
+                    .await
+                    .unwrap();
+                let status = r.status().as_u16();
+                let field = r.json::<Value>().await.unwrap()["field"].clone();
+                (status, field)
+            })
+        })
+        .collect();
+    let mut answers = Vec::new();
+    for t in tasks {
+        answers.push(t.await.unwrap());
+    }
+    assert_eq!(
+        answers.iter().filter(|(s, _)| *s == 201).count(),
+        1,
+        "{answers:?}"
+    );
+    assert!(
+        answers
+            .iter()
+            .all(|(s, f)| *s == 201 || (*s == 409 && f == "session_id")),
+        "{answers:?}"
+    );
+    assert_eq!(row_counts(&app).await, (1, 3, 1));
+}
+
+#[tokio::test]
+async fn an_archived_patient_takes_no_uploads() {
+    let app = spawn_app().await;
+    let stored = session_log(&app.a.goal_id);
+    assert_eq!(app.upload(&app.a.robot.token, &stored).await.status(), 201);
+    let r = app
+        .post(
+            &format!("/api/v1/patients/{}/archive", app.a.patient_id),
+            &app.therapist.token,
+            &json!({}),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let counts = row_counts(&app).await;
+    let r = app
+        .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
+        .await;
+    assert_error(r, 409, None).await;
+    // A retry of a log stored before the archive is still answered as stored.
+    assert_eq!(app.upload(&app.a.robot.token, &stored).await.status(), 200);
     assert_eq!(row_counts(&app).await, counts);
 }
 

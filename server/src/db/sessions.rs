@@ -41,17 +41,6 @@ pub struct SessionSummary {
     pub active_seconds: f64,
 }
 
-/// Who stored a session id, if anyone: `(patient_id)`.
-pub async fn owner(
-    conn: &mut SqliteConnection,
-    session_id: SessionId,
-) -> sqlx::Result<Option<PatientId>> {
-    sqlx::query_scalar("SELECT patient_id FROM session_logs WHERE id = ?")
-        .bind(session_id)
-        .fetch_optional(conn)
-        .await
-}
-
 /// Stores a validated log; false (and nothing written) when its id is already stored.
 /// Run it inside a transaction so the header, activities and events land together.
 pub async fn insert(

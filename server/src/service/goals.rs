@@ -157,6 +157,7 @@ pub async fn create(
 ) -> Result<Goal> {
     let (mut tx, guard) =
         PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
+    guard.require_not_archived(&mut tx).await?;
     let set = db::advice_sets::get(&mut tx, &req.advice_set)
         .await?
         .ok_or_else(|| ApiError::invalid("advice_set", "no such advice set"))?;
@@ -196,6 +197,7 @@ pub async fn update(
 ) -> Result<Goal> {
     let (mut tx, guard) =
         PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
+    guard.require_not_archived(&mut tx).await?;
     let goal = goal_of(&mut tx, patient, id).await?;
     let old = goal.current.settings()?;
     let settings = check(GoalSettings {
@@ -233,6 +235,7 @@ pub async fn set_status(
 ) -> Result<Goal> {
     let (mut tx, guard) =
         PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
+    guard.require_not_archived(&mut tx).await?;
     let goal = goal_of(&mut tx, patient, id).await?;
     if goal.status != status {
         let settings = goal.current.settings()?;

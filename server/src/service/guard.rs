@@ -111,6 +111,26 @@ impl PatientGuard {
         })
     }
 
+    /// 409 when the patient is archived: an archived record takes no new sessions and no goal
+    /// changes (its data stays readable). Call it inside the write transaction.
+    pub async fn require_not_archived(&self, conn: &mut SqliteConnection) -> Result<()> {
+        let archived = match &self.patient {
+            Some(p) => p.archived_at.is_some(),
+            None => db::patients::get(conn, self.patient_id)
+                .await?
+                .ok_or(ApiError::NotFound)?
+                .archived_at
+                .is_some(),
+        };
+        if archived {
+            return Err(ApiError::Conflict {
+                message: "the patient is archived: no new sessions or goal changes".into(),
+                field: None,
+            });
+        }
+        Ok(())
+    }
+
     /// Writes the audit row for `action` on `entity` of this patient.
     pub async fn audit(
         &self,

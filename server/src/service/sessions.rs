@@ -78,15 +78,8 @@ pub async fn upload(pool: &SqlitePool, guard: &PatientGuard, log: &SessionLog) -
     let patient = guard.patient_id();
     let session_id = SessionId(log.session_id);
     let mut conn = pool.acquire().await?;
-    match db::sessions::owner(&mut conn, session_id).await? {
-        Some(owner) if owner == patient => return Ok(Upload::AlreadyStored),
-        Some(_) => {
-            return Err(ApiError::Conflict {
-                message: "this session id is already used".into(),
-                field: Some("session_id".into()),
-            });
-        }
-        None => {}
+    if let Some(done) = stored_already(&mut conn, guard, log).await? {
+        return Ok(done);
     }
     let goal = db::goals::get(&mut conn, crate::domain::GoalId(log.goal_id))
         .await?
@@ -118,9 +111,12 @@ pub async fn upload(pool: &SqlitePool, guard: &PatientGuard, log: &SessionLog) -
         super::audit::Actor::Robot(id) => id,
         _ => return Err(ApiError::forbidden("only robots upload sessions")),
     };
+    guard.require_not_archived(&mut tx).await?;
     if !db::sessions::insert(&mut tx, patient, robot, &goal.advice_set, log).await? {
-        // Another upload of the same id won the race; it stored the log.
-        return Ok(Upload::AlreadyStored);
+        // Another upload of the same id won the race: the same answer as if it had come first.
+        return stored_already(&mut tx, guard, log)
+            .await?
+            .ok_or_else(|| anyhow::anyhow!("session {session_id} neither stored nor new").into());
     }
     guard
         .audit(
@@ -134,6 +130,32 @@ pub async fn upload(pool: &SqlitePool, guard: &PatientGuard, log: &SessionLog) -
     db::jobs::enqueue(&mut tx, patient, JobReason::Sessions, None).await?;
     tx.commit().await?;
     Ok(Upload::Stored)
+}
+
+/// What an upload answers when its `session_id` is stored: 200 for the same log of the same
+/// patient (a retry), 409 naming `session_id` for another patient's or different content
+/// (nothing is dropped silently); `None` when the id is new.
+async fn stored_already(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+    log: &SessionLog,
+) -> Result<Option<Upload>> {
+    let Some(stored) = db::sessions::get(conn, SessionId(log.session_id)).await? else {
+        return Ok(None);
+    };
+    let conflict = |message: &str| ApiError::Conflict {
+        message: message.into(),
+        field: Some("session_id".into()),
+    };
+    if stored.patient_id != guard.patient_id() {
+        return Err(conflict("this session id is already used"));
+    }
+    if stored.log != *log {
+        return Err(conflict(
+            "a different log is stored under this session id; give a new session its own id",
+        ));
+    }
+    Ok(Some(Upload::AlreadyStored))
 }
 
 /// Clock slack allowed between a log's own timestamps (they come from one robot clock, but
