@@ -162,3 +162,53 @@ async fn duplicate_username_and_bad_role_are_refused() {
         .await;
     assert_error(r, 400, "role").await;
 }
+
+#[tokio::test]
+async fn disabling_a_user_ends_their_sessions_and_tokens_for_good() {
+    let app = spawn_app().await;
+    let browser = robota_e2e::web::cookie_client();
+    let (_, r) =
+        robota_e2e::web::submit_login(&browser, &app.base, "caregiver", &app.caregiver.password)
+            .await;
+    assert_eq!(r.status(), 303);
+    assert_eq!(
+        browser
+            .get(app.url("/patients"))
+            .send()
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
+    let path = format!("/api/v1/users/{}", app.caregiver.user_id);
+    for disabled in [true, false] {
+        let r = app
+            .patch(&path, &app.admin.token, &json!({ "disabled": disabled }))
+            .await;
+        assert_eq!(r.status(), 200);
+    }
+    // Re-enabled, the user signs in afresh: neither the old token nor the old cookie works.
+    assert_eq!(
+        app.get("/api/v1/me", &app.caregiver.token).await.status(),
+        401
+    );
+    let r = browser.get(app.url("/patients")).send().await.unwrap();
+    assert_eq!(r.status(), 303);
+    assert_eq!(r.headers()["location"], "/login");
+    let live: i64 = sqlx::query_scalar(
+        "SELECT COUNT(*) FROM api_tokens WHERE user_id = ? AND revoked_at IS NULL",
+    )
+    .bind(&app.caregiver.user_id)
+    .fetch_one(&app.pool)
+    .await
+    .unwrap();
+    assert_eq!(live, 0);
+    let r = app
+        .client
+        .post(app.url("/api/v1/auth/login"))
+        .json(&json!({ "username": "caregiver", "password": app.caregiver.password }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+}

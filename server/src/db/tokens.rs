@@ -94,3 +94,18 @@ pub async fn revoke(
     .await?;
     Ok(done.rows_affected() == 1)
 }
+
+/// Revokes every live token of the user (when they are disabled); returns how many.
+pub async fn revoke_all_for_user(
+    conn: &mut SqliteConnection,
+    user_id: UserId,
+) -> sqlx::Result<u64> {
+    let done = sqlx::query(
+        "UPDATE api_tokens SET revoked_at = ? WHERE user_id = ? AND revoked_at IS NULL",
+    )
+    .bind(super::now())
+    .bind(user_id)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected())
+}

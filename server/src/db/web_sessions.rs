@@ -58,3 +58,12 @@ pub async fn delete(conn: &mut SqliteConnection, token_hash: &str) -> sqlx::Resu
         .await?;
     Ok(())
 }
+
+/// Ends every browser session of the user (when they are disabled).
+pub async fn delete_for_user(conn: &mut SqliteConnection, user_id: UserId) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM web_sessions WHERE user_id = ?")
+        .bind(user_id)
+        .execute(conn)
+        .await?;
+    Ok(())
+}

@@ -1,7 +1,7 @@
 //! Staff accounts and their personal API tokens: created by admins (API), by the command line
 //! and by the demo seed; each user manages their own tokens.
 use serde::{Deserialize, Serialize};
-use sqlx::SqliteConnection;
+use sqlx::{Connection, SqliteConnection};
 
 use crate::auth::access::require_role;
 use crate::auth::{password, token};
@@ -122,8 +122,9 @@ pub async fn update(
     if req.disabled == Some(true) && id == caller.id {
         return Err(ApiError::invalid("disabled", "you cannot disable yourself"));
     }
+    let mut tx = conn.begin().await?;
     let n = db::users::update(
-        conn,
+        &mut tx,
         id,
         req.display_name.as_deref().map(str::trim),
         req.disabled,
@@ -132,9 +133,16 @@ pub async fn update(
     if n == 0 {
         return Err(ApiError::NotFound);
     }
-    db::users::find_by_id(conn, id)
+    if req.disabled == Some(true) {
+        // Disabling ends everything the user holds, so re-enabling brings none of it back.
+        db::web_sessions::delete_for_user(&mut tx, id).await?;
+        db::tokens::revoke_all_for_user(&mut tx, id).await?;
+    }
+    let user = db::users::find_by_id(&mut tx, id)
         .await?
-        .ok_or(ApiError::NotFound)
+        .ok_or(ApiError::NotFound)?;
+    tx.commit().await?;
+    Ok(user)
 }
 
 /// Creates a personal API token for a user; returns it with its record (the only time the
