@@ -2,6 +2,7 @@
 mod authz;
 mod bench;
 mod catalogue;
+mod fields;
 mod goals;
 mod meta;
 mod pages;

@@ -68,6 +68,9 @@ impl GoalSettings {
         if s.advice_text.trim().is_empty() {
             return Err(("advice_text", "advice text must not be empty".into()));
         }
+        if let Err(m) = super::text::no_nul(&s.advice_text) {
+            return Err(("advice_text", m));
+        }
         if s.advice_text.len() > 4000 {
             return Err((
                 "advice_text",

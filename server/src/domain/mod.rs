@@ -4,6 +4,7 @@ mod goal;
 mod ids;
 mod job;
 mod role;
+pub mod text;
 
 pub use audit::{Action, ActorKind, Entity};
 pub use goal::{GoalSettings, GoalStatus};

@@ -8,7 +8,7 @@ use crate::auth::access::require_role;
 use crate::db;
 use crate::db::advice_sets::AdviceSet;
 use crate::db::users::User;
-use crate::domain::{AdviceSetKey, CatalogueName, OptionId, Role};
+use crate::domain::{AdviceSetKey, CatalogueName, OptionId, Role, text};
 use crate::error::{ApiError, Result};
 
 /// The catalogues' names.
@@ -72,13 +72,10 @@ pub async fn create_option(
             "instructions must be 1-4000 characters",
         ));
     }
-    if let Some(url) = &req.media_url
-        && !(url.starts_with("https://") || url.starts_with("http://") || url.starts_with('/'))
-    {
-        return Err(ApiError::invalid(
-            "media_url",
-            "media link must be an http(s) URL",
-        ));
+    text::no_nul(&req.title).map_err(|m| ApiError::invalid("title", m))?;
+    text::no_nul(&req.instructions).map_err(|m| ApiError::invalid("instructions", m))?;
+    if let Some(url) = &req.media_url {
+        text::media_url(url).map_err(|m| ApiError::invalid("media_url", m))?;
     }
     let mut tx = db::begin_write(pool).await?;
     if db::catalogue::list_options(&mut tx, catalogue.as_str())
@@ -157,6 +154,8 @@ pub async fn create_advice_set(
     if req.title.trim().is_empty() || req.title.len() > 200 {
         return Err(ApiError::invalid("title", "title must be 1-200 characters"));
     }
+    text::no_nul(&req.title).map_err(|m| ApiError::invalid("title", m))?;
+    text::no_nul(&req.advice_text).map_err(|m| ApiError::invalid("advice_text", m))?;
     if req.advice_text.trim().is_empty() || req.advice_text.len() > 4000 {
         return Err(ApiError::invalid(
             "advice_text",

@@ -8,7 +8,7 @@ use crate::auth::access::PatientAction;
 use crate::db;
 use crate::db::patients::{LinkedStaff, Patient, PatientFields};
 use crate::db::users::User;
-use crate::domain::{Action, Entity, PatientId, Role, UserId};
+use crate::domain::{Action, Entity, PatientId, Role, UserId, text};
 use crate::error::{ApiError, Result};
 
 /// A new patient, as the API and the form send it.
@@ -66,17 +66,9 @@ fn check_fields(f: PatientFields) -> Result<PatientFields> {
             "notes are longer than 10000 bytes",
         ));
     }
-    let tz_ok = !f.timezone.is_empty()
-        && f.timezone.len() <= 64
-        && f.timezone
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || "/_+-".contains(c));
-    if !tz_ok {
-        return Err(ApiError::invalid(
-            "timezone",
-            "timezone must be an IANA name such as Europe/Amsterdam",
-        ));
-    }
+    text::no_nul(&display_name).map_err(|m| ApiError::invalid("display_name", m))?;
+    text::no_nul(&f.notes).map_err(|m| ApiError::invalid("notes", m))?;
+    text::timezone(&f.timezone).map_err(|m| ApiError::invalid("timezone", m))?;
     Ok(PatientFields { display_name, ..f })
 }
 

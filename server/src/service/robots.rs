@@ -9,7 +9,7 @@ use crate::auth::token;
 use crate::db;
 use crate::db::robots::Robot;
 use crate::db::users::User;
-use crate::domain::{Action, Entity, PatientId, RobotId, Role};
+use crate::domain::{Action, Entity, PatientId, RobotId, Role, text};
 use crate::error::{ApiError, Result};
 
 /// The new robot and its token (shown this once).
@@ -47,6 +47,7 @@ pub async fn insert(
     name: &str,
 ) -> Result<RegisteredRobot> {
     let name = name.trim();
+    text::no_nul(name).map_err(|m| ApiError::invalid("name", m))?;
     if name.is_empty() || name.len() > 100 {
         return Err(ApiError::invalid(
             "name",
@@ -133,6 +134,7 @@ pub async fn heartbeat(
     robot: &Robot,
     beat: &protocol::Heartbeat,
 ) -> Result<Robot> {
+    text::no_nul(&beat.agent_version).map_err(|m| ApiError::invalid("agent_version", m))?;
     if beat.agent_version.trim().is_empty() || beat.agent_version.len() > 100 {
         return Err(ApiError::invalid(
             "agent_version",

@@ -8,7 +8,7 @@ use crate::auth::{password, token};
 use crate::db;
 use crate::db::tokens::ApiToken;
 use crate::db::users::User;
-use crate::domain::{Role, TokenId, UserId, Username};
+use crate::domain::{Role, TokenId, UserId, Username, text};
 use crate::error::{ApiError, Result};
 
 /// A staff user as the API shows it (never the password hash).
@@ -64,6 +64,7 @@ pub async fn insert(
 ) -> Result<(User, String)> {
     let username = Username::parse(username).map_err(|m| ApiError::invalid("username", m))?;
     let display = display_name.unwrap_or(username.as_str()).trim().to_string();
+    text::no_nul(&display).map_err(|m| ApiError::invalid("display_name", m))?;
     if display.is_empty() || display.len() > 200 {
         return Err(ApiError::invalid(
             "display_name",
@@ -111,6 +112,9 @@ pub async fn update(
     req: &UpdateUser,
 ) -> Result<User> {
     require_role(caller, Role::Admin)?;
+    if let Some(name) = &req.display_name {
+        text::no_nul(name).map_err(|m| ApiError::invalid("display_name", m))?;
+    }
     if let Some(name) = &req.display_name
         && (name.trim().is_empty() || name.len() > 200)
     {
@@ -153,6 +157,7 @@ pub async fn issue_token(
     name: &str,
 ) -> Result<NewToken> {
     let name = name.trim();
+    text::no_nul(name).map_err(|m| ApiError::invalid("name", m))?;
     if name.is_empty() || name.len() > 100 {
         return Err(ApiError::invalid(
             "name",
