@@ -23,7 +23,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             let pool = db::connect(&cli.config.db).await?;
             let mut conn = pool.acquire().await?;
             let (user, password) =
-                users::insert(&mut conn, &username, display_name.as_deref(), role)
+                users::insert_one_time(&mut conn, &username, display_name.as_deref(), role)
                     .await
                     .map_err(|e| anyhow::anyhow!("{}", e.body().message))?;
             println!("created {} `{}`", user.role, user.username);

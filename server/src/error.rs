@@ -43,6 +43,11 @@ pub enum ApiError {
     /// The body is not JSON.
     #[error("expected a JSON body (Content-Type: application/json)")]
     UnsupportedMediaType,
+    /// The caller signed in with a one-time password and must set their own first.
+    #[error(
+        "this password was issued once: set your own (sign in again with `new_password`, or POST /api/v1/me/password)"
+    )]
+    PasswordChangeRequired,
     /// Too many failed logins.
     #[error("too many failed logins; try again later")]
     TooManyRequests,
@@ -71,7 +76,7 @@ impl ApiError {
     pub fn status_code(&self) -> StatusCode {
         match self {
             ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
-            ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
+            ApiError::Forbidden(_) | ApiError::PasswordChangeRequired => StatusCode::FORBIDDEN,
             ApiError::NotFound => StatusCode::NOT_FOUND,
             ApiError::BadRequest { .. } => StatusCode::BAD_REQUEST,
             ApiError::Validation { .. } => StatusCode::UNPROCESSABLE_ENTITY,
@@ -88,6 +93,7 @@ impl ApiError {
         match self {
             ApiError::Unauthorized => "unauthorized",
             ApiError::Forbidden(_) => "forbidden",
+            ApiError::PasswordChangeRequired => "password_change_required",
             ApiError::NotFound => "not_found",
             ApiError::BadRequest { .. } => "bad_request",
             ApiError::Validation { .. } => "validation",
@@ -105,6 +111,7 @@ impl ApiError {
             ApiError::BadRequest { field, .. }
             | ApiError::Validation { field, .. }
             | ApiError::Conflict { field, .. } => field.clone(),
+            ApiError::PasswordChangeRequired => Some("new_password".into()),
             _ => None,
         };
         let message = if self.status_code().is_server_error() {

@@ -1,4 +1,5 @@
 //! End-to-end API tests on a real listener: one binary, a module per feature.
+mod accounts;
 mod authz;
 mod bench;
 mod catalogue;

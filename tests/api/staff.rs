@@ -117,11 +117,13 @@ async fn admin_creates_lists_and_disables_users() {
     assert_eq!(users.len(), 6);
     assert!(users.iter().all(|u| u.get("password_hash").is_none()));
 
-    // The one-time password works, then the user is disabled and can no longer use a token.
+    // The one-time password works once, to set the user's own; then the user is disabled and
+    // can no longer use a token.
     let r = app
         .client
         .post(app.url("/api/v1/auth/login"))
-        .json(&json!({ "username": "new.therapist", "password": password }))
+        .json(&json!({ "username": "new.therapist", "password": password,
+                       "new_password": "a long one of Nina's own" }))
         .send()
         .await
         .unwrap();

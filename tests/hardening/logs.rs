@@ -57,10 +57,23 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
     let url = |p: &str| server.url(p);
 
     // API login (right and wrong password), token use, a token created over the API.
+    // Both one-time passwords are replaced first: alice's through her token, tom's at sign-in.
+    let alice_own = "Kestrel-Over-The-Dunes-17";
+    secrets.push(alice_own.into());
+    let r = http
+        .post(url("/api/v1/me/password"))
+        .bearer_auth(&admin_token)
+        .json(&json!({ "current": secrets[0], "new": alice_own }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
     let tom_password = secrets[1].clone();
+    let tom_own = "Heron-In-The-Reeds-23";
+    secrets.push(tom_own.into());
     let r: Value = http
         .post(url("/api/v1/auth/login"))
-        .json(&json!({ "username": "tom", "password": tom_password }))
+        .json(&json!({ "username": "tom", "password": tom_password, "new_password": tom_own }))
         .send()
         .await
         .unwrap()
@@ -147,7 +160,7 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
 
     // A page session: the login form's CSRF token, the session cookie, the form CSRF token.
     let browser = cookie_client();
-    let (csrf, r) = submit_login(&browser, &server.base, "tom", &tom_password).await;
+    let (csrf, r) = submit_login(&browser, &server.base, "tom", tom_own).await;
     secrets.push(csrf);
     assert_eq!(r.status(), 303);
     for c in r.headers().get_all("set-cookie") {

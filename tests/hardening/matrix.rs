@@ -105,6 +105,14 @@ fn rules() -> Vec<Rule> {
             false,
         ),
         r("GET", "/api/v1/me", ANY_STAFF_GET, none, false),
+        // A wrong current password: every staff caller reaches the check (422), nobody else.
+        r(
+            "POST",
+            "/api/v1/me/password",
+            "401 422 422 422 422 422 403 403 403",
+            |_, _| Some(json!({ "current": "not the password", "new": "tulips by the canal" })),
+            false,
+        ),
         r("GET", "/api/v1/tokens", ANY_STAFF_GET, none, false),
         r(
             "POST",
@@ -172,6 +180,13 @@ fn rules() -> Vec<Rule> {
         r(
             "GET",
             "/api/v1/patients/{patient_id}/staff",
+            RECORD_READ,
+            none,
+            false,
+        ),
+        r(
+            "GET",
+            "/api/v1/patients/{patient_id}/staff/history",
             RECORD_READ,
             none,
             false,

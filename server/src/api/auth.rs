@@ -1,4 +1,5 @@
-//! `/auth/login` (a personal token for a username and password), `/me` and `/tokens`.
+//! `/auth/login` (a personal token for a username and password), `/me`, `/me/password` and
+//! `/tokens`.
 use std::net::SocketAddr;
 
 use axum::Router;
@@ -7,10 +8,10 @@ use axum::http::StatusCode;
 use axum::routing::{delete, get, post};
 use serde::{Deserialize, Serialize};
 
-use crate::auth::{self, Staff};
+use crate::auth::{self, Staff, StaffAccount};
 use crate::db::tokens::ApiToken;
 use crate::domain::{Role, TokenId, UserId};
-use crate::error::Result;
+use crate::error::{ApiError, Result};
 use crate::extract::{ApiJson, ApiPath};
 use crate::service::users::{self, NewToken};
 use crate::state::AppState;
@@ -19,6 +20,7 @@ pub fn router() -> Router<AppState> {
     Router::new()
         .route("/auth/login", post(login))
         .route("/me", get(get_me))
+        .route("/me/password", post(change_password))
         .route("/tokens", get(list_tokens).post(create_token))
         .route("/tokens/{token_id}", delete(revoke_token))
 }
@@ -31,6 +33,10 @@ pub struct LoginRequest {
     /// Label of the token to create.
     #[serde(default)]
     pub token_name: Option<String>,
+    /// Replaces the password at this sign-in; required (403 `password_change_required` until
+    /// it is sent) when the password is a one-time one an admin was shown.
+    #[serde(default)]
+    pub new_password: Option<String>,
 }
 
 /// The caller, as the API sees them.
@@ -40,17 +46,26 @@ pub struct Me {
     pub username: String,
     pub display_name: String,
     pub role: Role,
+    /// Still holding a one-time password: nothing but `/me` and `/me/password` until changed.
+    pub must_change_password: bool,
 }
 
-/// Creates a personal API token after checking username and password (rate limited).
+/// Creates a personal API token after checking username and password (rate limited). A
+/// one-time password gets no token (403 `password_change_required`) until the request also
+/// carries `new_password`, which then replaces it.
 #[utoipa::path(post, path = "/api/v1/auth/login", tag = "auth", request_body = LoginRequest,
-    responses((status = 201, body = NewToken), (status = 401), (status = 429)))]
+    responses((status = 201, body = NewToken), (status = 401), (status = 403), (status = 422), (status = 429)))]
 pub async fn login(
     State(state): State<AppState>,
     ConnectInfo(addr): ConnectInfo<SocketAddr>,
     ApiJson(req): ApiJson<LoginRequest>,
 ) -> Result<(StatusCode, ApiJson<NewToken>)> {
     let user = auth::login(&state, &addr.ip().to_string(), &req.username, &req.password).await?;
+    match &req.new_password {
+        Some(new) => users::set_password_at_sign_in(&state.db, &user, &req.password, new).await?,
+        None if user.must_change_password => return Err(ApiError::PasswordChangeRequired),
+        None => {}
+    }
     let name = req.token_name.unwrap_or_else(|| "login".into());
     let mut conn = state.db.acquire().await?;
     let new = users::issue_token(&mut conn, user.id, &name).await?;
@@ -58,13 +73,35 @@ pub async fn login(
 }
 
 #[utoipa::path(get, path = "/api/v1/me", tag = "auth", responses((status = 200, body = Me), (status = 401)))]
-pub async fn get_me(Staff(user): Staff) -> ApiJson<Me> {
+pub async fn get_me(StaffAccount(user): StaffAccount) -> ApiJson<Me> {
     ApiJson(Me {
         id: user.id,
         username: user.username,
         display_name: user.display_name,
         role: user.role,
+        must_change_password: user.must_change_password,
     })
+}
+
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ChangePassword {
+    /// The password now.
+    pub current: String,
+    /// 12-128 characters, at least 5 different ones, not containing the username.
+    pub new: String,
+}
+
+/// Changes the caller's own password (also while it is a one-time one).
+#[utoipa::path(post, path = "/api/v1/me/password", tag = "auth", request_body = ChangePassword,
+    responses((status = 204), (status = 401), (status = 422)))]
+pub async fn change_password(
+    State(state): State<AppState>,
+    StaffAccount(user): StaffAccount,
+    ApiJson(req): ApiJson<ChangePassword>,
+) -> Result<StatusCode> {
+    users::change_password(&state.db, &user, &req.current, &req.new).await?;
+    Ok(StatusCode::NO_CONTENT)
 }
 
 #[utoipa::path(get, path = "/api/v1/tokens", tag = "auth", responses((status = 200, body = [ApiToken])))]

@@ -12,6 +12,7 @@ use crate::db::patients::{LinkedStaff, Patient};
 use crate::domain::{PatientId, UserId};
 use crate::error::{ApiError, Result};
 use crate::extract::{ApiJson, ApiPath};
+use crate::service::audit::AuditEntry;
 use crate::service::patients::{self as service, CreatePatient, UpdatePatient};
 use crate::state::AppState;
 
@@ -26,6 +27,10 @@ pub fn router() -> Router<AppState> {
         .route(
             "/patients/{patient_id}/staff",
             get(list_patient_staff).post(link_staff),
+        )
+        .route(
+            "/patients/{patient_id}/staff/history",
+            get(list_staff_history),
         )
         .route(
             "/patients/{patient_id}/staff/{user_id}",
@@ -97,6 +102,16 @@ pub async fn archive_patient(
     responses((status = 200, body = [LinkedStaff]), (status = 404)))]
 pub async fn list_patient_staff(mut p: StaffPatient) -> Result<ApiJson<Vec<LinkedStaff>>> {
     Ok(ApiJson(service::staff(&mut p.conn, &p.guard).await?))
+}
+
+/// Who was linked to or unlinked from the patient, and the account history (creation,
+/// password changes, edits) of everyone ever linked, newest first.
+#[utoipa::path(get, path = "/api/v1/patients/{patient_id}/staff/history", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path)),
+    responses((status = 200, body = [AuditEntry]), (status = 404)))]
+pub async fn list_staff_history(mut p: StaffPatient) -> Result<ApiJson<Vec<AuditEntry>>> {
+    Ok(ApiJson(
+        service::staff_history(&mut p.conn, &p.guard).await?,
+    ))
 }
 
 #[derive(Debug, Deserialize, utoipa::ToSchema)]

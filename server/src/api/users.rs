@@ -52,9 +52,8 @@ pub async fn create_user(
     Staff(admin): Staff,
     ApiJson(req): ApiJson<CreateUser>,
 ) -> Result<(StatusCode, ApiJson<CreatedUser>)> {
-    let mut conn = state.db.acquire().await?;
     let (user, password) = service::create(
-        &mut conn,
+        &state.db,
         &admin,
         &req.username,
         req.display_name.as_deref(),

@@ -25,11 +25,29 @@ fn bearer(parts: &Parts) -> Option<&str> {
         .then_some(token.trim())
 }
 
-/// A staff user authenticated by a personal API token.
+/// A staff user authenticated by a personal API token who has set their own password (a user
+/// still holding a one-time password gets 403 `password_change_required`).
 #[derive(Debug, Clone)]
 pub struct Staff(pub User);
 
 impl FromRequestParts<AppState> for Staff {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
+        let StaffAccount(user) = StaffAccount::from_request_parts(parts, state).await?;
+        if user.must_change_password {
+            return Err(ApiError::PasswordChangeRequired);
+        }
+        Ok(Staff(user))
+    }
+}
+
+/// Any staff user authenticated by a personal API token, also one who must still replace a
+/// one-time password: only `/me` and `/me/password` take it.
+#[derive(Debug, Clone)]
+pub struct StaffAccount(pub User);
+
+impl FromRequestParts<AppState> for StaffAccount {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
@@ -43,7 +61,7 @@ impl FromRequestParts<AppState> for Staff {
         let user = db::tokens::authenticate(&mut conn, &token::hash(token))
             .await?
             .ok_or(ApiError::Unauthorized)?;
-        Ok(Staff(user))
+        Ok(StaffAccount(user))
     }
 }
 

@@ -77,7 +77,29 @@ impl PageUser {
     }
 }
 
+/// Where a user holding a one-time password is sent before any other page.
+pub const PASSWORD_PAGE: &str = "/password";
+
+/// Every page but the password page takes a user who has set their own password; one still
+/// holding a one-time password is sent to [`PASSWORD_PAGE`] first.
 impl FromRequestParts<AppState> for PageUser {
+    type Rejection = Response;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Response> {
+        let AccountUser(user) = AccountUser::from_request_parts(parts, state).await?;
+        if user.user.must_change_password {
+            return Err(Redirect::to(PASSWORD_PAGE).into_response());
+        }
+        Ok(user)
+    }
+}
+
+/// A signed-in user on a page, also one still holding a one-time password: only the
+/// password page takes it.
+#[derive(Debug, Clone)]
+pub struct AccountUser(pub PageUser);
+
+impl FromRequestParts<AppState> for AccountUser {
     type Rejection = Response;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Response> {
@@ -91,7 +113,7 @@ impl FromRequestParts<AppState> for PageUser {
         }
         .await;
         match found {
-            Ok(Some((user, csrf))) => Ok(PageUser { user, csrf }),
+            Ok(Some((user, csrf))) => Ok(AccountUser(PageUser { user, csrf })),
             Ok(None) => Err(Redirect::to("/login").into_response()),
             Err(e) => Err(crate::pages::PageError::from(anyhow::Error::from(e)).into_response()),
         }

@@ -60,3 +60,24 @@ pub async fn list(
     .fetch_all(conn)
     .await
 }
+
+/// The links and unlinks of a patient's staff, and the account entries (`user` entity) of every
+/// user ever linked to the patient, newest first.
+pub async fn staff_history(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+    limit: i64,
+) -> sqlx::Result<Vec<AuditEntry>> {
+    sqlx::query_as(
+        "SELECT id, at, actor_kind, actor_id, action, patient_id, entity, entity_id FROM audit_log \
+         WHERE (patient_id = ?1 AND entity = 'patient_staff' AND action IN ('link', 'unlink')) \
+            OR (entity = 'user' AND entity_id IN ( \
+                SELECT entity_id FROM audit_log WHERE patient_id = ?1 \
+                AND entity = 'patient_staff' AND action = 'link')) \
+         ORDER BY at DESC, rowid DESC LIMIT ?2",
+    )
+    .bind(patient_id)
+    .bind(limit)
+    .fetch_all(conn)
+    .await
+}

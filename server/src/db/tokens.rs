@@ -48,8 +48,8 @@ pub async fn authenticate(
     token_hash: &str,
 ) -> sqlx::Result<Option<User>> {
     let user: Option<User> = sqlx::query_as(
-        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, u.created_at \
-         FROM api_tokens t JOIN users u ON u.id = t.user_id \
+        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, u.created_at, \
+         u.must_change_password FROM api_tokens t JOIN users u ON u.id = t.user_id \
          WHERE t.token_hash = ? AND t.revoked_at IS NULL AND NOT u.disabled",
     )
     .bind(token_hash)

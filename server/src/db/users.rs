@@ -13,6 +13,9 @@ pub struct User {
     pub password_hash: String,
     pub disabled: bool,
     pub created_at: String,
+    /// The password was shown to someone else (a one-time password): the user must set their
+    /// own before anything else.
+    pub must_change_password: bool,
 }
 
 impl User {
@@ -22,7 +25,8 @@ impl User {
     }
 }
 
-const COLUMNS: &str = "id, username, display_name, role, password_hash, disabled, created_at";
+const COLUMNS: &str =
+    "id, username, display_name, role, password_hash, disabled, created_at, must_change_password";
 
 pub async fn insert(
     conn: &mut SqliteConnection,
@@ -30,6 +34,7 @@ pub async fn insert(
     display_name: &str,
     role: Role,
     password_hash: &str,
+    must_change_password: bool,
 ) -> sqlx::Result<User> {
     let user = User {
         id: UserId::new(),
@@ -39,10 +44,11 @@ pub async fn insert(
         password_hash: password_hash.into(),
         disabled: false,
         created_at: super::now(),
+        must_change_password,
     };
     sqlx::query(
-        "INSERT INTO users (id, username, display_name, role, password_hash, disabled, created_at) \
-         VALUES (?, ?, ?, ?, ?, ?, ?)",
+        "INSERT INTO users (id, username, display_name, role, password_hash, disabled, created_at, \
+         must_change_password) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
     )
     .bind(user.id)
     .bind(&user.username)
@@ -51,6 +57,7 @@ pub async fn insert(
     .bind(&user.password_hash)
     .bind(user.disabled)
     .bind(&user.created_at)
+    .bind(user.must_change_password)
     .execute(conn)
     .await?;
     Ok(user)
@@ -109,12 +116,13 @@ pub async fn update(
     Ok(done.rows_affected())
 }
 
+/// Stores the user's own new password, which is no longer one anyone else was shown.
 pub async fn set_password_hash(
     conn: &mut SqliteConnection,
     id: UserId,
     password_hash: &str,
 ) -> sqlx::Result<()> {
-    sqlx::query("UPDATE users SET password_hash = ? WHERE id = ?")
+    sqlx::query("UPDATE users SET password_hash = ?, must_change_password = FALSE WHERE id = ?")
         .bind(password_hash)
         .bind(id)
         .execute(conn)

@@ -39,7 +39,7 @@ pub async fn find(
     }
     let row: Option<Row> = sqlx::query_as(
         "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, \
-         u.created_at, s.csrf_token \
+         u.created_at, u.must_change_password, s.csrf_token \
          FROM web_sessions s JOIN users u ON u.id = s.user_id \
          WHERE s.token_hash = ? AND s.expires_at > ? AND NOT u.disabled",
     )

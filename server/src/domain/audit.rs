@@ -49,6 +49,8 @@ pub enum Action {
     Upload,
     /// Demo data was seeded into an empty database.
     SeedDemo,
+    /// A user replaced their password (a one-time one at first sign-in, or their own).
+    ChangePassword,
 }
 
 /// What was read or changed.
@@ -71,6 +73,8 @@ pub enum Entity {
     Report,
     /// The whole database (demo seeding).
     Database,
+    /// A staff account (`entity_id` is the user's id).
+    User,
 }
 
 #[cfg(test)]

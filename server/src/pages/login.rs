@@ -110,7 +110,13 @@ async fn submit_login(
             let jar = jar
                 .remove(web::removal(&state, LOGIN_CSRF_COOKIE))
                 .add(session);
-            Ok((jar, Redirect::to("/patients")).into_response())
+            // A one-time password leads to the password form before anything else.
+            let next = if user.must_change_password {
+                web::PASSWORD_PAGE
+            } else {
+                "/patients"
+            };
+            Ok((jar, Redirect::to(next)).into_response())
         }
         Err(LoginError::RateLimited) => Ok(login_page(
             &state,

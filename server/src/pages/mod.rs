@@ -1,4 +1,4 @@
-//! Server-rendered pages (askama): login, patient list, patient page, goal editor, robot
+//! Server-rendered pages (askama): login, the password form, patient list, patient page, goal editor, robot
 //! plan, inference jobs and the caregiver report. They work without JavaScript; every form
 //! carries the session's CSRF token; patient data is read through the same service functions
 //! as the API's ([`crate::service`]), so pages authorise, validate and audit exactly as the
@@ -8,6 +8,7 @@ mod jobs;
 mod layout;
 mod login;
 mod overview;
+mod password;
 mod patients;
 mod plan;
 mod reports;
@@ -26,6 +27,7 @@ pub use template::HtmlTemplate;
 pub fn router() -> Router<AppState> {
     Router::new()
         .merge(login::router())
+        .merge(password::router())
         .merge(patients::router())
         .merge(goals::router())
         .merge(robots::router())

@@ -210,6 +210,25 @@ pub async fn staff(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<
     Ok(db::patients::list_staff(conn, guard.patient_id()).await?)
 }
 
+/// The patient's staff history, newest first: every link and unlink, and the account rows
+/// (created, edited, password changed) of every user ever linked. This is how a patient's
+/// therapists see that an admin made an account and gave it access (admins, linked staff).
+pub async fn staff_history(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+) -> Result<Vec<audit::AuditEntry>> {
+    guard
+        .read(
+            conn,
+            PatientAction::ReadRecord,
+            Action::List,
+            Entity::PatientStaff,
+            None,
+        )
+        .await?;
+    Ok(db::audit::staff_history(conn, guard.patient_id(), 1000).await?)
+}
+
 /// Links a therapist or caregiver to the patient (admins); returns the links.
 pub async fn link(
     pool: &SqlitePool,

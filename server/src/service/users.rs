@@ -1,14 +1,15 @@
 //! Staff accounts and their personal API tokens: created by admins (API), by the command line
 //! and by the demo seed; each user manages their own tokens.
 use serde::{Deserialize, Serialize};
-use sqlx::{Connection, SqliteConnection};
+use sqlx::{Connection, SqliteConnection, SqlitePool};
 
+use super::audit::{self, Actor};
 use crate::auth::access::require_role;
 use crate::auth::{password, token};
 use crate::db;
 use crate::db::tokens::ApiToken;
 use crate::db::users::User;
-use crate::domain::{Role, TokenId, UserId, Username, text};
+use crate::domain::{Action, Entity, Role, TokenId, UserId, Username, text};
 use crate::error::{ApiError, Result};
 
 /// A staff user as the API shows it (never the password hash).
@@ -20,6 +21,8 @@ pub struct UserView {
     pub role: Role,
     pub disabled: bool,
     pub created_at: String,
+    /// The user still holds a one-time password and must set their own at sign-in.
+    pub must_change_password: bool,
 }
 
 impl From<User> for UserView {
@@ -31,6 +34,7 @@ impl From<User> for UserView {
             role: u.role,
             disabled: u.disabled,
             created_at: u.created_at,
+            must_change_password: u.must_change_password,
         }
     }
 }
@@ -54,13 +58,35 @@ pub struct NewToken {
     pub record: ApiToken,
 }
 
-/// Creates a user with a random password (no access check: callers are the admin API, the
-/// command line and the demo seed); returns the user and the password (shown once).
+/// Creates a user with a random password they keep (no access check: callers are the demo
+/// seed, whose credentials file is the point, and test fixtures); returns the user and the
+/// password.
 pub async fn insert(
     conn: &mut SqliteConnection,
     username: &str,
     display_name: Option<&str>,
     role: Role,
+) -> Result<(User, String)> {
+    insert_with(conn, username, display_name, role, false).await
+}
+
+/// Creates a user with a one-time password (no access check: the command line's
+/// `create-user`); the user must replace it at their first sign-in.
+pub async fn insert_one_time(
+    conn: &mut SqliteConnection,
+    username: &str,
+    display_name: Option<&str>,
+    role: Role,
+) -> Result<(User, String)> {
+    insert_with(conn, username, display_name, role, true).await
+}
+
+async fn insert_with(
+    conn: &mut SqliteConnection,
+    username: &str,
+    display_name: Option<&str>,
+    role: Role,
+    one_time: bool,
 ) -> Result<(User, String)> {
     let username = Username::parse(username).map_err(|m| ApiError::invalid("username", m))?;
     let display = display_name.unwrap_or(username.as_str()).trim().to_string();
@@ -82,20 +108,118 @@ pub async fn insert(
     }
     let secret = password::generate();
     let hash = password::hash(secret.clone()).await?;
-    let user = db::users::insert(conn, username.as_str(), &display, role, &hash).await?;
+    let user = db::users::insert(conn, username.as_str(), &display, role, &hash, one_time).await?;
     Ok((user, secret))
 }
 
-/// Creates a user (admins).
+/// Creates a user (admins) with a one-time password: the admin sees it, so the user must
+/// replace it at their first sign-in. The creation is an audit row, which the therapists of
+/// every patient the user is later linked to see ([`super::patients::staff_history`]).
 pub async fn create(
-    conn: &mut SqliteConnection,
+    pool: &SqlitePool,
     caller: &User,
     username: &str,
     display_name: Option<&str>,
     role: Role,
 ) -> Result<(User, String)> {
     require_role(caller, Role::Admin)?;
-    insert(conn, username, display_name, role).await
+    let mut tx = db::begin_write(pool).await?;
+    let (user, password) = insert_with(&mut tx, username, display_name, role, true).await?;
+    audit::record(
+        &mut tx,
+        Actor::User(caller.id),
+        Action::Create,
+        None,
+        Entity::User,
+        Some(user.id.to_string()),
+    )
+    .await?;
+    tx.commit().await?;
+    Ok((user, password))
+}
+
+/// Shortest and longest password a user may choose.
+pub const PASSWORD_CHARS: std::ops::RangeInclusive<usize> = 12..=128;
+
+/// The rules for a password a user chooses: 12-128 characters, no control characters, at
+/// least 5 different characters, and not containing the username.
+pub fn check_new_password(username: &str, new: &str) -> std::result::Result<(), String> {
+    let chars = new.chars().count();
+    if !PASSWORD_CHARS.contains(&chars) {
+        return Err(format!(
+            "a password has {}-{} characters",
+            PASSWORD_CHARS.start(),
+            PASSWORD_CHARS.end()
+        ));
+    }
+    if new.chars().any(char::is_control) {
+        return Err("a password has no control characters".into());
+    }
+    let distinct: std::collections::HashSet<char> = new.chars().collect();
+    if distinct.len() < 5 {
+        return Err("a password has at least 5 different characters".into());
+    }
+    if new.to_lowercase().contains(&username.to_lowercase()) {
+        return Err("a password does not contain the username".into());
+    }
+    Ok(())
+}
+
+/// Replaces the password of `user`, whose `old` password the caller has verified; `field`
+/// names the new password in the request. Clears the one-time flag and writes the audit row.
+async fn replace_password(
+    pool: &SqlitePool,
+    user: &User,
+    old: &str,
+    new: &str,
+    field: &str,
+) -> Result<()> {
+    check_new_password(&user.username, new).map_err(|m| ApiError::invalid(field, m))?;
+    if new == old {
+        return Err(ApiError::invalid(field, "the new password is the old one"));
+    }
+    let hash = password::hash(new.to_string()).await?;
+    let mut tx = db::begin_write(pool).await?;
+    db::users::set_password_hash(&mut tx, user.id, &hash).await?;
+    audit::record(
+        &mut tx,
+        Actor::User(user.id),
+        Action::ChangePassword,
+        None,
+        Entity::User,
+        Some(user.id.to_string()),
+    )
+    .await?;
+    tx.commit().await?;
+    Ok(())
+}
+
+/// Sets a new password at sign-in: `user` has just signed in with `old` (the login check
+/// verified it), and `new` replaces it (422 naming `new_password` when it breaks the rules).
+pub async fn set_password_at_sign_in(
+    pool: &SqlitePool,
+    user: &User,
+    old: &str,
+    new: &str,
+) -> Result<()> {
+    replace_password(pool, user, old, new, "new_password").await
+}
+
+/// Changes the caller's own password (any staff, also one still holding a one-time
+/// password): 422 naming `current` when it is wrong, `new` when the new one breaks the rules.
+pub async fn change_password(
+    pool: &SqlitePool,
+    caller: &User,
+    current: &str,
+    new: &str,
+) -> Result<()> {
+    if !password::verify(current.to_string(), caller.password_hash.clone()).await? {
+        return Err(ApiError::invalid(
+            "current",
+            "the current password is wrong",
+        ));
+    }
+    replace_password(pool, caller, current, new, "new").await
 }
 
 /// Every staff user (admins).
@@ -142,6 +266,15 @@ pub async fn update(
         db::web_sessions::delete_for_user(&mut tx, id).await?;
         db::tokens::revoke_all_for_user(&mut tx, id).await?;
     }
+    audit::record(
+        &mut tx,
+        Actor::User(caller.id),
+        Action::Update,
+        None,
+        Entity::User,
+        Some(id.to_string()),
+    )
+    .await?;
     let user = db::users::find_by_id(&mut tx, id)
         .await?
         .ok_or(ApiError::NotFound)?;
@@ -183,5 +316,29 @@ pub async fn revoke_token(conn: &mut SqliteConnection, caller: &User, id: TokenI
         Ok(())
     } else {
         Err(ApiError::NotFound)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_new_password;
+
+    #[test]
+    fn a_long_varied_password_is_accepted() {
+        assert!(check_new_password("nina", "correct horse battery").is_ok());
+    }
+
+    #[test]
+    fn short_repetitive_or_username_passwords_are_refused() {
+        for bad in [
+            "short1!",
+            "aaaaaaaaaaaaaaaa",
+            "abababababab",
+            "my-NINA-password",
+            "tab\there-password",
+        ] {
+            assert!(check_new_password("nina", bad).is_err(), "{bad}");
+        }
+        assert!(check_new_password("nina", &"abcdef".repeat(22)).is_err());
     }
 }
