@@ -436,6 +436,53 @@ async fn a_log_the_server_refuses_is_moved_aside_and_does_not_block_the_queue() 
 }
 
 #[tokio::test]
+async fn an_archived_patients_sessions_are_kept_aside_not_retried_forever() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = Server::start(tmp.path()).await;
+    let robot = Robot::new(&server, 0, tmp.path());
+    prime_plan(&server, &robot).await;
+    // A session run before the archive (the robot was offline), still waiting in the outbox.
+    let outbox = robot.data.join("outbox");
+    std::fs::create_dir_all(&outbox).unwrap();
+    let plan: Value =
+        serde_json::from_slice(&std::fs::read(robot.data.join("plan.json")).unwrap()).unwrap();
+    let goal = &plan["plan"]["goal"];
+    let id = uuid::Uuid::new_v4();
+    let log = json!({"session_id": id, "goal_id": goal["goal_id"], "goal_version": goal["goal_version"],
+        "plan_version": 1, "started_at": "2026-01-01T10:00:00Z", "ended_at": "2026-01-01T10:05:00Z",
+        "end_reason": "patient_stopped",
+        "activities": [{"option": "back.standing", "started_at": "2026-01-01T10:01:00Z", "duration_s": 60.0}],
+        "events": []});
+    std::fs::write(
+        outbox.join(format!("{id}.json")),
+        serde_json::to_vec(&log).unwrap(),
+    )
+    .unwrap();
+    let (status, body) = server
+        .post(&format!("/patients/{}/archive", robot.patient), &json!({}))
+        .await;
+    assert_eq!(status, 200, "{body}");
+
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(robot.queued(), 0, "not left in the outbox to retry");
+    let rejected = robot.data.join("rejected");
+    assert!(rejected.join(format!("{id}.json")).is_file());
+    let why: Value =
+        serde_json::from_slice(&std::fs::read(rejected.join(format!("{id}.error.json"))).unwrap())
+            .unwrap();
+    assert_eq!(why["status"], 409, "{why}");
+
+    // A later sync sends nothing again; the server stored nothing.
+    let (code, _, err) = robot.run(&["sync"], MINUTE).await;
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains(&id.to_string()), "not sent again: {err}");
+    assert_eq!(robot.queued(), 0);
+    assert_eq!(robot.status().await["rejected_sessions"], 1);
+    assert!(server.session_ids(&robot.patient).await.is_empty());
+}
+
+#[tokio::test]
 async fn a_goal_edit_reaches_the_next_session_and_unchanged_plans_travel_as_304s() {
     let tmp = tempfile::tempdir().unwrap();
     let server = Server::start(tmp.path()).await;

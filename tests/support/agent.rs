@@ -149,6 +149,20 @@ impl Server {
         v
     }
 
+    /// POST a staff API path as the therapist; returns the status and the body.
+    pub async fn post(&self, path: &str, body: &Value) -> (u16, Value) {
+        let r = self
+            .http
+            .post(format!("{}/api/v1{path}", self.url()))
+            .bearer_auth(self.therapist_token())
+            .json(body)
+            .send()
+            .await
+            .unwrap();
+        let status = r.status().as_u16();
+        (status, r.json().await.unwrap_or(Value::Null))
+    }
+
     /// Every session id stored for `patient`.
     async fn all_session_ids(&self, patient: &str) -> Vec<String> {
         let list = self
