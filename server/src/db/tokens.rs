@@ -48,8 +48,8 @@ pub async fn authenticate(
     token_hash: &str,
 ) -> sqlx::Result<Option<User>> {
     let user: Option<User> = sqlx::query_as(
-        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, u.created_at \
-         FROM api_tokens t JOIN users u ON u.id = t.user_id \
+        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, u.created_at, \
+         u.must_change_password FROM api_tokens t JOIN users u ON u.id = t.user_id \
          WHERE t.token_hash = ? AND t.revoked_at IS NULL AND NOT u.disabled",
     )
     .bind(token_hash)
@@ -93,4 +93,19 @@ pub async fn revoke(
     .execute(conn)
     .await?;
     Ok(done.rows_affected() == 1)
+}
+
+/// Revokes every live token of the user (when they are disabled); returns how many.
+pub async fn revoke_all_for_user(
+    conn: &mut SqliteConnection,
+    user_id: UserId,
+) -> sqlx::Result<u64> {
+    let done = sqlx::query(
+        "UPDATE api_tokens SET revoked_at = ? WHERE user_id = ? AND revoked_at IS NULL",
+    )
+    .bind(super::now())
+    .bind(user_id)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected())
 }

@@ -39,7 +39,7 @@ pub async fn find(
     }
     let row: Option<Row> = sqlx::query_as(
         "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, \
-         u.created_at, s.csrf_token \
+         u.created_at, u.must_change_password, s.csrf_token \
          FROM web_sessions s JOIN users u ON u.id = s.user_id \
          WHERE s.token_hash = ? AND s.expires_at > ? AND NOT u.disabled",
     )
@@ -54,6 +54,15 @@ pub async fn delete(conn: &mut SqliteConnection, token_hash: &str) -> sqlx::Resu
     sqlx::query("DELETE FROM web_sessions WHERE token_hash = ? OR expires_at <= ?")
         .bind(token_hash)
         .bind(super::now())
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
+/// Ends every browser session of the user (when they are disabled).
+pub async fn delete_for_user(conn: &mut SqliteConnection, user_id: UserId) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM web_sessions WHERE user_id = ?")
+        .bind(user_id)
         .execute(conn)
         .await?;
     Ok(())

@@ -5,6 +5,7 @@ mod ids;
 mod job;
 mod role;
 mod timestamp;
+pub mod text;
 
 pub use audit::{Action, ActorKind, Entity};
 pub use goal::{GoalSettings, GoalStatus};

@@ -1,14 +1,15 @@
 //! Staff accounts and their personal API tokens: created by admins (API), by the command line
 //! and by the demo seed; each user manages their own tokens.
 use serde::{Deserialize, Serialize};
-use sqlx::SqliteConnection;
+use sqlx::{Connection, SqliteConnection, SqlitePool};
 
+use super::audit::{self, Actor};
 use crate::auth::access::require_role;
 use crate::auth::{password, token};
 use crate::db;
 use crate::db::tokens::ApiToken;
 use crate::db::users::User;
-use crate::domain::{Role, Timestamp, TokenId, UserId, Username};
+use crate::domain::{Action, Entity, Role, Timestamp, TokenId, UserId, Username, text};
 use crate::error::{ApiError, Result};
 
 /// A staff user as the API shows it (never the password hash).
@@ -20,6 +21,8 @@ pub struct UserView {
     pub role: Role,
     pub disabled: bool,
     pub created_at: Timestamp,
+    /// The user still holds a one-time password and must set their own at sign-in.
+    pub must_change_password: bool,
 }
 
 impl From<User> for UserView {
@@ -31,6 +34,7 @@ impl From<User> for UserView {
             role: u.role,
             disabled: u.disabled,
             created_at: u.created_at,
+            must_change_password: u.must_change_password,
         }
     }
 }
@@ -54,16 +58,39 @@ pub struct NewToken {
     pub record: ApiToken,
 }
 
-/// Creates a user with a random password (no access check: callers are the admin API, the
-/// command line and the demo seed); returns the user and the password (shown once).
+/// Creates a user with a random password they keep (no access check: callers are the demo
+/// seed, whose credentials file is the point, and test fixtures); returns the user and the
+/// password.
 pub async fn insert(
     conn: &mut SqliteConnection,
     username: &str,
     display_name: Option<&str>,
     role: Role,
 ) -> Result<(User, String)> {
+    insert_with(conn, username, display_name, role, false).await
+}
+
+/// Creates a user with a one-time password (no access check: the command line's
+/// `create-user`); the user must replace it at their first sign-in.
+pub async fn insert_one_time(
+    conn: &mut SqliteConnection,
+    username: &str,
+    display_name: Option<&str>,
+    role: Role,
+) -> Result<(User, String)> {
+    insert_with(conn, username, display_name, role, true).await
+}
+
+async fn insert_with(
+    conn: &mut SqliteConnection,
+    username: &str,
+    display_name: Option<&str>,
+    role: Role,
+    one_time: bool,
+) -> Result<(User, String)> {
     let username = Username::parse(username).map_err(|m| ApiError::invalid("username", m))?;
     let display = display_name.unwrap_or(username.as_str()).trim().to_string();
+    text::no_nul(&display).map_err(|m| ApiError::invalid("display_name", m))?;
     if display.is_empty() || display.len() > 200 {
         return Err(ApiError::invalid(
             "display_name",
@@ -81,20 +108,118 @@ pub async fn insert(
     }
     let secret = password::generate();
     let hash = password::hash(secret.clone()).await?;
-    let user = db::users::insert(conn, username.as_str(), &display, role, &hash).await?;
+    let user = db::users::insert(conn, username.as_str(), &display, role, &hash, one_time).await?;
     Ok((user, secret))
 }
 
-/// Creates a user (admins).
+/// Creates a user (admins) with a one-time password: the admin sees it, so the user must
+/// replace it at their first sign-in. The creation is an audit row, which the therapists of
+/// every patient the user is later linked to see ([`super::patients::staff_history`]).
 pub async fn create(
-    conn: &mut SqliteConnection,
+    pool: &SqlitePool,
     caller: &User,
     username: &str,
     display_name: Option<&str>,
     role: Role,
 ) -> Result<(User, String)> {
     require_role(caller, Role::Admin)?;
-    insert(conn, username, display_name, role).await
+    let mut tx = db::begin_write(pool).await?;
+    let (user, password) = insert_with(&mut tx, username, display_name, role, true).await?;
+    audit::record(
+        &mut tx,
+        Actor::User(caller.id),
+        Action::Create,
+        None,
+        Entity::User,
+        Some(user.id.to_string()),
+    )
+    .await?;
+    tx.commit().await?;
+    Ok((user, password))
+}
+
+/// Shortest and longest password a user may choose.
+pub const PASSWORD_CHARS: std::ops::RangeInclusive<usize> = 12..=128;
+
+/// The rules for a password a user chooses: 12-128 characters, no control characters, at
+/// least 5 different characters, and not containing the username.
+pub fn check_new_password(username: &str, new: &str) -> std::result::Result<(), String> {
+    let chars = new.chars().count();
+    if !PASSWORD_CHARS.contains(&chars) {
+        return Err(format!(
+            "a password has {}-{} characters",
+            PASSWORD_CHARS.start(),
+            PASSWORD_CHARS.end()
+        ));
+    }
+    if new.chars().any(char::is_control) {
+        return Err("a password has no control characters".into());
+    }
+    let distinct: std::collections::HashSet<char> = new.chars().collect();
+    if distinct.len() < 5 {
+        return Err("a password has at least 5 different characters".into());
+    }
+    if new.to_lowercase().contains(&username.to_lowercase()) {
+        return Err("a password does not contain the username".into());
+    }
+    Ok(())
+}
+
+/// Replaces the password of `user`, whose `old` password the caller has verified; `field`
+/// names the new password in the request. Clears the one-time flag and writes the audit row.
+async fn replace_password(
+    pool: &SqlitePool,
+    user: &User,
+    old: &str,
+    new: &str,
+    field: &str,
+) -> Result<()> {
+    check_new_password(&user.username, new).map_err(|m| ApiError::invalid(field, m))?;
+    if new == old {
+        return Err(ApiError::invalid(field, "the new password is the old one"));
+    }
+    let hash = password::hash(new.to_string()).await?;
+    let mut tx = db::begin_write(pool).await?;
+    db::users::set_password_hash(&mut tx, user.id, &hash).await?;
+    audit::record(
+        &mut tx,
+        Actor::User(user.id),
+        Action::ChangePassword,
+        None,
+        Entity::User,
+        Some(user.id.to_string()),
+    )
+    .await?;
+    tx.commit().await?;
+    Ok(())
+}
+
+/// Sets a new password at sign-in: `user` has just signed in with `old` (the login check
+/// verified it), and `new` replaces it (422 naming `new_password` when it breaks the rules).
+pub async fn set_password_at_sign_in(
+    pool: &SqlitePool,
+    user: &User,
+    old: &str,
+    new: &str,
+) -> Result<()> {
+    replace_password(pool, user, old, new, "new_password").await
+}
+
+/// Changes the caller's own password (any staff, also one still holding a one-time
+/// password): 422 naming `current` when it is wrong, `new` when the new one breaks the rules.
+pub async fn change_password(
+    pool: &SqlitePool,
+    caller: &User,
+    current: &str,
+    new: &str,
+) -> Result<()> {
+    if !password::verify(current.to_string(), caller.password_hash.clone()).await? {
+        return Err(ApiError::invalid(
+            "current",
+            "the current password is wrong",
+        ));
+    }
+    replace_password(pool, caller, current, new, "new").await
 }
 
 /// Every staff user (admins).
@@ -111,6 +236,9 @@ pub async fn update(
     req: &UpdateUser,
 ) -> Result<User> {
     require_role(caller, Role::Admin)?;
+    if let Some(name) = &req.display_name {
+        text::no_nul(name).map_err(|m| ApiError::invalid("display_name", m))?;
+    }
     if let Some(name) = &req.display_name
         && (name.trim().is_empty() || name.len() > 200)
     {
@@ -122,8 +250,9 @@ pub async fn update(
     if req.disabled == Some(true) && id == caller.id {
         return Err(ApiError::invalid("disabled", "you cannot disable yourself"));
     }
+    let mut tx = conn.begin().await?;
     let n = db::users::update(
-        conn,
+        &mut tx,
         id,
         req.display_name.as_deref().map(str::trim),
         req.disabled,
@@ -132,9 +261,25 @@ pub async fn update(
     if n == 0 {
         return Err(ApiError::NotFound);
     }
-    db::users::find_by_id(conn, id)
+    if req.disabled == Some(true) {
+        // Disabling ends everything the user holds, so re-enabling brings none of it back.
+        db::web_sessions::delete_for_user(&mut tx, id).await?;
+        db::tokens::revoke_all_for_user(&mut tx, id).await?;
+    }
+    audit::record(
+        &mut tx,
+        Actor::User(caller.id),
+        Action::Update,
+        None,
+        Entity::User,
+        Some(id.to_string()),
+    )
+    .await?;
+    let user = db::users::find_by_id(&mut tx, id)
         .await?
-        .ok_or(ApiError::NotFound)
+        .ok_or(ApiError::NotFound)?;
+    tx.commit().await?;
+    Ok(user)
 }
 
 /// Creates a personal API token for a user; returns it with its record (the only time the
@@ -145,6 +290,7 @@ pub async fn issue_token(
     name: &str,
 ) -> Result<NewToken> {
     let name = name.trim();
+    text::no_nul(name).map_err(|m| ApiError::invalid("name", m))?;
     if name.is_empty() || name.len() > 100 {
         return Err(ApiError::invalid(
             "name",
@@ -170,5 +316,29 @@ pub async fn revoke_token(conn: &mut SqliteConnection, caller: &User, id: TokenI
         Ok(())
     } else {
         Err(ApiError::NotFound)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_new_password;
+
+    #[test]
+    fn a_long_varied_password_is_accepted() {
+        assert!(check_new_password("nina", "correct horse battery").is_ok());
+    }
+
+    #[test]
+    fn short_repetitive_or_username_passwords_are_refused() {
+        for bad in [
+            "short1!",
+            "aaaaaaaaaaaaaaaa",
+            "abababababab",
+            "my-NINA-password",
+            "tab\there-password",
+        ] {
+            assert!(check_new_password("nina", bad).is_err(), "{bad}");
+        }
+        assert!(check_new_password("nina", &"abcdef".repeat(22)).is_err());
     }
 }
