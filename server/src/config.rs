@@ -69,6 +69,16 @@ pub struct Config {
     /// Failed logins allowed per client address and username within the window.
     #[arg(long, env = "ROBOTA_LOGIN_MAX_FAILURES", default_value_t = 5)]
     pub login_max_failures: u32,
+    /// Failed logins allowed per username, from all addresses together, within the window.
+    #[arg(long, env = "ROBOTA_LOGIN_MAX_FAILURES_PER_USER", default_value_t = 10)]
+    pub login_max_failures_per_user: u32,
+    /// Failed logins allowed per client address, at all usernames together, within the window.
+    #[arg(
+        long,
+        env = "ROBOTA_LOGIN_MAX_FAILURES_PER_ADDRESS",
+        default_value_t = 20
+    )]
+    pub login_max_failures_per_address: u32,
     /// Length of the login rate-limit window in seconds.
     #[arg(long, env = "ROBOTA_LOGIN_WINDOW_S", default_value_t = 300)]
     pub login_window_s: u64,

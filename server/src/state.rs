@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use sqlx::SqlitePool;
 
-use crate::auth::rate_limit::LoginLimiter;
+use crate::auth::rate_limit::{Limits, LoginLimiter};
 use crate::config::Config;
 
 /// Cheap to clone; later features add their handles (job queue, …) here.
@@ -19,10 +19,12 @@ pub struct AppState {
 
 impl AppState {
     pub fn new(config: Config, db: SqlitePool) -> Self {
-        let login_limiter = Arc::new(LoginLimiter::new(
-            config.login_max_failures,
-            Duration::from_secs(config.login_window_s),
-        ));
+        let login_limiter = Arc::new(LoginLimiter::new(Limits {
+            per_pair: config.login_max_failures,
+            per_username: config.login_max_failures_per_user,
+            per_address: config.login_max_failures_per_address,
+            window: Duration::from_secs(config.login_window_s),
+        }));
         AppState {
             db,
             config: Arc::new(config),

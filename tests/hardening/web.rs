@@ -211,6 +211,80 @@ async fn a_thousand_guesses_get_no_further_than_five() {
     assert_eq!(refused, 995, "only the first five guesses are checked");
 }
 
+/// Statuses of one wrong-password API login per (local address, username), all sent at once.
+async fn wrong_logins(app: &TestApp, attempts: Vec<(std::net::IpAddr, String)>) -> Vec<u16> {
+    let mut set = tokio::task::JoinSet::new();
+    for (i, (from, username)) in attempts.into_iter().enumerate() {
+        let client = reqwest::Client::builder()
+            .local_address(from)
+            .build()
+            .expect("client");
+        let url = app.url("/api/v1/auth/login");
+        set.spawn(async move {
+            client
+                .post(url)
+                .json(&json!({ "username": username, "password": format!("wrong-{i}") }))
+                .send()
+                .await
+                .expect("login answered")
+                .status()
+                .as_u16()
+        });
+    }
+    let mut statuses = set.join_all().await;
+    statuses.sort_unstable();
+    statuses
+}
+
+fn checked(statuses: &[u16]) -> usize {
+    assert!(
+        statuses.iter().all(|s| *s == 401 || *s == 429),
+        "{statuses:?}"
+    );
+    statuses.iter().filter(|s| **s == 401).count()
+}
+
+#[tokio::test]
+async fn forty_simultaneous_wrong_passwords_get_only_five_checked() {
+    let app = spawn_app_with_fast_limit().await;
+    let local = "127.0.0.1".parse().unwrap();
+    let statuses = wrong_logins(&app, vec![(local, "therapist".to_string()); 40]).await;
+    assert_eq!(checked(&statuses), 5, "{statuses:?}");
+}
+
+#[tokio::test]
+async fn ten_addresses_at_one_username_share_its_limit() {
+    let app = spawn_app_with_fast_limit().await;
+    let attempts = (1..=10)
+        .flat_map(|a| {
+            let from: std::net::IpAddr = format!("127.0.0.{a}").parse().unwrap();
+            (0..5).map(move |_| (from, "admin".to_string()))
+        })
+        .collect();
+    let statuses = wrong_logins(&app, attempts).await;
+    assert_eq!(
+        checked(&statuses),
+        10,
+        "the per-username limit (default 10) holds"
+    );
+}
+
+#[tokio::test]
+async fn one_address_spraying_usernames_is_limited_across_them() {
+    let app = spawn_app_with_fast_limit().await;
+    let local: std::net::IpAddr = "127.0.0.1".parse().unwrap();
+    let mut attempts: Vec<_> = (0..28).map(|i| (local, format!("nobody-{i}"))).collect();
+    for user in ["admin", "therapist", "caregiver", "other_therapist"] {
+        attempts.push((local, user.to_string()));
+    }
+    let statuses = wrong_logins(&app, attempts).await;
+    assert_eq!(
+        checked(&statuses),
+        20,
+        "the per-address limit (default 20) holds"
+    );
+}
+
 async fn spawn_app_with_fast_limit() -> TestApp {
     robota_e2e::spawn_app_with(|c| {
         c.login_max_failures = 5;

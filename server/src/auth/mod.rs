@@ -100,7 +100,8 @@ impl From<LoginError> for ApiError {
 // that both failures take the same time.
 const DUMMY_HASH: &str = "$argon2id$v=19$m=19456,t=2,p=1$c29tZXNhbHRzb21lc2FsdA$Kx0vBRC0xrVtmyR3qLqNmJ0cYbBYsBqCZC7cFtmOlNA";
 
-/// Checks a username and password, counting failures per client address and username.
+/// Checks a username and password. The attempt is counted by the limiter before the password is
+/// checked (per address and username, per username, per address) and taken back on success.
 pub async fn login(
     state: &AppState,
     client: &str,
@@ -108,10 +109,10 @@ pub async fn login(
     password: &str,
 ) -> Result<User, LoginError> {
     let username = username.trim().to_ascii_lowercase();
-    let key = format!("{client}|{username}");
-    if !state.login_limiter.allows(&key) {
-        return Err(LoginError::RateLimited);
-    }
+    let attempt = state
+        .login_limiter
+        .begin(client, &username)
+        .map_err(|_| LoginError::RateLimited)?;
     let mut conn = state.db.acquire().await?;
     let user = db::users::find_by_username(&mut conn, &username).await?;
     drop(conn);
@@ -123,11 +124,11 @@ pub async fn login(
         .map_err(LoginError::Internal)?;
     match user {
         Some(user) if ok && !user.disabled => {
-            state.login_limiter.clear(&key);
+            attempt.succeeded();
             Ok(user)
         }
         _ => {
-            state.login_limiter.record_failure(&key);
+            drop(attempt);
             Err(LoginError::BadCredentials)
         }
     }
