@@ -66,6 +66,14 @@ pub struct Config {
     /// Seconds a request may take before it is answered 408.
     #[arg(long, env = "ROBOTA_REQUEST_TIMEOUT_S", default_value_t = 30)]
     pub request_timeout_s: u64,
+    /// Connections served at once; further ones wait in the listen backlog. Keep it well below
+    /// the open-files limit (`ulimit -n`), which also covers the database and log files.
+    #[arg(long, env = "ROBOTA_MAX_CONNECTIONS", default_value_t = 512)]
+    pub max_connections: usize,
+    /// Seconds a client has to send a request's headers, and the longest a kept-alive
+    /// connection may sit idle between requests; the connection is closed beyond it.
+    #[arg(long, env = "ROBOTA_HEADER_TIMEOUT_S", default_value_t = 10)]
+    pub header_timeout_s: u64,
     /// Failed logins allowed per client address and username within the window.
     #[arg(long, env = "ROBOTA_LOGIN_MAX_FAILURES", default_value_t = 5)]
     pub login_max_failures: u32,

@@ -2,6 +2,7 @@
 //! matrix over every route and caller, CSRF, session fixation, login brute force, secrets in
 //! logs, audit rows for every read, security headers, and the operations endpoints.
 mod audit;
+mod connections;
 mod logs;
 mod matrix;
 mod ops;
