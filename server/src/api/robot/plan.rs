@@ -10,15 +10,19 @@ use crate::extract::ApiJson;
 use crate::service::plan::{self as service, Poll};
 use crate::state::AppState;
 
-/// Whether an `If-None-Match` header names this ETag (or is `*`).
+/// Whether an `If-None-Match` header names this ETag (or is `*`). `If-None-Match` uses the weak
+/// comparison (RFC 9110 §13.1.2): `W/"x"` matches `"x"`, so a cache that weakened the tag still
+/// gets its 304.
 fn matches(headers: &HeaderMap, etag: &str) -> bool {
+    let opaque = |t: &str| t.strip_prefix("W/").unwrap_or(t).to_string();
+    let ours = opaque(etag);
     headers
         .get_all(header::IF_NONE_MATCH)
         .iter()
         .filter_map(|v| v.to_str().ok())
         .flat_map(|v| v.split(','))
         .map(str::trim)
-        .any(|t| t == etag || t == "*")
+        .any(|t| t == "*" || opaque(t) == ours)
 }
 
 /// The robot's plan. Answers 304 with the same ETag when the robot already has it.
@@ -57,4 +61,30 @@ pub async fn post_rank(
 ) -> Result<ApiJson<RankResponse>> {
     let mut conn = state.db.acquire().await?;
     Ok(ApiJson(service::rank(&mut conn, &robot, &req).await?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(value: &str) -> HeaderMap {
+        let mut h = HeaderMap::new();
+        h.insert(header::IF_NONE_MATCH, HeaderValue::from_str(value).unwrap());
+        h
+    }
+
+    #[test]
+    fn the_same_tag_strong_or_weak_matches() {
+        assert!(matches(&with("\"p7\""), "\"p7\""));
+        assert!(matches(&with("W/\"p7\""), "\"p7\""));
+        assert!(matches(&with("\"a\", W/\"p7\""), "\"p7\""));
+        assert!(matches(&with("*"), "\"p7\""));
+    }
+
+    #[test]
+    fn another_tag_or_no_header_does_not_match() {
+        assert!(!matches(&with("W/\"p8\""), "\"p7\""));
+        assert!(!matches(&with("p7"), "\"p7\""));
+        assert!(!matches(&HeaderMap::new(), "\"p7\""));
+    }
 }
