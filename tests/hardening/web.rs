@@ -94,6 +94,32 @@ async fn every_form_post_without_the_csrf_token_is_refused_and_changes_nothing()
 }
 
 #[tokio::test]
+async fn a_form_post_from_another_site_is_refused_even_with_the_token() {
+    let app = spawn_app().await;
+    let client = cookie_client();
+    let page = client.get(app.url("/login")).send().await.unwrap();
+    let csrf = hidden_csrf(&page.text().await.unwrap());
+    let post = |origin: String| {
+        client
+            .post(app.url("/login"))
+            .header("origin", origin)
+            .form(&[
+                ("username", app.therapist.username.as_str()),
+                ("password", app.therapist.password.as_str()),
+                ("csrf", &csrf),
+            ])
+            .send()
+    };
+    for other in ["https://evil.example", "null"] {
+        let r = post(other.to_string()).await.unwrap();
+        assert_eq!(r.status(), 403, "{other}");
+        assert!(session_cookie(&r).is_none(), "no session from {other}");
+    }
+    let r = post(app.base.clone()).await.unwrap();
+    assert_eq!(r.status(), 303, "our own origin signs in");
+}
+
+#[tokio::test]
 async fn a_planted_session_id_is_replaced_at_login_and_never_authenticates() {
     let app = spawn_app().await;
     let planted = "robota_session=attacker-chosen-value-0123456789abcdef";

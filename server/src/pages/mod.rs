@@ -7,6 +7,7 @@ mod goals;
 mod jobs;
 mod layout;
 mod login;
+mod origin;
 mod overview;
 mod patients;
 mod plan;
@@ -32,6 +33,7 @@ pub fn router() -> Router<AppState> {
         .merge(jobs::router())
         .merge(plan::router())
         .merge(reports::router())
+        .layer(axum::middleware::from_fn(origin::refuse_cross_site))
 }
 
 #[derive(Template)]
