@@ -33,6 +33,7 @@ pub fn app(state: AppState) -> Router {
             timeout,
         ))
         .layer(DefaultBodyLimit::max(body_cap))
+        .layer(middleware::from_fn(limit_request_head))
         // Outside the timeout so that its bare 408 gets the error shape too.
         .layer(middleware::from_fn(shape_errors))
         .layer(middleware::from_fn(crate::ops::security_headers::add))
@@ -40,6 +41,7 @@ pub fn app(state: AppState) -> Router {
         .layer(crate::ops::request_id::trace_layer())
         // Outermost, so the trace span and every layer inside see the id.
         .layer(crate::ops::request_id::set_layer())
+        .layer(middleware::map_request(crate::ops::request_id::drop_unfit))
         .with_state(state)
 }
 
@@ -54,6 +56,31 @@ async fn fallback(uri: Uri) -> Response {
 /// Whether a path belongs to the JSON API (errors there are JSON, elsewhere HTML).
 pub fn is_api(path: &str) -> bool {
     path == "/api" || path.starts_with("/api/")
+}
+
+/// The longest path and query answered (414 beyond).
+pub const MAX_URI_BYTES: usize = 8 * 1024;
+/// The most header fields, and their total size, answered (431 beyond).
+pub const MAX_HEADERS: usize = 100;
+pub const MAX_HEADER_BYTES: usize = 32 * 1024;
+
+/// Refuses an oversized request head here, inside [`shape_errors`], so the answer has the error
+/// shape. hyper's own limits are set above these (see `startup`); only a head past those (a URI
+/// over 64 KiB, over 200 fields, over ~400 KB) still gets hyper's bare status.
+async fn limit_request_head(req: Request, next: Next) -> Response {
+    let uri = req.uri().path_and_query().map_or(0, |pq| pq.as_str().len());
+    if uri > MAX_URI_BYTES {
+        return StatusCode::URI_TOO_LONG.into_response();
+    }
+    let headers = req.headers();
+    let bytes: usize = headers
+        .iter()
+        .map(|(k, v)| k.as_str().len() + v.len() + 4)
+        .sum();
+    if headers.len() > MAX_HEADERS || bytes > MAX_HEADER_BYTES {
+        return StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE.into_response();
+    }
+    next.run(req).await
 }
 
 /// Gives bare or plain-text error responses (from layers and framework rejections: 405, 408,

@@ -136,6 +136,8 @@ async fn serve(
             let conn = hyper::server::conn::http1::Builder::new()
                 .timer(TokioTimer::new())
                 .header_read_timeout(header_timeout)
+                // Above the router's own limits, which answer in the error shape.
+                .max_headers(2 * crate::routes::MAX_HEADERS)
                 .serve_connection(TokioIo::new(stream), service);
             let mut conn = pin!(conn);
             tokio::select! {

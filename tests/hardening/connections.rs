@@ -1,8 +1,9 @@
 //! Connection limits (issue 13, finding 4): a cap on connections served at once, below the file
-//! limit, and a header read timeout that also closes idle kept-alive connections.
+//! limit, and a header read timeout that also closes idle kept-alive connections; and oversized
+//! request heads answered in the error shape (finding 10).
 use std::time::{Duration, Instant};
 
-use robota_e2e::{ServerProcess, client, spawn_app_with};
+use robota_e2e::{ServerProcess, assert_error, client, spawn_app, spawn_app_with};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
@@ -86,4 +87,29 @@ async fn an_idle_kept_alive_connection_is_closed_after_the_header_timeout() {
         .unwrap();
     let (got, _) = read_until_closed(&mut s, Duration::from_secs(10)).await;
     assert!(got.starts_with("HTTP/1.1 200"), "{got}");
+}
+
+#[tokio::test]
+async fn a_too_long_uri_and_too_many_headers_answer_the_error_shape() {
+    let app = spawn_app().await;
+    let long = format!("/api/v1/health?pad={}", "x".repeat(16 * 1024));
+    let r = app.client.get(app.url(&long)).send().await.unwrap();
+    let body = assert_error(r, 414, None).await;
+    assert_eq!(body.error, "uri_too_long");
+
+    let mut many = app.client.get(app.url("/api/v1/health"));
+    for i in 0..150 {
+        many = many.header(format!("x-pad-{i}"), "y");
+    }
+    let body = assert_error(many.send().await.unwrap(), 431, None).await;
+    assert_eq!(body.error, "headers_too_large");
+
+    let big = app
+        .client
+        .get(app.url("/api/v1/health"))
+        .header("x-pad", "z".repeat(40 * 1024))
+        .send()
+        .await
+        .unwrap();
+    assert_error(big, 431, None).await;
 }

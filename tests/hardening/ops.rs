@@ -107,6 +107,24 @@ async fn every_response_carries_a_request_id_and_a_given_one_is_kept() {
 }
 
 #[tokio::test]
+async fn an_oversized_or_odd_request_id_is_replaced_not_echoed() {
+    let app = spawn_app().await;
+    for given in ["x".repeat(8 * 1024), "has space".to_string()] {
+        let r = app
+            .client
+            .get(app.url("/api/v1/health"))
+            .header("x-request-id", &given)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200);
+        let id = r.headers()["x-request-id"].to_str().unwrap();
+        assert_ne!(id, given);
+        assert_eq!(id.len(), 36, "a fresh UUID: {id}");
+    }
+}
+
+#[tokio::test]
 async fn a_backup_restores_to_the_same_rows_in_every_table() {
     let app = spawn_app().await;
     for _ in 0..5 {
