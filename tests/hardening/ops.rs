@@ -124,6 +124,56 @@ async fn an_oversized_or_odd_request_id_is_replaced_not_echoed() {
     }
 }
 
+fn mode(path: &std::path::Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .permissions()
+        .mode()
+        & 0o777
+}
+
+#[tokio::test]
+async fn the_database_its_wal_and_shm_are_owner_only_in_an_owner_only_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let db = data.join("robota.db");
+    let app = robota_e2e::spawn_app_with(|c| c.db = db.clone()).await;
+    // A write, so the WAL and the shared-memory index exist.
+    let r = app
+        .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
+        .await;
+    assert_eq!(r.status(), 201);
+    assert_eq!(mode(&data), 0o700, "the directory the server created");
+    for suffix in ["", "-wal", "-shm"] {
+        let file = data.join(format!("robota.db{suffix}"));
+        assert_eq!(mode(&file), 0o600, "{}", file.display());
+    }
+}
+
+#[tokio::test]
+async fn an_existing_world_readable_database_is_made_owner_only() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("robota.db");
+    drop(server::db::connect(&db).await.unwrap());
+    for suffix in ["", "-wal", "-shm"] {
+        let file = dir.path().join(format!("robota.db{suffix}"));
+        if file.exists() {
+            std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o644)).unwrap();
+        }
+    }
+    let pool = server::db::connect(&db).await.unwrap();
+    assert_eq!(mode(&db), 0o600);
+    for suffix in ["-wal", "-shm"] {
+        let file = dir.path().join(format!("robota.db{suffix}"));
+        if file.exists() {
+            assert_eq!(mode(&file), 0o600, "{}", file.display());
+        }
+    }
+    pool.close().await;
+}
+
 #[tokio::test]
 async fn a_backup_restores_to_the_same_rows_in_every_table() {
     let app = spawn_app().await;
@@ -138,6 +188,7 @@ async fn a_backup_restores_to_the_same_rows_in_every_table() {
     let copy = dir.path().join("backup.db");
     // The real admin command, while the server keeps running (WAL: readers do not block).
     robota_e2e::run_admin(&app.db_path, &["backup", copy.to_str().unwrap()], "warn").await;
+    assert_eq!(mode(&copy), 0o600, "the copy holds health data too");
     // Restore: open the copy as a server database would (migrations are a no-op on it).
     let restored = server::db::connect(&copy)
         .await

@@ -29,11 +29,16 @@ pub mod users;
 pub mod web_sessions;
 
 /// Opens (creating if missing) the database file and applies the embedded migrations.
+///
+/// Health data is readable by its owner only: a directory created here is 0700, and the database
+/// file is created (or tightened to) 0600 before SQLite opens it; SQLite gives the WAL and SHM
+/// files the database file's mode, and existing ones are tightened too.
 pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
+        private_dir(dir)
             .with_context(|| format!("creating database directory {}", dir.display()))?;
     }
+    private_files(path).with_context(|| format!("protecting database file {}", path.display()))?;
     let options = SqliteConnectOptions::from_str("sqlite://")?
         .filename(path)
         .create_if_missing(true)
@@ -53,6 +58,44 @@ pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
     Ok(pool)
 }
 
+/// Creates `dir` and its missing parents, owner-only (0700).
+fn private_dir(dir: &Path) -> std::io::Result<()> {
+    let mut builder = std::fs::DirBuilder::new();
+    builder.recursive(true);
+    #[cfg(unix)]
+    std::os::unix::fs::DirBuilderExt::mode(&mut builder, 0o700);
+    builder.create(dir)
+}
+
+/// Creates `path` empty and owner-only (0600) if missing, else makes it owner-only.
+fn private_file(path: &Path) -> std::io::Result<()> {
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create(true).truncate(false);
+    #[cfg(unix)]
+    std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o600);
+    drop(options.open(path)?);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))?;
+    }
+    Ok(())
+}
+
+/// The database file and, where they exist, its `-wal` and `-shm` files, owner-only.
+fn private_files(db: &Path) -> std::io::Result<()> {
+    private_file(db)?;
+    for suffix in ["-wal", "-shm"] {
+        let mut name = db.as_os_str().to_owned();
+        name.push(suffix);
+        let side = Path::new(&name);
+        if side.exists() {
+            private_file(side)?;
+        }
+    }
+    Ok(())
+}
+
 /// Begins a transaction that will write. SQLite's default (deferred) transaction reads a
 /// snapshot and fails at once with `SQLITE_BUSY_SNAPSHOT` ("database is locked", 517) when it
 /// later tries to write after another connection committed; `BEGIN IMMEDIATE` takes the write
@@ -66,6 +109,8 @@ pub async fn begin_write(
 /// Writes a consistent copy of the database to `dest` (which must not exist).
 pub async fn backup(conn: &mut SqliteConnection, dest: &Path) -> anyhow::Result<()> {
     anyhow::ensure!(!dest.exists(), "{} already exists", dest.display());
+    // VACUUM INTO accepts an empty file; creating it first gives the copy the owner-only mode.
+    private_file(dest).with_context(|| format!("creating {}", dest.display()))?;
     let dest = dest.to_str().context("backup path is not UTF-8")?;
     sqlx::query("VACUUM INTO ?")
         .bind(dest)
