@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Every test, on a fresh Debian machine with Rust: installs what the tests need and is missing,
+# then runs `cargo test --workspace` (extra arguments are passed on to it). The README's test
+# command, and what .ci/run runs.
+#   scripts/test.sh
+#   scripts/test.sh -- --nocapture
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# The browser test (tests/browser) drives Debian's Chromium through chromedriver; the process
+# tests stop servers with SIGTERM through `kill` (procps, missing from minimal images).
+missing=()
+command -v chromium >/dev/null || missing+=(chromium)
+command -v chromedriver >/dev/null || missing+=(chromium-driver)
+type -P kill >/dev/null || missing+=(procps)
+if [ "${#missing[@]}" -gt 0 ]; then
+  echo "scripts/test.sh: installing ${missing[*]} (apt-get)" >&2
+  sudo=()
+  if [ "$(id -u)" -ne 0 ]; then sudo=(sudo); fi
+  "${sudo[@]}" apt-get update
+  "${sudo[@]}" apt-get install -y --no-install-recommends "${missing[@]}"
+fi
+
+cargo test --workspace "$@"
