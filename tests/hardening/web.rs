@@ -93,30 +93,43 @@ async fn every_form_post_without_the_csrf_token_is_refused_and_changes_nothing()
     assert_eq!(r.status(), 200, "the session survived the refused logouts");
 }
 
-#[tokio::test]
-async fn a_form_post_from_another_site_is_refused_even_with_the_token() {
-    let app = spawn_app().await;
+/// Signs in through the login form of a fresh browser session, with the right token and
+/// password, sending these `Origin` and `Sec-Fetch-Site` headers.
+async fn login_form_from(app: &TestApp, origin: &str, site: &str) -> reqwest::Response {
     let client = cookie_client();
     let page = client.get(app.url("/login")).send().await.unwrap();
     let csrf = hidden_csrf(&page.text().await.unwrap());
-    let post = |origin: String| {
-        client
-            .post(app.url("/login"))
-            .header("origin", origin)
-            .form(&[
-                ("username", app.therapist.username.as_str()),
-                ("password", app.therapist.password.as_str()),
-                ("csrf", &csrf),
-            ])
-            .send()
-    };
-    for other in ["https://evil.example", "null"] {
-        let r = post(other.to_string()).await.unwrap();
-        assert_eq!(r.status(), 403, "{other}");
-        assert!(session_cookie(&r).is_none(), "no session from {other}");
+    client
+        .post(app.url("/login"))
+        .header("origin", origin)
+        .header("sec-fetch-site", site)
+        .form(&[
+            ("username", app.therapist.username.as_str()),
+            ("password", app.therapist.password.as_str()),
+            ("csrf", &csrf),
+        ])
+        .send()
+        .await
+        .unwrap()
+}
+
+#[tokio::test]
+async fn a_form_post_from_another_site_is_refused_even_with_the_token() {
+    let app = spawn_app().await;
+    // A named other origin; a sandboxed or no-referrer page elsewhere (`null`, cross-site).
+    for (origin, site) in [
+        ("https://evil.example", "cross-site"),
+        ("null", "cross-site"),
+    ] {
+        let r = login_form_from(&app, origin, site).await;
+        assert_eq!(r.status(), 403, "{origin}");
+        assert!(session_cookie(&r).is_none(), "no session from {origin}");
     }
-    let r = post(app.base.clone()).await.unwrap();
-    assert_eq!(r.status(), 303, "our own origin signs in");
+    // Our own pages; `Origin: null` is what a browser sends under our no-referrer policy.
+    for origin in [app.base.as_str(), "null"] {
+        let r = login_form_from(&app, origin, "same-origin").await;
+        assert_eq!(r.status(), 303, "{origin} signs in");
+    }
 }
 
 #[tokio::test]

@@ -1,8 +1,10 @@
 //! Form posts from another site are refused (403) before any handler runs, beside the CSRF token
 //! (defence in depth: the token stops a forged form, this stops it even if a token leaked).
-//! A browser names the page a form was sent from in `Origin`; a post whose `Origin` (or, without
-//! one, whose `Sec-Fetch-Site`) says another site is refused. A request naming neither is let
-//! through to the CSRF check (old browsers, scripts).
+//! A browser names the page a form was sent from in `Origin`; a post whose `Origin` names another
+//! site is refused. Our pages send `Referrer-Policy: no-referrer`, under which a browser sends
+//! `Origin: null` even from our own pages, so for `null` (and without `Origin`) the Fetch
+//! Metadata header `Sec-Fetch-Site` decides: `cross-site` and `same-site` are refused. A request
+//! naming neither is let through to the CSRF check (old browsers, scripts).
 use axum::extract::Request;
 use axum::http::{HeaderMap, HeaderName, Method, Uri, header};
 use axum::middleware::Next;
@@ -26,9 +28,8 @@ pub async fn refuse_cross_site(req: Request, next: Next) -> Response {
 /// Whether the headers show the request came from our own pages, or show nothing either way.
 fn same_site(headers: &HeaderMap) -> bool {
     let text = |name: &HeaderName| headers.get(name).and_then(|v| v.to_str().ok());
-    match text(&header::ORIGIN) {
+    match text(&header::ORIGIN).filter(|o| *o != "null") {
         Some(origin) => {
-            // `null` is what a browser sends from a sandboxed frame or a data: page.
             let Some(authority) = origin
                 .parse::<Uri>()
                 .ok()
@@ -62,13 +63,14 @@ mod tests {
             .collect()
     }
 
+    const HOST: (&str, &str) = ("host", "127.0.0.1:8080");
+
     #[test]
     fn a_post_from_our_own_origin_passes() {
-        let h = headers(&[
-            ("host", "127.0.0.1:8080"),
-            ("origin", "http://127.0.0.1:8080"),
-        ]);
-        assert!(same_site(&h));
+        assert!(same_site(&headers(&[
+            HOST,
+            ("origin", "http://127.0.0.1:8080")
+        ])));
         let h = headers(&[
             ("host", "backend:8080"),
             ("x-forwarded-host", "clinic.example"),
@@ -78,27 +80,44 @@ mod tests {
     }
 
     #[test]
-    fn a_post_from_another_origin_or_a_null_one_is_refused() {
+    fn a_post_from_another_origin_is_refused() {
+        assert!(!same_site(&headers(&[
+            HOST,
+            ("origin", "https://evil.example")
+        ])));
+        assert!(!same_site(&headers(&[
+            HOST,
+            ("origin", "http://127.0.0.1:9999")
+        ])));
         let h = headers(&[
-            ("host", "127.0.0.1:8080"),
+            HOST,
             ("origin", "https://evil.example"),
+            ("sec-fetch-site", "same-origin"),
         ]);
-        assert!(!same_site(&h));
-        let h = headers(&[
-            ("host", "127.0.0.1:8080"),
-            ("origin", "http://127.0.0.1:9999"),
-        ]);
-        assert!(!same_site(&h));
-        let h = headers(&[("host", "127.0.0.1:8080"), ("origin", "null")]);
-        assert!(!same_site(&h));
+        assert!(!same_site(&h), "a named origin decides");
+    }
+
+    #[test]
+    fn a_null_origin_is_judged_by_the_fetch_metadata() {
+        let null = |site| headers(&[HOST, ("origin", "null"), ("sec-fetch-site", site)]);
+        assert!(
+            same_site(&null("same-origin")),
+            "our own page under no-referrer"
+        );
+        assert!(!same_site(&null("cross-site")));
+        assert!(!same_site(&null("same-site")));
     }
 
     #[test]
     fn without_origin_the_fetch_metadata_decides() {
-        let h = headers(&[("host", "a"), ("sec-fetch-site", "cross-site")]);
-        assert!(!same_site(&h));
-        let h = headers(&[("host", "a"), ("sec-fetch-site", "same-origin")]);
-        assert!(same_site(&h));
-        assert!(same_site(&headers(&[("host", "a")])));
+        assert!(!same_site(&headers(&[
+            HOST,
+            ("sec-fetch-site", "cross-site")
+        ])));
+        assert!(same_site(&headers(&[
+            HOST,
+            ("sec-fetch-site", "same-origin")
+        ])));
+        assert!(same_site(&headers(&[HOST])));
     }
 }
