@@ -78,6 +78,16 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
         .unwrap();
     let bogus = "stf_bogus-token-that-does-not-exist-0000";
     secrets.push(bogus.into());
+    // A request id too long to keep is replaced, so it reaches neither the log nor the answer.
+    let forged = format!("forged-id-{}", "q".repeat(1000));
+    let r = http
+        .get(url("/healthz"))
+        .header("x-request-id", &forged)
+        .send()
+        .await
+        .unwrap();
+    assert_ne!(r.headers()["x-request-id"], forged.as_str());
+    secrets.push(forged);
     http.get(url("/api/v1/me"))
         .bearer_auth(bogus)
         .send()
