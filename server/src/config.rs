@@ -74,6 +74,10 @@ pub struct Config {
     /// connection may sit idle between requests; the connection is closed beyond it.
     #[arg(long, env = "ROBOTA_HEADER_TIMEOUT_S", default_value_t = 10)]
     pub header_timeout_s: u64,
+    /// Seconds a connection may move no byte either way (a client that stops reading a response
+    /// or sending a body) before it is closed. Keep it above --request-timeout-s.
+    #[arg(long, env = "ROBOTA_IDLE_TIMEOUT_S", default_value_t = 60)]
+    pub idle_timeout_s: u64,
     /// Failed logins allowed per client address and username within the window.
     #[arg(long, env = "ROBOTA_LOGIN_MAX_FAILURES", default_value_t = 5)]
     pub login_max_failures: u32,

@@ -4,7 +4,8 @@
 //! `axum::serve`, which takes no settings: at most `max_connections` connections are served at
 //! once (the rest wait in the kernel's listen backlog, so a flood of half-open sockets cannot use
 //! up the process's file descriptors), and a client that does not send a request's headers within
-//! `header_timeout_s` — a partial header, or nothing on a kept-alive connection — is disconnected.
+//! `header_timeout_s` — a partial header, or nothing on a kept-alive connection — is disconnected,
+//! as is one that moves no byte either way for `idle_timeout_s` (a client that stops reading).
 use std::net::SocketAddr;
 use std::pin::pin;
 use std::sync::Arc;
@@ -20,6 +21,7 @@ use tokio::sync::{Semaphore, watch};
 use tower::ServiceExt;
 
 use crate::config::Config;
+use crate::ops::idle_timeout::IdleTimeout;
 use crate::state::AppState;
 use crate::{db, routes};
 
@@ -88,6 +90,7 @@ impl Application {
         let limits = ConnectionLimits {
             slots: Arc::new(Semaphore::new(self.state.config.max_connections)),
             header_timeout: Duration::from_secs(self.state.config.header_timeout_s),
+            idle_timeout: Duration::from_secs(self.state.config.idle_timeout_s),
         };
         serve(self.listener, app, limits, shutdown).await;
         self.state.db.close().await;
@@ -98,6 +101,7 @@ impl Application {
 struct ConnectionLimits {
     slots: Arc<Semaphore>,
     header_timeout: Duration,
+    idle_timeout: Duration,
 }
 
 /// Accepts while a connection slot is free, until `shutdown`; then lets every open connection
@@ -125,6 +129,7 @@ async fn serve(
         let mut stop_rx = stop_rx.clone();
         let closed_rx = closed_rx.clone();
         let header_timeout = limits.header_timeout;
+        let io = TokioIo::new(IdleTimeout::new(stream, limits.idle_timeout));
         tokio::spawn(async move {
             let service = TowerToHyperService::new(app.map_request(
                 move |req: axum::http::Request<hyper::body::Incoming>| {
@@ -138,7 +143,7 @@ async fn serve(
                 .header_read_timeout(header_timeout)
                 // Above the router's own limits, which answer in the error shape.
                 .max_headers(2 * crate::routes::MAX_HEADERS)
-                .serve_connection(TokioIo::new(stream), service);
+                .serve_connection(io, service);
             let mut conn = pin!(conn);
             tokio::select! {
                 result = conn.as_mut() => log_connection_end(result),

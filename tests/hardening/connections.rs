@@ -90,6 +90,24 @@ async fn an_idle_kept_alive_connection_is_closed_after_the_header_timeout() {
 }
 
 #[tokio::test]
+async fn a_body_that_stops_coming_loses_its_connection_after_the_idle_timeout() {
+    let app = spawn_app_with(|c| c.idle_timeout_s = 1).await;
+    let mut s = TcpStream::connect(app.base.trim_start_matches("http://"))
+        .await
+        .unwrap();
+    s.write_all(
+        b"POST /api/v1/auth/login HTTP/1.1\r\nHost: 127.0.0.1\r\n\
+          Content-Type: application/json\r\nContent-Length: 100\r\n\r\n{\"username\"",
+    )
+    .await
+    .unwrap();
+    // Well before the 30 s request timeout would answer 408.
+    let (got, took) = read_until_closed(&mut s, Duration::from_secs(10)).await;
+    assert!(took >= Duration::from_millis(900), "closed early: {took:?}");
+    assert!(!got.contains(" 408 "), "closed by the idle timeout: {got}");
+}
+
+#[tokio::test]
 async fn a_too_long_uri_and_too_many_headers_answer_the_error_shape() {
     let app = spawn_app().await;
     let long = format!("/api/v1/health?pad={}", "x".repeat(16 * 1024));

@@ -1,6 +1,7 @@
-//! Operations: liveness and readiness probes, Prometheus metrics, request ids and the security
-//! headers every page carries. Nothing here knows about patients or goals.
+//! Operations: liveness and readiness probes, Prometheus metrics, request ids, the security
+//! headers every page carries and the idle timeout of a connection. Nothing here knows about patients or goals.
 pub mod health;
+pub mod idle_timeout;
 pub mod metrics;
 pub mod openapi_errors;
 pub mod recorder;
