@@ -162,8 +162,9 @@ async fn serve(
     closed_tx.closed().await;
 }
 
-/// Waits for a free slot, then for a connection. `None` after an accept error (counted against
-/// no slot), having paused a moment when the error is the process's file limit.
+/// Waits for a free slot, then for a connection. `None` after an accept error (its slot freed),
+/// having paused a moment unless the client merely went away (so that running out of file
+/// descriptors does not spin the loop).
 async fn accept(
     listener: &TcpListener,
     slots: &Arc<Semaphore>,
