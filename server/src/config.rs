@@ -66,9 +66,31 @@ pub struct Config {
     /// Seconds a request may take before it is answered 408.
     #[arg(long, env = "ROBOTA_REQUEST_TIMEOUT_S", default_value_t = 30)]
     pub request_timeout_s: u64,
+    /// Connections served at once; further ones wait in the listen backlog. Keep it well below
+    /// the open-files limit (`ulimit -n`), which also covers the database and log files.
+    #[arg(long, env = "ROBOTA_MAX_CONNECTIONS", default_value_t = 512)]
+    pub max_connections: usize,
+    /// Seconds a client has to send a request's headers, and the longest a kept-alive
+    /// connection may sit idle between requests; the connection is closed beyond it.
+    #[arg(long, env = "ROBOTA_HEADER_TIMEOUT_S", default_value_t = 10)]
+    pub header_timeout_s: u64,
+    /// Seconds a connection may move no byte either way (a client that stops reading a response
+    /// or sending a body) before it is closed. Keep it above --request-timeout-s.
+    #[arg(long, env = "ROBOTA_IDLE_TIMEOUT_S", default_value_t = 60)]
+    pub idle_timeout_s: u64,
     /// Failed logins allowed per client address and username within the window.
     #[arg(long, env = "ROBOTA_LOGIN_MAX_FAILURES", default_value_t = 5)]
     pub login_max_failures: u32,
+    /// Failed logins allowed per username, from all addresses together, within the window.
+    #[arg(long, env = "ROBOTA_LOGIN_MAX_FAILURES_PER_USER", default_value_t = 10)]
+    pub login_max_failures_per_user: u32,
+    /// Failed logins allowed per client address, at all usernames together, within the window.
+    #[arg(
+        long,
+        env = "ROBOTA_LOGIN_MAX_FAILURES_PER_ADDRESS",
+        default_value_t = 20
+    )]
+    pub login_max_failures_per_address: u32,
     /// Length of the login rate-limit window in seconds.
     #[arg(long, env = "ROBOTA_LOGIN_WINDOW_S", default_value_t = 300)]
     pub login_window_s: u64,

@@ -93,6 +93,45 @@ async fn every_form_post_without_the_csrf_token_is_refused_and_changes_nothing()
     assert_eq!(r.status(), 200, "the session survived the refused logouts");
 }
 
+/// Signs in through the login form of a fresh browser session, with the right token and
+/// password, sending these `Origin` and `Sec-Fetch-Site` headers.
+async fn login_form_from(app: &TestApp, origin: &str, site: &str) -> reqwest::Response {
+    let client = cookie_client();
+    let page = client.get(app.url("/login")).send().await.unwrap();
+    let csrf = hidden_csrf(&page.text().await.unwrap());
+    client
+        .post(app.url("/login"))
+        .header("origin", origin)
+        .header("sec-fetch-site", site)
+        .form(&[
+            ("username", app.therapist.username.as_str()),
+            ("password", app.therapist.password.as_str()),
+            ("csrf", &csrf),
+        ])
+        .send()
+        .await
+        .unwrap()
+}
+
+#[tokio::test]
+async fn a_form_post_from_another_site_is_refused_even_with_the_token() {
+    let app = spawn_app().await;
+    // A named other origin; a sandboxed or no-referrer page elsewhere (`null`, cross-site).
+    for (origin, site) in [
+        ("https://evil.example", "cross-site"),
+        ("null", "cross-site"),
+    ] {
+        let r = login_form_from(&app, origin, site).await;
+        assert_eq!(r.status(), 403, "{origin}");
+        assert!(session_cookie(&r).is_none(), "no session from {origin}");
+    }
+    // Our own pages; `Origin: null` is what a browser sends under our no-referrer policy.
+    for origin in [app.base.as_str(), "null"] {
+        let r = login_form_from(&app, origin, "same-origin").await;
+        assert_eq!(r.status(), 303, "{origin} signs in");
+    }
+}
+
 #[tokio::test]
 async fn a_planted_session_id_is_replaced_at_login_and_never_authenticates() {
     let app = spawn_app().await;
@@ -209,6 +248,80 @@ async fn a_thousand_guesses_get_no_further_than_five() {
         }
     }
     assert_eq!(refused, 995, "only the first five guesses are checked");
+}
+
+/// Statuses of one wrong-password API login per (local address, username), all sent at once.
+async fn wrong_logins(app: &TestApp, attempts: Vec<(std::net::IpAddr, String)>) -> Vec<u16> {
+    let mut set = tokio::task::JoinSet::new();
+    for (i, (from, username)) in attempts.into_iter().enumerate() {
+        let client = reqwest::Client::builder()
+            .local_address(from)
+            .build()
+            .expect("client");
+        let url = app.url("/api/v1/auth/login");
+        set.spawn(async move {
+            client
+                .post(url)
+                .json(&json!({ "username": username, "password": format!("wrong-{i}") }))
+                .send()
+                .await
+                .expect("login answered")
+                .status()
+                .as_u16()
+        });
+    }
+    let mut statuses = set.join_all().await;
+    statuses.sort_unstable();
+    statuses
+}
+
+fn checked(statuses: &[u16]) -> usize {
+    assert!(
+        statuses.iter().all(|s| *s == 401 || *s == 429),
+        "{statuses:?}"
+    );
+    statuses.iter().filter(|s| **s == 401).count()
+}
+
+#[tokio::test]
+async fn forty_simultaneous_wrong_passwords_get_only_five_checked() {
+    let app = spawn_app_with_fast_limit().await;
+    let local = "127.0.0.1".parse().unwrap();
+    let statuses = wrong_logins(&app, vec![(local, "therapist".to_string()); 40]).await;
+    assert_eq!(checked(&statuses), 5, "{statuses:?}");
+}
+
+#[tokio::test]
+async fn ten_addresses_at_one_username_share_its_limit() {
+    let app = spawn_app_with_fast_limit().await;
+    let attempts = (1..=10)
+        .flat_map(|a| {
+            let from: std::net::IpAddr = format!("127.0.0.{a}").parse().unwrap();
+            (0..5).map(move |_| (from, "admin".to_string()))
+        })
+        .collect();
+    let statuses = wrong_logins(&app, attempts).await;
+    assert_eq!(
+        checked(&statuses),
+        10,
+        "the per-username limit (default 10) holds"
+    );
+}
+
+#[tokio::test]
+async fn one_address_spraying_usernames_is_limited_across_them() {
+    let app = spawn_app_with_fast_limit().await;
+    let local: std::net::IpAddr = "127.0.0.1".parse().unwrap();
+    let mut attempts: Vec<_> = (0..28).map(|i| (local, format!("nobody-{i}"))).collect();
+    for user in ["admin", "therapist", "caregiver", "other_therapist"] {
+        attempts.push((local, user.to_string()));
+    }
+    let statuses = wrong_logins(&app, attempts).await;
+    assert_eq!(
+        checked(&statuses),
+        20,
+        "the per-address limit (default 20) holds"
+    );
 }
 
 async fn spawn_app_with_fast_limit() -> TestApp {
