@@ -6,6 +6,7 @@ use axum::extract::{DefaultBodyLimit, Request};
 use axum::http::{StatusCode, Uri, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
+use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::services::ServeDir;
 use tower_http::timeout::TimeoutLayer;
 
@@ -33,6 +34,8 @@ pub fn app(state: AppState) -> Router {
             timeout,
         ))
         .layer(DefaultBodyLimit::max(body_cap))
+        // Inside `shape_errors`, so a panic's bare 500 gets the error shape (JSON under /api).
+        .layer(CatchPanicLayer::custom(panic_response))
         // Outside the timeout so that its bare 408 gets the error shape too.
         .layer(middleware::from_fn(shape_errors))
         .layer(middleware::from_fn(crate::ops::security_headers::add))
@@ -41,6 +44,19 @@ pub fn app(state: AppState) -> Router {
         // Outermost, so the trace span and every layer inside see the id.
         .layer(crate::ops::request_id::set_layer())
         .with_state(state)
+}
+
+/// A handler panicked: log it, count it, and answer a bare 500 that `shape_errors` shapes. The
+/// connection stays up and the client gets an answer instead of a dropped socket.
+fn panic_response(err: Box<dyn std::any::Any + Send + 'static>) -> Response {
+    let what = err
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| err.downcast_ref::<&str>().copied())
+        .unwrap_or("a panic without a message");
+    tracing::error!(panic = what, "handler panicked");
+    crate::ops::recorder::handler_panicked();
+    (StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response()
 }
 
 async fn fallback(uri: Uri) -> Response {
@@ -85,4 +101,54 @@ async fn shape_errors(req: Request, next: Next) -> Response {
         parts.headers.insert(k, v.clone());
     }
     Response::from_parts(parts, body)
+}
+
+#[cfg(test)]
+mod tests {
+    use axum::body::Body;
+    use axum::routing::get;
+    use tower::ServiceExt;
+
+    use super::*;
+
+    fn panics_total() -> u64 {
+        crate::ops::recorder::handle()
+            .render()
+            .lines()
+            .find_map(|l| l.strip_prefix("robota_http_panics_total "))
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or(0)
+    }
+
+    #[tokio::test]
+    async fn a_panicking_handler_answers_the_json_500_and_is_counted() {
+        let before = panics_total();
+        // The same two layers, in the same order, as `app`.
+        let app: Router = Router::new()
+            .route(
+                "/api/v1/boom",
+                get(|| async {
+                    if true {
+                        panic!("boom");
+                    }
+                }),
+            )
+            .layer(CatchPanicLayer::custom(panic_response))
+            .layer(middleware::from_fn(shape_errors));
+        let req = Request::builder()
+            .uri("/api/v1/boom")
+            .body(Body::empty())
+            .unwrap();
+        let response = app.oneshot(req).await.unwrap();
+        assert_eq!(response.status(), StatusCode::INTERNAL_SERVER_ERROR);
+        let body = axum::body::to_bytes(response.into_body(), 1 << 16)
+            .await
+            .unwrap();
+        let json: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!(
+            json,
+            serde_json::json!({"error": "internal", "message": "internal error"})
+        );
+        assert!(panics_total() > before, "the panic is counted");
+    }
 }

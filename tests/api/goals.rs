@@ -70,6 +70,14 @@ async fn goal_settings_out_of_range_are_refused_by_field() {
             "start_date",
         ),
         (
+            json!({ "advice_set": "pelvic_tilt", "start_date": "0000-01-01" }),
+            "start_date",
+        ),
+        (
+            json!({ "advice_set": "pelvic_tilt", "start_date": "2026-05-01", "end_date": "9999-12-31" }),
+            "end_date",
+        ),
+        (
             json!({ "advice_set": "pelvic_tilt", "advice_text": "  " }),
             "advice_text",
         ),

@@ -50,6 +50,14 @@ async fn patient_fields_are_validated_by_name() {
             "date_of_birth",
         ),
         (
+            json!({ "display_name": "X", "date_of_birth": "1899-12-31" }),
+            "date_of_birth",
+        ),
+        (
+            json!({ "display_name": "X", "date_of_birth": "0000-01-01" }),
+            "date_of_birth",
+        ),
+        (
             json!({ "display_name": "X", "timezone": "not a zone!" }),
             "timezone",
         ),

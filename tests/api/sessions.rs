@@ -279,6 +279,59 @@ async fn an_activity_or_event_outside_the_session_is_refused() {
 }
 
 #[tokio::test]
+async fn times_before_2000_or_past_the_servers_clock_are_refused_by_field() {
+    let app = spawn_app().await;
+    // Year 0 used to panic the handler (the year would not format for storage).
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!("0000-01-01T00:00:00Z");
+            l["ended_at"] = json!("0000-01-01T00:10:00Z");
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("started_at"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!("1999-12-31T23:55:00Z");
+            l["ended_at"] = json!("2000-01-01T00:05:00Z");
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("started_at"),
+    )
+    .await;
+    let late = (time::OffsetDateTime::now_utc() + time::Duration::minutes(55))
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap();
+    let later = (time::OffsetDateTime::now_utc() + time::Duration::minutes(65))
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap();
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!(late);
+            l["ended_at"] = json!(later);
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("ended_at"),
+    )
+    .await;
+    assert_eq!(
+        app.get_anonymous("/healthz").await.status(),
+        200,
+        "the server is still up"
+    );
+}
+
+#[tokio::test]
 async fn a_goal_of_another_patient_or_an_unknown_version_is_refused() {
     let app = spawn_app().await;
     let other = app.b.goal_id.clone();

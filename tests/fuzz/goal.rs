@@ -5,9 +5,13 @@ use proptest::prelude::*;
 use server::domain::GoalSettings;
 use time::Date;
 
+/// A date within ~270 years of 2023, or anywhere the type allows (year bounds).
 fn date() -> impl Strategy<Value = Date> {
-    (-100_000i32..100_000)
-        .prop_map(|d| Date::from_julian_day(2_460_000 + d).expect("julian day in range"))
+    prop_oneof![
+        4 => (-100_000i32..100_000).prop_map(|d| 2_460_000 + d),
+        1 => Date::MIN.to_julian_day()..=Date::MAX.to_julian_day(),
+    ]
+    .prop_map(|d| Date::from_julian_day(d).expect("julian day in range"))
 }
 
 fn f() -> impl Strategy<Value = f64> {
@@ -57,6 +61,7 @@ const FIELDS: &[&str] = &[
     "sessions_per_day",
     "session_length_s",
     "break_time_s",
+    "start_date",
     "end_date",
     "priority",
 ];
@@ -75,6 +80,9 @@ fn goal_settings_parse_never_panics_and_accepts_only_settings_in_range() {
                     prop_assert!((60.0..=3600.0).contains(&s.session_length_s));
                     prop_assert!(s.break_time_s >= 0.0 && s.break_time_s < s.session_length_s);
                     prop_assert!(s.end_date.is_none_or(|e| e >= s.start_date));
+                    let years = 2000..=2100;
+                    prop_assert!(years.contains(&s.start_date.year()));
+                    prop_assert!(s.end_date.is_none_or(|e| years.contains(&e.year())));
                     prop_assert!((0..=100).contains(&s.priority));
                 }
                 Err((field, message)) => {

@@ -8,6 +8,7 @@ use protocol::{ActivityRecord, EndReason, EventKind, SessionEvent, SessionLog};
 use serde_json::{Value, json};
 use server::ApiError;
 use server::api::robot::validate_log;
+use server::service::sessions::check_clock;
 use time::OffsetDateTime;
 
 const OPTIONS: &[&str] = &[
@@ -21,13 +22,22 @@ fn options() -> HashSet<String> {
     OPTIONS.iter().map(|s| s.to_string()).collect()
 }
 
-/// A time anywhere the type allows, or (mostly) within a day of a fixed instant so that some
-/// logs are valid.
+/// The server's clock in these runs (2026-05-28); times past it by more than an hour are
+/// refused.
+const NOW: i64 = 1_780_000_000;
+/// 2000-01-01T00:00:00Z: times before it are refused.
+const Y2K: i64 = 946_684_800;
+
+/// A time anywhere the type allows, around the year bounds (year 0, 2000-01-01, the server's
+/// clock plus an hour), or (mostly) within a day of the server's clock so that some logs are
+/// valid.
 fn instant() -> impl Strategy<Value = OffsetDateTime> {
-    const BASE: i64 = 1_780_000_000;
     prop_oneof![
-        3 => (-200_000i64..200_000).prop_map(|d| BASE + d),
+        6 => (-200_000i64..200_000).prop_map(|d| NOW + d),
         1 => -377_705_116_800i64..=253_402_300_799,
+        1 => (-4_000i64..4_000).prop_map(|d| Y2K + d),
+        1 => (-4_000i64..4_000).prop_map(|d| NOW + 3_600 + d),
+        1 => (-4_000i64..4_000).prop_map(|d| -62_167_219_200 + d),
     ]
     .prop_map(|s| OffsetDateTime::from_unix_timestamp(s).expect("in range"))
 }
@@ -116,6 +126,7 @@ fn assert_clean_validation(e: &ApiError) {
     let known = [
         "goal_version",
         "plan_version",
+        "started_at",
         "ended_at",
         "activities[",
         "events[",
@@ -133,9 +144,24 @@ fn validate_log_never_panics_and_accepts_only_sound_logs() {
     super::runner()
         .run(&log(), |log| {
             tried.set(tried.get() + 1);
-            match validate_log(&log, &opts, "prehab-rsi") {
+            let now = OffsetDateTime::from_unix_timestamp(NOW).unwrap();
+            let checked =
+                validate_log(&log, &opts, "prehab-rsi").and_then(|()| check_clock(&log, now));
+            match checked {
                 Ok(()) => {
                     // The oracle: what the validator accepted is sound.
+                    let (earliest, latest) = (
+                        OffsetDateTime::from_unix_timestamp(Y2K).unwrap(),
+                        now + time::Duration::hours(1),
+                    );
+                    let times = [log.started_at, log.ended_at]
+                        .into_iter()
+                        .chain(log.activities.iter().map(|a| a.started_at))
+                        .chain(log.events.iter().map(|e| e.at));
+                    for t in times {
+                        prop_assert!((earliest..=latest).contains(&t), "{}", t);
+                        prop_assert_eq!(server::db::timestamp(t).len(), 30);
+                    }
                     let window = (log.ended_at - log.started_at).as_seconds_f64();
                     prop_assert!((0.0..=86_400.0).contains(&window));
                     prop_assert!(log.goal_version >= 1 && log.plan_version >= 0);
@@ -354,4 +380,23 @@ fn deeply_nested_json_is_refused_not_overflowing_the_stack() {
         let obj = format!("{}1{}", "{\"a\":".repeat(depth), "}".repeat(depth));
         check_refusal(&upload_path(obj.as_bytes(), &options()).unwrap_err());
     }
+}
+
+#[test]
+fn storing_any_time_never_panics_and_keeps_one_width() {
+    let strategy = (-377_705_116_800i64..=253_402_300_799, -86_399i32..=86_399);
+    let tried = Cell::new(0u64);
+    super::runner()
+        .run(&strategy, |(s, offset)| {
+            tried.set(tried.get() + 1);
+            let offset = time::UtcOffset::from_whole_seconds(offset).unwrap();
+            let t = OffsetDateTime::from_unix_timestamp(s)
+                .unwrap()
+                .checked_to_offset(offset)
+                .unwrap_or(OffsetDateTime::from_unix_timestamp(s).unwrap());
+            prop_assert_eq!(server::db::timestamp(t).len(), 30);
+            Ok(())
+        })
+        .unwrap();
+    super::report("db::timestamp (any instant, any offset)", tried.get(), 0);
 }

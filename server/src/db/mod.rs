@@ -86,11 +86,28 @@ const STORED: &[time::format_description::BorrowedFormatItem<'static>] = time::m
     "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:9]Z"
 );
 
-/// A time as stored (see [`STORED`]).
+/// The earliest and latest times [`STORED`] can write (four-digit years).
+const STORABLE: (OffsetDateTime, OffsetDateTime) = (
+    time::macros::datetime!(0000-01-01 00:00 UTC),
+    time::macros::datetime!(9999-12-31 23:59:59.999_999_999 UTC),
+);
+
+/// A time as stored (see [`STORED`]). Total: the services refuse times outside a sane window
+/// before anything is stored, so a time outside four-digit years never gets here; if one did,
+/// it would be written as the nearest storable time rather than panic the request.
 pub fn timestamp(t: OffsetDateTime) -> String {
-    t.to_offset(time::UtcOffset::UTC)
+    let (earliest, latest) = STORABLE;
+    let utc = t
+        .checked_to_offset(time::UtcOffset::UTC)
+        .unwrap_or(if t.offset().is_negative() {
+            latest
+        } else {
+            earliest
+        });
+    // A UTC time of a four-digit year has every component `STORED` asks for.
+    utc.clamp(earliest, latest)
         .format(STORED)
-        .expect("every UTC time formats as RFC 3339")
+        .unwrap_or_default()
 }
 
 /// Reads a stored timestamp back.
@@ -115,5 +132,13 @@ mod tests {
         assert_eq!(ta.len(), tb.len());
         assert!(ta < tb, "{ta} < {tb}");
         assert_eq!(parse_timestamp(&tb).unwrap(), b);
+    }
+
+    #[test]
+    fn a_time_outside_four_digit_years_is_stored_without_panicking() {
+        let early = OffsetDateTime::parse("0000-01-01T00:00:00Z", &Rfc3339).unwrap()
+            - time::Duration::days(400);
+        assert_eq!(timestamp(early), "0000-01-01T00:00:00.000000000Z");
+        assert_eq!(timestamp(STORABLE.1).len(), timestamp(early).len());
     }
 }

@@ -62,6 +62,11 @@ pub struct GoalSettings {
     pub priority: i64,
 }
 
+/// The first day a goal may start or end on.
+pub const EARLIEST_GOAL_DATE: Date = time::macros::date!(2000 - 01 - 01);
+/// The last day a goal may start or end on.
+pub const LATEST_GOAL_DATE: Date = time::macros::date!(2100 - 12 - 31);
+
 impl GoalSettings {
     /// Checks the ranges; the error names the offending field.
     pub fn parse(s: GoalSettings) -> Result<GoalSettings, (&'static str, String)> {
@@ -94,6 +99,14 @@ impl GoalSettings {
                 "break_time_s",
                 "break time must be shorter than the session length".into(),
             ));
+        }
+        if !(EARLIEST_GOAL_DATE..=LATEST_GOAL_DATE).contains(&s.start_date) {
+            return Err(("start_date", "start date must be in 2000-2100".into()));
+        }
+        if let Some(end) = s.end_date
+            && !(EARLIEST_GOAL_DATE..=LATEST_GOAL_DATE).contains(&end)
+        {
+            return Err(("end_date", "end date must be in 2000-2100".into()));
         }
         if let Some(end) = s.end_date
             && end < s.start_date
@@ -154,6 +167,25 @@ mod tests {
     fn dates_out_of_order_are_refused() {
         let s = GoalSettings {
             end_date: Some(date!(2025 - 12 - 31)),
+            ..settings()
+        };
+        assert_eq!(GoalSettings::parse(s).unwrap_err().0, "end_date");
+    }
+
+    #[test]
+    fn dates_outside_2000_to_2100_are_refused() {
+        let s = GoalSettings {
+            start_date: date!(1999 - 12 - 31),
+            ..settings()
+        };
+        assert_eq!(GoalSettings::parse(s).unwrap_err().0, "start_date");
+        let s = GoalSettings {
+            start_date: date!(-0001 - 01 - 01),
+            ..settings()
+        };
+        assert_eq!(GoalSettings::parse(s).unwrap_err().0, "start_date");
+        let s = GoalSettings {
+            end_date: Some(date!(2101 - 01 - 01)),
             ..settings()
         };
         assert_eq!(GoalSettings::parse(s).unwrap_err().0, "end_date");

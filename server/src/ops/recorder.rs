@@ -37,6 +37,8 @@ pub fn handle() -> &'static PrometheusHandle {
         let handle = recorder.handle();
         // Fails only if another recorder was installed first; then ours just stays empty.
         let _ = metrics::set_global_recorder(recorder);
+        // Exported from the start (at 0), so an alert can watch it before the first panic.
+        metrics::counter!("robota_http_panics_total").increment(0);
         if let Ok(rt) = tokio::runtime::Handle::try_current() {
             let h = handle.clone();
             // Drains histogram samples into their buckets now and then, not only at scrape.
@@ -70,6 +72,11 @@ pub async fn track(req: Request, next: Next) -> Response {
         "method" => method, "route" => route)
     .record(elapsed);
     response
+}
+
+/// Counts a request whose handler panicked (answered 500 by the catch-panic layer).
+pub fn handler_panicked() {
+    metrics::counter!("robota_http_panics_total").increment(1);
 }
 
 /// Records a finished inference job (`outcome`: `current`, `kept_previous` or `failed`).

@@ -41,6 +41,9 @@ pub struct UpdatePatient {
     pub timezone: Option<String>,
 }
 
+/// No patient was born before this day.
+const EARLIEST_BIRTH: time::Date = time::macros::date!(1900 - 01 - 01);
+
 fn check_fields(f: PatientFields) -> Result<PatientFields> {
     let display_name = f.display_name.trim().to_string();
     if display_name.is_empty() || display_name.len() > 200 {
@@ -57,6 +60,12 @@ fn check_fields(f: PatientFields) -> Result<PatientFields> {
             return Err(ApiError::invalid(
                 "date_of_birth",
                 "date of birth is in the future",
+            ));
+        }
+        if date < EARLIEST_BIRTH {
+            return Err(ApiError::invalid(
+                "date_of_birth",
+                "date of birth is before 1900",
             ));
         }
     }

@@ -149,12 +149,41 @@ fn seconds(d: time::Duration) -> f64 {
     d.as_seconds_f64()
 }
 
-/// Refuses a log that starts after `now` (plus [`FUTURE_SLACK`]): the robot's clock is wrong.
+/// No robot logged a session before this instant; an earlier time is a robot clock that was
+/// never set (year 0, 1970), and would stretch every weekly report back to it.
+pub const EARLIEST_LOG_TIME: time::OffsetDateTime = time::macros::datetime!(2000-01-01 00:00 UTC);
+
+/// Refuses a log any of whose times lies after `now` (plus [`FUTURE_SLACK`]): the robot's clock
+/// is wrong. The error names the first such field.
 pub fn check_clock(log: &SessionLog, now: time::OffsetDateTime) -> Result<()> {
-    if log.started_at > now + FUTURE_SLACK {
+    let latest = now + FUTURE_SLACK;
+    let late = |field: String, t: time::OffsetDateTime| {
+        if t > latest {
+            Err(ApiError::invalid(
+                field,
+                "the time is over an hour after the server's time: check the robot's clock",
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    late("started_at".into(), log.started_at)?;
+    late("ended_at".into(), log.ended_at)?;
+    for (i, a) in log.activities.iter().enumerate() {
+        late(format!("activities[{i}].started_at"), a.started_at)?;
+    }
+    for (i, e) in log.events.iter().enumerate() {
+        late(format!("events[{i}].at"), e.at)?;
+    }
+    Ok(())
+}
+
+/// Refuses a time before [`EARLIEST_LOG_TIME`], naming `field`.
+fn not_too_early(field: impl FnOnce() -> String, t: time::OffsetDateTime) -> Result<()> {
+    if t < EARLIEST_LOG_TIME {
         return Err(ApiError::invalid(
-            "started_at",
-            "the session starts over an hour after the server's time: check the robot's clock",
+            field(),
+            "the time is before 2000-01-01: check the robot's clock",
         ));
     }
     Ok(())
@@ -175,6 +204,8 @@ pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str
             "plan version is negative",
         ));
     }
+    not_too_early(|| "started_at".into(), log.started_at)?;
+    not_too_early(|| "ended_at".into(), log.ended_at)?;
     let window = seconds(log.ended_at - log.started_at);
     if window < 0.0 {
         return Err(ApiError::invalid(
@@ -210,6 +241,7 @@ pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str
                 ),
             ));
         }
+        not_too_early(|| format!("activities[{i}].started_at"), a.started_at)?;
         let start = seconds(a.started_at - log.started_at);
         if start < -SLACK_S || start + a.duration_s > window + SLACK_S {
             return Err(ApiError::invalid(
@@ -219,6 +251,7 @@ pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str
         }
     }
     for (i, e) in log.events.iter().enumerate() {
+        not_too_early(|| format!("events[{i}].at"), e.at)?;
         let at = seconds(e.at - log.started_at);
         if at < -SLACK_S || at > window + SLACK_S {
             return Err(ApiError::invalid(
@@ -295,12 +328,58 @@ mod tests {
     }
 
     #[test]
-    fn a_session_starting_past_the_servers_clock_names_started_at() {
+    fn times_before_2000_name_their_field() {
+        let year0 = datetime!(0000-01-01 00:00 UTC);
+        let l = SessionLog {
+            started_at: year0,
+            ended_at: year0,
+            activities: vec![],
+            ..log()
+        };
+        assert_eq!(field_of(&l).as_deref(), Some("started_at"));
+        let edge = datetime!(2000-01-01 00:00 UTC);
+        let mut l = SessionLog {
+            started_at: edge,
+            ended_at: edge + time::Duration::minutes(10),
+            ..log()
+        };
+        l.activities[0].started_at = edge - time::Duration::seconds(1);
+        assert_eq!(field_of(&l).as_deref(), Some("activities[0].started_at"));
+        l.activities.clear();
+        l.events.push(protocol::SessionEvent {
+            kind: protocol::EventKind::Greet,
+            at: edge - time::Duration::seconds(1),
+        });
+        assert_eq!(field_of(&l).as_deref(), Some("events[0].at"));
+    }
+
+    #[test]
+    fn any_time_past_the_servers_clock_names_its_field() {
         let now = datetime!(2026-01-01 09:00 UTC);
-        // 10:00 is within the hour's slack of 09:00; 10:01 is not.
+        let mut l = SessionLog {
+            started_at: datetime!(2026-01-01 09:55 UTC),
+            ended_at: datetime!(2026-01-01 10:05 UTC),
+            ..log()
+        };
+        assert_eq!(
+            check_clock(&l, now).unwrap_err().body().field.as_deref(),
+            Some("ended_at")
+        );
+        l.ended_at = datetime!(2026-01-01 09:59 UTC);
+        l.activities[0].started_at = datetime!(2026-01-01 10:01 UTC);
+        assert_eq!(
+            check_clock(&l, now).unwrap_err().body().field.as_deref(),
+            Some("activities[0].started_at")
+        );
+    }
+
+    #[test]
+    fn a_session_starting_past_the_servers_clock_names_started_at() {
+        let now = datetime!(2026-01-01 09:10 UTC);
+        // 10:00-10:10 is within the hour's slack of 09:10; a start at 10:11 is not.
         assert!(check_clock(&log(), now).is_ok());
         let late = SessionLog {
-            started_at: datetime!(2026-01-01 10:01 UTC),
+            started_at: datetime!(2026-01-01 10:11 UTC),
             ..log()
         };
         let err = check_clock(&late, now).unwrap_err();
