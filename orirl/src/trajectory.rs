@@ -10,9 +10,11 @@ use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
 use crate::features::{Counts, DurationBucket, GAMMA, Group, N_FEATURES, Variant, add_phi};
 
-/// Longest activity a log may hold, seconds; longer ones are refused as absurd.
+/// Longest activity a log may hold, seconds; longer ones are refused as absurd. Part of the
+/// limits [`SessionRecord::check`] applies, which the server's upload validation applies too.
 pub const MAX_ACTIVITY_S: f64 = 4.0 * 3600.0;
 /// Most activities a session may hold; more are refused as absurd (an hour of 18 s activities).
+/// Part of the limits [`SessionRecord::check`] applies.
 pub const MAX_ACTIVITIES: usize = 200;
 
 /// One activity of a trajectory.
@@ -93,6 +95,38 @@ pub struct SessionRecord {
     pub end: End,
 }
 
+impl SessionRecord {
+    /// The engine's limits on a record, in one place: at most [`MAX_ACTIVITIES`] activities,
+    /// each lasting a finite 0 … [`MAX_ACTIVITY_S`] seconds. A record that passes, with options
+    /// of the catalogue, becomes a trajectory ([`Trajectory::from_record`]) that inference can
+    /// learn from; an uploader that accepts only such records never hands the engine one it
+    /// refuses. The error's field is the record's JSON path (`activities`,
+    /// `activities[3].duration_s`).
+    pub fn check(&self) -> Result<()> {
+        if self.activities.len() > MAX_ACTIVITIES {
+            return Err(Error::invalid(
+                "activities",
+                format!(
+                    "a session holds at most {MAX_ACTIVITIES} activities, not {}",
+                    self.activities.len()
+                ),
+            ));
+        }
+        for (i, a) in self.activities.iter().enumerate() {
+            if !a.duration_s.is_finite() || !(0.0..=MAX_ACTIVITY_S).contains(&a.duration_s) {
+                return Err(Error::invalid(
+                    &format!("activities[{i}].duration_s"),
+                    format!(
+                        "{} s is not a plausible duration (0 to {MAX_ACTIVITY_S} s)",
+                        a.duration_s
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A session in progress: the activities done so far (the state a ranking or the simulator's
 /// step API is asked for).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -113,28 +147,17 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// Converts a session record. Durations must be finite and within 0 … [`MAX_ACTIVITY_S`];
-    /// options must be in the catalogue.
+    /// Converts a session record that passes [`SessionRecord::check`]; options must be in the
+    /// catalogue.
     pub fn from_record(
         record: &SessionRecord,
         catalogue: &Catalogue,
         session_length_s: f64,
     ) -> Result<Trajectory> {
-        if record.activities.len() > MAX_ACTIVITIES {
-            return Err(Error::invalid(
-                "activities",
-                format!("more than {MAX_ACTIVITIES} activities"),
-            ));
-        }
+        record.check()?;
         let mut steps = Vec::with_capacity(record.activities.len());
-        for (i, a) in record.activities.iter().enumerate() {
+        for a in &record.activities {
             let option = catalogue.index_of(&a.option)?;
-            if !a.duration_s.is_finite() || a.duration_s < 0.0 || a.duration_s > MAX_ACTIVITY_S {
-                return Err(Error::invalid(
-                    &format!("activities[{i}].duration_s"),
-                    format!("{} is not a plausible duration", a.duration_s),
-                ));
-            }
             let spec = &catalogue.options()[option];
             steps.push(Step {
                 option,
@@ -346,6 +369,32 @@ mod tests {
                 600.0
             )
             .is_err()
+        );
+    }
+
+    #[test]
+    fn a_record_at_the_limits_passes_and_one_past_them_names_its_field() {
+        let c = Catalogue::prehab_rsi();
+        let full = log(&[("neck.standing", 0.0); MAX_ACTIVITIES], End::Stopped);
+        assert!(full.check().is_ok());
+        assert!(Trajectory::from_record(&full, &c, 600.0).is_ok());
+        let over = log(&[("neck.standing", 0.0); MAX_ACTIVITIES + 1], End::Stopped);
+        assert!(matches!(over.check(), Err(Error::Invalid { field, .. }) if field == "activities"));
+        let long = log(
+            &[
+                ("neck.standing", 1.0),
+                ("neck.standing", MAX_ACTIVITY_S + 1.0),
+            ],
+            End::Stopped,
+        );
+        assert!(matches!(
+            long.check(),
+            Err(Error::Invalid { field, .. }) if field == "activities[1].duration_s"
+        ));
+        assert!(
+            log(&[("neck.standing", MAX_ACTIVITY_S)], End::Stopped)
+                .check()
+                .is_ok()
         );
     }
 }

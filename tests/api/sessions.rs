@@ -278,6 +278,46 @@ async fn an_activity_or_event_outside_the_session_is_refused() {
     .await;
 }
 
+/// A log of `n` one-second activities, one every two seconds, in a session long enough.
+fn many_activities(goal_id: &str, n: usize) -> Value {
+    let mut log = session_log(goal_id);
+    let start = time::macros::datetime!(2026-03-01 10:00 UTC);
+    let at = |s: i64| {
+        (start + time::Duration::seconds(s))
+            .format(&time::format_description::well_known::Rfc3339)
+            .unwrap()
+    };
+    log["ended_at"] = json!(at(2 * n as i64 + 10));
+    log["activities"] = (0..n)
+        .map(|i| json!({ "option": "back.standing", "started_at": at(2 * i as i64 + 1), "duration_s": 1.0 }))
+        .collect();
+    log["events"] = json!([]);
+    log
+}
+
+#[tokio::test]
+async fn more_activities_than_the_engine_learns_from_are_refused() {
+    let app = spawn_app().await;
+    let limit = orirl::trajectory::MAX_ACTIVITIES;
+    for n in [limit + 1, 10_000] {
+        let r = app
+            .upload(&app.a.robot.token, &many_activities(&app.a.goal_id, n))
+            .await;
+        assert_error(r, 422, "activities").await;
+    }
+    assert_eq!(row_counts(&app).await, (0, 0, 0));
+    let r = app
+        .upload(&app.a.robot.token, &many_activities(&app.a.goal_id, limit))
+        .await;
+    assert_eq!(r.status(), 201);
+    // An activity longer than the engine's longest is refused by name, even in a long session.
+    let mut log = session_log(&app.a.goal_id);
+    log["ended_at"] = json!("2026-03-01T15:00:00Z");
+    log["activities"][2]["duration_s"] = json!(orirl::trajectory::MAX_ACTIVITY_S + 60.0);
+    let r = app.upload(&app.a.robot.token, &log).await;
+    assert_error(r, 422, "activities[2].duration_s").await;
+}
+
 #[tokio::test]
 async fn times_before_2000_or_past_the_servers_clock_are_refused_by_field() {
     let app = spawn_app().await;

@@ -1,5 +1,6 @@
 //! Property-based fuzzing of the validators that face untrusted input: the session-log parser and
-//! validator (`ApiJson<SessionLog>` then `server::api::robot::validate_log`), the goal-settings
+//! validator (`ApiJson<SessionLog>` then `server::api::robot::validate_log`; and every log it
+//! accepts goes through the engine: `accepted_logs`), the goal-settings
 //! validator (`GoalSettings::parse`) and the execution-graph validator
 //! (`protocol::ExecutionGraph::validate`). The property everywhere: no panic, and every rejection
 //! is a clean error (a 4xx naming a field, or a `GraphError` that says what is wrong).
@@ -7,6 +8,7 @@
 //! CI runs a few thousand cases per target; the full run is
 //! `PROPTEST_CASES=200000 cargo test --release -p robota-e2e --test fuzz -- --nocapture`
 //! (or `scripts/fuzz.sh`). Each target prints how many inputs it tried.
+mod accepted_logs;
 mod goal;
 mod graph;
 mod session_log;

@@ -3,6 +3,7 @@
 use std::cell::Cell;
 use std::collections::HashSet;
 
+use orirl::trajectory::{MAX_ACTIVITIES, MAX_ACTIVITY_S};
 use proptest::prelude::*;
 use protocol::{ActivityRecord, EndReason, EventKind, SessionEvent, SessionLog};
 use serde_json::{Value, json};
@@ -83,7 +84,14 @@ fn log() -> impl Strategy<Value = SessionLog> {
         instant(),
         prop_oneof![3 => 0i64..7200, 1 => any::<i32>().prop_map(i64::from)],
         end_reason(),
-        proptest::collection::vec((option_id(), -100i64..8000, seconds()), 0..12),
+        // Activity counts: a few, or around the engine's limit (`MAX_ACTIVITIES`).
+        prop_oneof![
+            4 => proptest::collection::vec((option_id(), -100i64..8000, seconds()), 0..12),
+            1 => proptest::collection::vec(
+                (option_id(), -100i64..8000, seconds()),
+                (MAX_ACTIVITIES - 2)..(MAX_ACTIVITIES + 3)
+            ),
+        ],
         proptest::collection::vec((event_kind(), -100i64..8000), 0..6),
     )
         .prop_map(|((sid, gid, gv, pv), start, len, end_reason, acts, evs)| {
@@ -128,7 +136,7 @@ fn assert_clean_validation(e: &ApiError) {
         "plan_version",
         "started_at",
         "ended_at",
-        "activities[",
+        "activities",
         "events[",
     ];
     assert!(
@@ -165,8 +173,10 @@ fn validate_log_never_panics_and_accepts_only_sound_logs() {
                     let window = (log.ended_at - log.started_at).as_seconds_f64();
                     prop_assert!((0.0..=86_400.0).contains(&window));
                     prop_assert!(log.goal_version >= 1 && log.plan_version >= 0);
+                    prop_assert!(log.activities.len() <= MAX_ACTIVITIES);
                     for a in &log.activities {
                         prop_assert!(opts.contains(&a.option));
+                        prop_assert!(a.duration_s <= MAX_ACTIVITY_S);
                         prop_assert!(a.duration_s.is_finite() && a.duration_s >= 0.0);
                         prop_assert!(a.duration_s <= window + 2.0);
                     }

@@ -118,6 +118,39 @@ async fn upload_all_again(app: &robota_e2e::TestApp, log: &Value) {
 }
 
 #[tokio::test]
+async fn a_session_at_the_activity_limit_is_learned_from() {
+    let app = spawn_app().await;
+    let mut logs = simulated_logs("back_lover", &app.a.goal_id, 4, 3);
+    // One more session of the most activities an upload may hold, 1 s each.
+    let mut full = logs[0].clone();
+    full["session_id"] = json!(uuid::Uuid::new_v4());
+    let rfc3339 = &time::format_description::well_known::Rfc3339;
+    let start = time::OffsetDateTime::parse(full["started_at"].as_str().unwrap(), rfc3339).unwrap();
+    let n = orirl::trajectory::MAX_ACTIVITIES;
+    let at = |s: i64| {
+        json!(
+            (start + time::Duration::seconds(s))
+                .format(rfc3339)
+                .unwrap()
+        )
+    };
+    full["activities"] = (0..n)
+        .map(|i| json!({ "option": "back.standing", "started_at": at(2 * i as i64), "duration_s": 1.0 }))
+        .collect();
+    full["events"] = json!([]);
+    full["ended_at"] = at(2 * n as i64 + 5);
+    full["end_reason"] = json!("patient_stopped");
+    logs.push(full);
+    upload_all(&app, &app.a.robot.token, &logs).await;
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert!(!jobs.is_empty());
+    assert!(
+        jobs.iter().all(|j| j.1 == "succeeded"),
+        "every job learns from the accepted logs: {jobs:?}"
+    );
+}
+
+#[tokio::test]
 async fn staff_request_inference_on_demand_and_caregivers_may_not() {
     let app = spawn_app().await;
     let path = format!("/api/v1/patients/{}/inference", app.a.patient_id);

@@ -82,7 +82,9 @@ impl GoalSettings {
         if !(1..=10).contains(&s.sessions_per_day) {
             return Err(("sessions_per_day", "sessions per day must be 1-10".into()));
         }
-        if !(s.session_length_s.is_finite() && (60.0..=3600.0).contains(&s.session_length_s)) {
+        // The engine's task limits: a goal it could not plan for would fail every job.
+        let lengths = orirl::task::MIN_SESSION_S..=orirl::task::MAX_SESSION_S;
+        if !(s.session_length_s.is_finite() && lengths.contains(&s.session_length_s)) {
             return Err((
                 "session_length_s",
                 "session length must be 60-3600 seconds".into(),

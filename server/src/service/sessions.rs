@@ -3,6 +3,7 @@
 //! events, its audit row and the patient's inference job are stored in one transaction.
 use std::collections::HashSet;
 
+use orirl::trajectory::SessionRecord;
 use protocol::SessionLog;
 use serde::Serialize;
 use sqlx::{SqliteConnection, SqlitePool};
@@ -189,9 +190,15 @@ fn not_too_early(field: impl FnOnce() -> String, t: time::OffsetDateTime) -> Res
     Ok(())
 }
 
-/// Checks a parsed log against itself and the catalogue; the error names the JSON path of
-/// the first offending field.
+/// Checks a parsed log against itself, the catalogue and the engine's limits on a session
+/// (`orirl`'s [`SessionRecord::check`]: activity count and durations, one definition for both),
+/// so that every log accepted is one the engine can learn from; the error names the JSON path
+/// of the first offending field.
 pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str) -> Result<()> {
+    SessionRecord::from(log).check().map_err(|e| match e {
+        orirl::Error::Invalid { field, reason } => ApiError::invalid(field, reason),
+        other => ApiError::invalid("activities", other.to_string()),
+    })?;
     if log.goal_version < 1 {
         return Err(ApiError::invalid(
             "goal_version",
@@ -325,6 +332,33 @@ mod tests {
             ..log()
         };
         assert_eq!(field_of(&l).as_deref(), Some("ended_at"));
+    }
+
+    #[test]
+    fn the_engines_limits_are_the_uploads_limits() {
+        let mut l = log();
+        let a = l.activities[0].clone();
+        l.activities = vec![
+            protocol::ActivityRecord {
+                duration_s: 1.0,
+                ..a.clone()
+            };
+            orirl::trajectory::MAX_ACTIVITIES
+        ];
+        assert!(validate_log(&l, &options(), "prehab-rsi").is_ok());
+        l.activities.push(a);
+        assert_eq!(field_of(&l).as_deref(), Some("activities"));
+        let long = SessionLog {
+            started_at: datetime!(2026-01-01 00:00 UTC),
+            ended_at: datetime!(2026-01-01 05:00 UTC),
+            activities: vec![ActivityRecord {
+                option: "back.standing".into(),
+                started_at: datetime!(2026-01-01 00:00 UTC),
+                duration_s: orirl::trajectory::MAX_ACTIVITY_S + 1.0,
+            }],
+            ..log()
+        };
+        assert_eq!(field_of(&long).as_deref(), Some("activities[0].duration_s"));
     }
 
     #[test]
