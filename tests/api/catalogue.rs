@@ -1,5 +1,5 @@
 //! The activity catalogue and advice sets.
-use robota_e2e::{assert_error, spawn_app};
+use robota_e2e::{assert_error, session_log, spawn_app};
 use serde_json::{Value, json};
 
 #[tokio::test]
@@ -41,62 +41,179 @@ async fn the_prehab_rsi_catalogue_has_sixteen_options() {
     );
 }
 
+const OPTIONS: &str = "/api/v1/catalogues/prehab-rsi/options";
+
+fn wall_slide() -> Value {
+    json!({
+        "id": "back.standing.wall", "group": "back", "variant": "standing",
+        "title": "Wall slide", "instructions": "Slide slowly down a wall and back up."
+    })
+}
+
 #[tokio::test]
-async fn admins_add_options_that_name_group_and_variant() {
+async fn admins_add_options_within_the_engines_groups_and_variants() {
     let app = spawn_app().await;
-    let option = json!({
-        "id": "shoulders.standing", "group": "shoulders", "variant": "standing",
-        "title": "Shoulder rolls", "instructions": "Roll your shoulders back slowly."
-    });
-    let r = app
-        .post(
-            "/api/v1/catalogues/prehab-rsi/options",
-            &app.therapist.token,
-            &option,
-        )
-        .await;
+    let r = app.post(OPTIONS, &app.therapist.token, &wall_slide()).await;
     assert_eq!(r.status(), 403);
-    let r = app
-        .post(
-            "/api/v1/catalogues/prehab-rsi/options",
-            &app.admin.token,
-            &option,
-        )
-        .await;
+    let r = app.post(OPTIONS, &app.admin.token, &wall_slide()).await;
     assert_eq!(r.status(), 201);
-    let r = app
-        .post(
-            "/api/v1/catalogues/prehab-rsi/options",
-            &app.admin.token,
-            &option,
-        )
-        .await;
-    assert_eq!(r.status(), 409);
-    let bad = json!({ "id": "shoulders.sitting", "group": "shoulders", "variant": "sitting", "title": "x", "instructions": "y" });
-    let r = app
-        .post(
-            "/api/v1/catalogues/prehab-rsi/options",
-            &app.admin.token,
-            &bad,
-        )
-        .await;
-    assert_error(r, 422, "id").await;
-    let mismatch = json!({ "id": "hips.standing", "group": "back", "variant": "standing", "title": "x", "instructions": "y" });
-    let r = app
-        .post(
-            "/api/v1/catalogues/prehab-rsi/options",
-            &app.admin.token,
-            &mismatch,
-        )
-        .await;
-    assert_error(r, 422, "group").await;
+    let r = app.post(OPTIONS, &app.admin.token, &wall_slide()).await;
+    assert_error(r, 409, "id").await;
     let options: Vec<Value> = app
-        .get("/api/v1/catalogues/prehab-rsi/options", &app.admin.token)
+        .get(OPTIONS, &app.admin.token)
         .await
         .json()
         .await
         .unwrap();
     assert_eq!(options.len(), 17);
+    assert_eq!(options[16]["id"], "back.standing.wall");
+    assert_eq!(options[16]["retired_at"], Value::Null);
+}
+
+#[tokio::test]
+async fn an_option_of_a_group_or_variant_the_engine_does_not_define_is_refused_by_field() {
+    let app = spawn_app().await;
+    let option = |id: &str, group: &str, variant: &str| json!({ "id": id, "group": group, "variant": variant, "title": "x", "instructions": "y" });
+    for (body, field) in [
+        // Once answered 201, then every plan, ranking and job of the clinic failed.
+        (option("elbows.standing", "elbows", "standing"), "group"),
+        (
+            option("shoulders.standing.roll", "shoulders", "standing"),
+            "group",
+        ),
+        (option("back.sitting", "back", "sitting"), "variant"),
+        (option("back.standing.x", "back", "kneeling"), "variant"),
+        (option("hips.standing.x", "back", "standing"), "group"),
+        (option("back.non_standing.x", "back", "standing"), "variant"),
+        (option("back.standing.Wall Slide", "back", "standing"), "id"),
+        (option("wall", "back", "standing"), "id"),
+    ] {
+        let r = app.post(OPTIONS, &app.admin.token, &body).await;
+        assert_error(r, 422, field).await;
+    }
+    let options: Vec<Value> = app
+        .get(OPTIONS, &app.admin.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(options.len(), 16);
+    let plan = app.get("/api/v1/robot/plan", &app.a.robot.token).await;
+    assert_eq!(plan.status(), 200);
+}
+
+#[tokio::test]
+async fn a_retired_option_is_kept_for_old_logs_but_no_longer_offered() {
+    let app = spawn_app().await;
+    assert_eq!(
+        app.post(OPTIONS, &app.admin.token, &wall_slide())
+            .await
+            .status(),
+        201
+    );
+    let plan: protocol::Plan = app
+        .get("/api/v1/robot/plan", &app.a.robot.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(plan.catalogue.len(), 17);
+    assert_eq!(plan.ranking.len(), 17);
+    let wall = plan.catalogue.iter().find(|o| o.id == "back.standing.wall");
+    assert_eq!(wall.map(|o| o.title.as_str()), Some("Wall slide"));
+    // Ranked as its group and variant: the fixture goal advises back, so it is near the top.
+    let at = |p: &protocol::Plan, id: &str| p.ranking.iter().position(|r| r.option == id);
+    assert!(
+        at(&plan, "back.standing.wall").unwrap() < 4,
+        "{:?}",
+        plan.ranking
+    );
+
+    let retire = "/api/v1/catalogues/prehab-rsi/options/back.standing.wall/retire";
+    let r = app.post(retire, &app.therapist.token, &json!({})).await;
+    assert_eq!(r.status(), 403);
+    let r = app.post(retire, &app.admin.token, &json!({})).await;
+    assert_eq!(r.status(), 200);
+    let retired: Value = r.json().await.unwrap();
+    assert!(retired["retired_at"].is_string(), "{retired}");
+    // Again: nothing changes.
+    let again: Value = app
+        .post(retire, &app.admin.token, &json!({}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(again["retired_at"], retired["retired_at"]);
+    let r = app
+        .post(
+            "/api/v1/catalogues/prehab-rsi/options/nope.standing/retire",
+            &app.admin.token,
+            &json!({}),
+        )
+        .await;
+    assert_eq!(r.status(), 404);
+
+    let plan: protocol::Plan = app
+        .get("/api/v1/robot/plan", &app.a.robot.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(plan.catalogue.len(), 16);
+    assert_eq!(at(&plan, "back.standing.wall"), None);
+    assert_eq!(plan.ranking.len(), 16);
+    // Still listed for staff, and a log naming it (an old robot plan) is still accepted.
+    let options: Vec<Value> = app
+        .get(OPTIONS, &app.admin.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(options.len(), 17);
+    let mut log = session_log(&app.a.goal_id);
+    log["activities"][0]["option"] = json!("back.standing.wall");
+    assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
+    // A ranking for a state that holds it answers, without offering it.
+    let r = app
+        .post(
+            "/api/v1/robot/rank",
+            &app.a.robot.token,
+            &json!({ "state": { "activities": [{ "option": "back.standing.wall", "duration_s": 60.0 }] } }),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let ranked: protocol::RankResponse = r.json().await.unwrap();
+    assert_eq!(ranked.ranking.len(), 16);
+}
+
+#[tokio::test]
+async fn even_a_built_in_option_may_be_retired_and_every_plan_still_answers() {
+    let app = spawn_app().await;
+    for id in ["back.standing", "back.non_standing", "neck.standing"] {
+        let r = app
+            .post(
+                &format!("/api/v1/catalogues/prehab-rsi/options/{id}/retire"),
+                &app.admin.token,
+                &json!({}),
+            )
+            .await;
+        assert_eq!(r.status(), 200);
+    }
+    let plan: protocol::Plan = app
+        .get("/api/v1/robot/plan", &app.a.robot.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(plan.catalogue.len(), 13);
+    assert_eq!(plan.ranking.len(), 13);
+    let page = app
+        .get(
+            &format!("/api/v1/patients/{}/plan", app.a.patient_id),
+            &app.therapist.token,
+        )
+        .await;
+    assert_eq!(page.status(), 200);
 }
 
 #[tokio::test]
@@ -183,4 +300,57 @@ async fn therapists_add_advice_sets_over_existing_groups() {
         .post("/api/v1/advice-sets", &app.therapist.token, &bad)
         .await;
     assert_error(r, 422, "target_groups[1]").await;
+}
+
+#[tokio::test]
+async fn upgrading_retires_an_option_of_an_unknown_group_stored_before_the_fix() {
+    // A database as the server left it before migration 0012, holding the option that broke
+    // every plan and job.
+    let dir = tempfile::tempdir().unwrap();
+    let old = dir.path().join("migrations");
+    std::fs::create_dir(&old).unwrap();
+    let all = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../migrations");
+    for f in std::fs::read_dir(&all).unwrap() {
+        let f = f.unwrap();
+        if f.file_name().to_string_lossy().as_ref() < "0012" {
+            std::fs::copy(f.path(), old.join(f.file_name())).unwrap();
+        }
+    }
+    let db = dir.path().join("robota.db");
+    let options = sqlx::sqlite::SqliteConnectOptions::new()
+        .filename(&db)
+        .create_if_missing(true);
+    let pool = sqlx::SqlitePool::connect_with(options).await.unwrap();
+    sqlx::migrate::Migrator::new(old.as_path())
+        .await
+        .unwrap()
+        .run(&pool)
+        .await
+        .unwrap();
+    sqlx::query(
+        "INSERT INTO catalogue_options (catalogue, id, body_group, variant, title, instructions, \
+         builtin, created_at) VALUES ('prehab-rsi', 'elbows.standing', 'elbows', 'standing', \
+         'Elbow circles', 'Circle your elbows.', FALSE, '2026-06-01T00:00:00.000000000Z')",
+    )
+    .execute(&pool)
+    .await
+    .unwrap();
+    pool.close().await;
+
+    let pool = server::db::connect(&db).await.unwrap();
+    let mut conn = pool.acquire().await.unwrap();
+    let offered = server::db::catalogue::list_offered(&mut conn, "prehab-rsi")
+        .await
+        .unwrap();
+    assert_eq!(offered.len(), 16);
+    assert!(offered.iter().all(|o| o.id != "elbows.standing"));
+    let stored = server::db::catalogue::list_stored(&mut conn, "prehab-rsi")
+        .await
+        .unwrap();
+    let elbows = stored.iter().find(|o| o.entry.id == "elbows.standing");
+    assert!(elbows.unwrap().retired_at.is_some(), "kept, but retired");
+    // The engine's catalogue leaves it out instead of failing.
+    let entries: Vec<_> = stored.into_iter().map(|o| o.entry).collect();
+    let engine = server::service::catalogue::engine_catalogue(&entries).unwrap();
+    assert_eq!(engine.len(), 16);
 }

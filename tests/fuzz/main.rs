@@ -9,6 +9,7 @@
 //! `PROPTEST_CASES=200000 cargo test --release -p robota-e2e --test fuzz -- --nocapture`
 //! (or `scripts/fuzz.sh`). Each target prints how many inputs it tried.
 mod accepted_logs;
+mod catalogue;
 mod goal;
 mod graph;
 mod session_log;

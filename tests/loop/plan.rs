@@ -176,3 +176,83 @@ async fn a_back_and_standing_lover_gets_standing_back_above_every_wrist_option()
         .await;
     assert_error(bad, 422, "state.activities[0].option").await;
 }
+
+#[tokio::test]
+async fn an_added_option_is_ranked_logged_and_learned_from_and_retiring_it_breaks_nothing() {
+    let app = spawn_app().await;
+    let options = "/api/v1/catalogues/prehab-rsi/options";
+    let wall = json!({
+        "id": "back.standing.wall", "group": "back", "variant": "standing",
+        "title": "Wall slide", "instructions": "Slide slowly down a wall and back up."
+    });
+    assert_eq!(
+        app.post(options, &app.admin.token, &wall).await.status(),
+        201
+    );
+    // Before any model: ranked as its group and variant (advised back, standing).
+    let plan: Plan = fetch_plan(&app, &app.a.robot.token, None)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert!(
+        plan.ranking
+            .iter()
+            .any(|r| r.option == "back.standing.wall")
+    );
+
+    let mut logs = simulated_logs("back_lover", &app.a.goal_id, 6, 11);
+    for log in logs.iter_mut().step_by(2) {
+        log["activities"][0]["option"] = json!("back.standing.wall");
+    }
+    upload_all(&app, &app.a.robot.token, &logs).await;
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
+    let plan: Plan = fetch_plan(&app, &app.a.robot.token, None)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert!(
+        plan.model.is_some(),
+        "a model learned from logs naming the added option"
+    );
+    let ranked = |p: &Plan, id: &str| p.ranking.iter().find(|r| r.option == id).map(|r| r.score);
+    // Same group and variant, same features: the same score as the built-in back stretch.
+    let (a, b) = (
+        ranked(&plan, "back.standing.wall").unwrap(),
+        ranked(&plan, "back.standing").unwrap(),
+    );
+    assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+
+    let retire = "/api/v1/catalogues/prehab-rsi/options/back.standing.wall/retire";
+    assert_eq!(
+        app.post(retire, &app.admin.token, &json!({}))
+            .await
+            .status(),
+        200
+    );
+    let plan: Plan = fetch_plan(&app, &app.a.robot.token, None)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(ranked(&plan, "back.standing.wall"), None);
+    assert!(plan.catalogue.iter().all(|o| o.id != "back.standing.wall"));
+    // A late log naming it is still stored and learned from.
+    let mut late = simulated_logs("back_lover", &app.a.goal_id, 1, 12);
+    late[0]["activities"][0]["option"] = json!("back.standing.wall");
+    upload_all(&app, &app.a.robot.token, &late).await;
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
+    let r = app
+        .post(
+            &format!("/api/v1/patients/{}/inference", app.a.patient_id),
+            &app.therapist.token,
+            &json!({}),
+        )
+        .await;
+    assert_eq!(r.status(), 202);
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
+}

@@ -35,6 +35,7 @@ use crate::state::AppState;
         catalogue::list_catalogues,
         catalogue::list_options,
         catalogue::create_option,
+        catalogue::retire_option,
         advice_sets::list_advice_sets,
         advice_sets::get_advice_set,
         advice_sets::create_advice_set,

@@ -25,7 +25,24 @@ impl From<OptionRow> for CatalogueEntry {
     }
 }
 
-/// The options of a catalogue in feature order of their groups as first seeded, then id.
+/// An option as stored: the entry and, once retired, when.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct StoredOption {
+    #[serde(flatten)]
+    pub entry: CatalogueEntry,
+    /// When an admin retired it (no longer offered, kept for history); `None`: offered.
+    pub retired_at: Option<String>,
+}
+
+#[derive(sqlx::FromRow)]
+struct StoredRow {
+    #[sqlx(flatten)]
+    option: OptionRow,
+    retired_at: Option<String>,
+}
+
+/// Every option of a catalogue, retired ones too (history: old logs, reports, inference), in
+/// the order they were added.
 pub async fn list_options(
     conn: &mut SqliteConnection,
     catalogue: &str,
@@ -54,6 +71,61 @@ pub async fn get_option(
     .fetch_optional(conn)
     .await?;
     Ok(row.map(Into::into))
+}
+
+/// The options a catalogue offers now (not retired), in the order they were added.
+pub async fn list_offered(
+    conn: &mut SqliteConnection,
+    catalogue: &str,
+) -> sqlx::Result<Vec<CatalogueEntry>> {
+    let rows: Vec<OptionRow> = sqlx::query_as(
+        "SELECT id, body_group, variant, title, instructions, media_url FROM catalogue_options \
+         WHERE catalogue = ? AND retired_at IS NULL ORDER BY created_at, rowid",
+    )
+    .bind(catalogue)
+    .fetch_all(conn)
+    .await?;
+    Ok(rows.into_iter().map(Into::into).collect())
+}
+
+/// Every option of a catalogue with its retirement, in the order they were added.
+pub async fn list_stored(
+    conn: &mut SqliteConnection,
+    catalogue: &str,
+) -> sqlx::Result<Vec<StoredOption>> {
+    let rows: Vec<StoredRow> = sqlx::query_as(
+        "SELECT id, body_group, variant, title, instructions, media_url, retired_at \
+         FROM catalogue_options WHERE catalogue = ? ORDER BY created_at, rowid",
+    )
+    .bind(catalogue)
+    .fetch_all(conn)
+    .await?;
+    Ok(rows
+        .into_iter()
+        .map(|r| StoredOption {
+            entry: r.option.into(),
+            retired_at: r.retired_at,
+        })
+        .collect())
+}
+
+/// Retires an option at `at` (kept if it was retired already); whether the option exists.
+pub async fn retire(
+    conn: &mut SqliteConnection,
+    catalogue: &str,
+    id: &str,
+    at: &str,
+) -> sqlx::Result<bool> {
+    let done = sqlx::query(
+        "UPDATE catalogue_options SET retired_at = COALESCE(retired_at, ?) \
+         WHERE catalogue = ? AND id = ?",
+    )
+    .bind(at)
+    .bind(catalogue)
+    .bind(id)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected() == 1)
 }
 
 /// The names of all catalogues.

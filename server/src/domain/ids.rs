@@ -7,6 +7,8 @@
 use std::fmt;
 use std::str::FromStr;
 
+use orirl::features::{Group, Variant};
+
 use sqlx::encode::IsNull;
 use sqlx::error::BoxDynError;
 use sqlx::sqlite::{Sqlite, SqliteArgumentsBuffer, SqliteTypeInfo, SqliteValueRef};
@@ -147,58 +149,71 @@ name_key!(
     AdviceSetKey
 );
 
-/// Option variants, in feature order.
-pub const VARIANTS: [&str; 2] = ["standing", "non_standing"];
-
-/// An activity option id `<group>.<variant>`, e.g. `back.standing`.
+/// An activity option id: `<group>.<variant>` (the built-in options, `back.standing`) or
+/// `<group>.<variant>.<name>` (options a clinic adds, `back.standing.wall`). The group and the
+/// variant are ones the engine's MDP defines (`orirl`'s `Group::ALL`, `Variant::ALL`), so the
+/// id alone says how the option is ranked and learned from; the name is 1-40 lowercase
+/// letters, digits or `_`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct OptionId {
     id: String,
-    split: usize,
+    group: Group,
+    variant: Variant,
 }
 
 impl OptionId {
-    /// Parses `<group>.<variant>`: the group is lowercase letters, digits and `_`, the variant
-    /// is `standing` or `non_standing`.
+    /// Parses `<group>.<variant>[.<name>]`.
     pub fn parse(s: &str) -> Result<OptionId, String> {
-        let (group, variant) = s
-            .split_once('.')
-            .ok_or_else(|| format!("option id `{s}` is not `<group>.<variant>`"))?;
-        let group_ok = !group.is_empty()
-            && group.len() <= 40
-            && group
-                .chars()
-                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
-        if !group_ok {
-            return Err(format!(
-                "group `{group}` must be lowercase letters, digits or `_`"
-            ));
-        }
-        if !VARIANTS.contains(&variant) {
-            return Err(format!(
-                "variant `{variant}` must be `standing` or `non_standing`"
-            ));
+        let mut parts = s.splitn(3, '.');
+        let (group, variant, name) = (parts.next().unwrap_or(""), parts.next(), parts.next());
+        let variant = variant.ok_or_else(|| {
+            format!("option id `{s}` is not `<group>.<variant>` or `<group>.<variant>.<name>`")
+        })?;
+        let group = Group::parse(group).map_err(|_| {
+            format!(
+                "`{group}` is not a body-part group of the catalogue ({})",
+                group_names()
+            )
+        })?;
+        let variant = Variant::parse(variant)
+            .map_err(|_| format!("variant `{variant}` must be `standing` or `non_standing`"))?;
+        if let Some(name) = name {
+            let ok = (1..=40).contains(&name.len())
+                && name
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+            if !ok {
+                return Err(format!(
+                    "name `{name}` must be 1-40 lowercase letters, digits or `_`"
+                ));
+            }
         }
         Ok(OptionId {
             id: s.to_string(),
-            split: group.len(),
+            group,
+            variant,
         })
     }
 
     /// The body-part group.
-    pub fn group(&self) -> &str {
-        &self.id[..self.split]
+    pub fn group(&self) -> Group {
+        self.group
     }
 
-    /// `standing` or `non_standing`.
-    pub fn variant(&self) -> &str {
-        &self.id[self.split + 1..]
+    /// Standing or not.
+    pub fn variant(&self) -> Variant {
+        self.variant
     }
 
     /// The whole id.
     pub fn as_str(&self) -> &str {
         &self.id
     }
+}
+
+/// The groups the engine's MDP defines, for messages: `neck, pecs, …`.
+pub fn group_names() -> String {
+    Group::ALL.map(Group::as_str).join(", ")
 }
 
 impl fmt::Display for OptionId {
@@ -249,16 +264,26 @@ mod tests {
     #[test]
     fn an_option_id_splits_into_group_and_variant() {
         let id = OptionId::parse("back.non_standing").unwrap();
-        assert_eq!(id.group(), "back");
-        assert_eq!(id.variant(), "non_standing");
+        assert_eq!(id.group(), Group::Back);
+        assert_eq!(id.variant(), Variant::NonStanding);
+        let added = OptionId::parse("back.standing.wall_slide").unwrap();
+        assert_eq!(
+            (added.group(), added.variant()),
+            (Group::Back, Variant::Standing)
+        );
+        assert_eq!(added.as_str(), "back.standing.wall_slide");
     }
 
     #[test]
-    fn an_option_id_without_a_known_variant_is_refused() {
+    fn an_option_id_without_a_known_group_variant_or_name_is_refused() {
         assert!(OptionId::parse("back.sitting").is_err());
         assert!(OptionId::parse("back").is_err());
         assert!(OptionId::parse("Back.standing").is_err());
         assert!(OptionId::parse(".standing").is_err());
+        assert!(OptionId::parse("elbows.standing").is_err());
+        assert!(OptionId::parse("back.standing.").is_err());
+        assert!(OptionId::parse("back.standing.Wall").is_err());
+        assert!(OptionId::parse("back.standing.a.b").is_err());
     }
 
     #[test]

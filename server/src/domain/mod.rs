@@ -9,7 +9,7 @@ pub use audit::{Action, ActorKind, Entity};
 pub use goal::{GoalSettings, GoalStatus};
 pub use ids::{
     AdviceSetKey, CatalogueName, GoalId, JobId, OptionId, PatientId, RobotId, SessionId, TokenId,
-    UserId, Username,
+    UserId, Username, group_names,
 };
 pub use job::{JobOutcome, JobReason, JobState};
 pub use role::Role;

@@ -69,7 +69,9 @@ pub async fn load_input(
     patient_id: PatientId,
 ) -> anyhow::Result<EngineInput> {
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
-    let catalogue = protocol::engine::catalogue(&entries).context("building the catalogue")?;
+    // Every option, retired ones too: old logs name them.
+    let catalogue =
+        crate::service::catalogue::engine_catalogue(&entries).context("building the catalogue")?;
     let stored = db::sessions::list_stored_for_patient(conn, patient_id).await?;
     let mut lengths: BTreeMap<String, f64> = BTreeMap::new();
     let mut sessions = Vec::with_capacity(stored.len());

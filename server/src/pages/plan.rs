@@ -27,6 +27,14 @@ pub struct EdgeRow {
     pub guard: String,
 }
 
+/// One of the options offered first: its title (an added option's, too) and id.
+pub struct RankRow {
+    pub title: String,
+    pub option: String,
+    pub score: f64,
+    pub reasons: String,
+}
+
 /// A node in words.
 pub struct NodeRow {
     pub id: String,
@@ -43,6 +51,7 @@ struct PlanPage {
     diagram: String,
     nodes: Vec<NodeRow>,
     edges: Vec<EdgeRow>,
+    top: Vec<RankRow>,
 }
 
 async fn show_plan(
@@ -74,6 +83,23 @@ async fn show_plan(
         ),
         None => (String::new(), vec![], vec![]),
     };
+    let top = plan
+        .plan
+        .ranking
+        .iter()
+        .take(6)
+        .map(|r| RankRow {
+            title: plan
+                .plan
+                .catalogue
+                .iter()
+                .find(|o| o.id == r.option)
+                .map_or_else(|| r.option.clone(), |o| o.title.clone()),
+            option: r.option.clone(),
+            score: r.score,
+            reasons: r.reasons.join("; "),
+        })
+        .collect();
     Ok(HtmlTemplate(PlanPage {
         title: format!("Plan · {}", patient.display_name),
         nav: Nav::from(&user),
@@ -82,5 +108,6 @@ async fn show_plan(
         diagram,
         nodes,
         edges,
+        top,
     }))
 }

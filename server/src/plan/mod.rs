@@ -98,7 +98,10 @@ async fn compute(
     let patient = db::patients::get(conn, patient_id)
         .await?
         .context("patient missing")?;
+    // Ranked as the whole catalogue (so retiring an option never leaves the MDP without a
+    // group's variant), offered as what is not retired.
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
+    let offered = db::catalogue::list_offered(conn, CATALOGUE).await?;
     let (today, midnight) = local_day(&patient.timezone, now)?;
     let midnight = db::timestamp(midnight);
     let mut candidates = vec![];
@@ -144,6 +147,7 @@ async fn compute(
         let theta = model.as_ref().map(|m| m.theta.clone());
         ranking = rank::rank(
             &entries,
+            &offered,
             &set.target_groups,
             s.session_length_s,
             theta.as_deref(),
@@ -178,7 +182,7 @@ async fn compute(
         graph,
         ranking,
         model: plan_model,
-        catalogue: entries,
+        catalogue: offered,
     })
 }
 

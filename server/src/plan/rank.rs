@@ -14,16 +14,19 @@ use protocol::{CatalogueEntry, RankedOption, SessionState};
 /// The server's ranker cache, shared by every request (it locks inside).
 pub static RANKERS: RankerCache = RankerCache::new(orirl::ranking::DEFAULT_RANKER_CACHE);
 
-/// Every option for the state, best first. `theta` is `None` before the first model.
+/// Every offered option for the state, best first. `theta` is `None` before the first model.
+/// `entries` is the whole catalogue (retired options too: the state may hold one done earlier),
+/// `offered` the options a plan offers now; only those are ranked in the answer.
 pub fn rank(
     entries: &[CatalogueEntry],
+    offered: &[CatalogueEntry],
     target_groups: &[String],
     session_length_s: f64,
     theta: Option<&[f64]>,
     k: f64,
     state: &SessionState,
 ) -> anyhow::Result<Vec<RankedOption>> {
-    rank_with(
+    let mut ranked = rank_with(
         &RANKERS,
         entries,
         target_groups,
@@ -31,10 +34,12 @@ pub fn rank(
         theta,
         k,
         state,
-    )
+    )?;
+    ranked.retain(|r| offered.iter().any(|o| o.id == r.option));
+    Ok(ranked)
 }
 
-/// [`rank`] with a given ranker cache.
+/// Every option of `entries` for the state, best first, with a given ranker cache.
 pub fn rank_with(
     rankers: &RankerCache,
     entries: &[CatalogueEntry],
@@ -44,7 +49,7 @@ pub fn rank_with(
     k: f64,
     state: &SessionState,
 ) -> anyhow::Result<Vec<RankedOption>> {
-    let catalogue = protocol::engine::catalogue(entries).context("catalogue")?;
+    let catalogue = crate::service::catalogue::engine_catalogue(entries).context("catalogue")?;
     let groups = target_groups
         .iter()
         .map(|g| Group::parse(g))

@@ -1,5 +1,13 @@
 //! The activity catalogue and the advice sets goals are made from: any staff member reads
-//! them; admins add options, therapists add advice sets.
+//! them; admins add and retire options, therapists add advice sets.
+//!
+//! An option belongs to one of the groups and variants the engine's MDP defines, and its id
+//! says which (`<group>.<variant>` built in, `<group>.<variant>.<name>` added): so every option
+//! is ranked as its group and variant, and no addition can make a plan or a job fail. A retired
+//! option stays in the catalogue for history (old logs are accepted and learned from, reports
+//! show its title) but is no longer offered in plans and rankings.
+use orirl::catalogue::Catalogue;
+use orirl::features::{Group, Variant};
 use protocol::CatalogueEntry;
 use serde::Deserialize;
 use sqlx::{SqliteConnection, SqlitePool};
@@ -7,6 +15,7 @@ use sqlx::{SqliteConnection, SqlitePool};
 use crate::auth::access::require_role;
 use crate::db;
 use crate::db::advice_sets::AdviceSet;
+pub use crate::db::catalogue::StoredOption;
 use crate::db::users::User;
 use crate::domain::{AdviceSetKey, CatalogueName, OptionId, Role};
 use crate::error::{ApiError, Result};
@@ -16,23 +25,26 @@ pub async fn catalogues(conn: &mut SqliteConnection) -> Result<Vec<String>> {
     Ok(db::catalogue::list_catalogues(conn).await?)
 }
 
-/// A catalogue's options (404 for an unknown catalogue).
+/// A catalogue's options, retired ones with the time they were retired (404 for an unknown
+/// catalogue).
 pub async fn options(
     conn: &mut SqliteConnection,
     catalogue: &CatalogueName,
-) -> Result<Vec<CatalogueEntry>> {
-    let options = db::catalogue::list_options(conn, catalogue.as_str()).await?;
+) -> Result<Vec<StoredOption>> {
+    let options = db::catalogue::list_stored(conn, catalogue.as_str()).await?;
     if options.is_empty() {
         return Err(ApiError::NotFound);
     }
     Ok(options)
 }
 
-#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CreateOption {
-    /// `<group>.<variant>`; must agree with `group` and `variant`.
+    /// `<group>.<variant>.<name>`, e.g. `back.standing.wall` (the name: 1-40 lowercase
+    /// letters, digits or `_`); group and variant must agree with `group` and `variant`.
     pub id: String,
+    /// A body-part group of the engine: neck, pecs, traps, wrists, back, hips, hamstrings, toes.
     pub group: String,
     /// `standing` or `non_standing`.
     pub variant: String,
@@ -42,22 +54,30 @@ pub struct CreateOption {
     pub media_url: Option<String>,
 }
 
-/// Adds an option to a catalogue (admins).
-pub async fn create_option(
-    pool: &SqlitePool,
-    caller: &User,
-    catalogue: &CatalogueName,
-    req: CreateOption,
-) -> Result<CatalogueEntry> {
-    require_role(caller, Role::Admin)?;
+/// Checks a new option's fields (the error names the field) and makes its entry: a group and
+/// variant the engine defines, an id `<group>.<variant>.<name>` that agrees with them.
+pub fn parse_option(req: CreateOption) -> Result<CatalogueEntry> {
+    let group = Group::parse(&req.group).map_err(|_| {
+        ApiError::invalid(
+            "group",
+            format!(
+                "`{}` is not a body-part group the engine defines ({})",
+                req.group,
+                crate::domain::group_names()
+            ),
+        )
+    })?;
+    let variant = Variant::parse(&req.variant).map_err(|_| {
+        ApiError::invalid("variant", "variant must be `standing` or `non_standing`")
+    })?;
     let id = OptionId::parse(&req.id).map_err(|m| ApiError::invalid("id", m))?;
-    if id.group() != req.group {
+    if id.group() != group {
         return Err(ApiError::invalid(
             "group",
             "group must match the id's group",
         ));
     }
-    if id.variant() != req.variant {
+    if id.variant() != variant {
         return Err(ApiError::invalid(
             "variant",
             "variant must match the id's variant",
@@ -80,6 +100,25 @@ pub async fn create_option(
             "media link must be an http(s) URL",
         ));
     }
+    Ok(CatalogueEntry {
+        id: id.to_string(),
+        group: group.as_str().into(),
+        variant: variant.as_str().into(),
+        title: req.title.trim().into(),
+        instructions: req.instructions.trim().into(),
+        media_url: req.media_url,
+    })
+}
+
+/// Adds an option to a catalogue (admins).
+pub async fn create_option(
+    pool: &SqlitePool,
+    caller: &User,
+    catalogue: &CatalogueName,
+    req: CreateOption,
+) -> Result<CatalogueEntry> {
+    require_role(caller, Role::Admin)?;
+    let entry = parse_option(req)?;
     let mut tx = db::begin_write(pool).await?;
     if db::catalogue::list_options(&mut tx, catalogue.as_str())
         .await?
@@ -87,7 +126,7 @@ pub async fn create_option(
     {
         return Err(ApiError::NotFound);
     }
-    if db::catalogue::get_option(&mut tx, catalogue.as_str(), id.as_str())
+    if db::catalogue::get_option(&mut tx, catalogue.as_str(), &entry.id)
         .await?
         .is_some()
     {
@@ -96,17 +135,56 @@ pub async fn create_option(
             field: Some("id".into()),
         });
     }
-    let entry = CatalogueEntry {
-        id: id.to_string(),
-        group: req.group,
-        variant: req.variant,
-        title: req.title.trim().into(),
-        instructions: req.instructions.trim().into(),
-        media_url: req.media_url,
-    };
     db::catalogue::insert_option(&mut tx, catalogue.as_str(), &entry).await?;
     tx.commit().await?;
     Ok(entry)
+}
+
+/// Retires an option (admins): it stays for history and old logs but is no longer offered.
+/// Retiring a retired option changes nothing; the catalogue's last offered option stays (409),
+/// so a plan always has something to offer.
+pub async fn retire_option(
+    pool: &SqlitePool,
+    caller: &User,
+    catalogue: &CatalogueName,
+    option_id: &str,
+) -> Result<StoredOption> {
+    require_role(caller, Role::Admin)?;
+    let mut tx = db::begin_write(pool).await?;
+    let stored = db::catalogue::list_stored(&mut tx, catalogue.as_str()).await?;
+    let option = stored
+        .iter()
+        .find(|o| o.entry.id == option_id)
+        .ok_or(ApiError::NotFound)?;
+    if option.retired_at.is_none() {
+        let offered = stored.iter().filter(|o| o.retired_at.is_none()).count();
+        if offered == 1 {
+            return Err(ApiError::Conflict {
+                message: "this is the catalogue's last offered option".into(),
+                field: Some("option_id".into()),
+            });
+        }
+        db::catalogue::retire(&mut tx, catalogue.as_str(), option_id, &db::now()).await?;
+    }
+    let retired = db::catalogue::list_stored(&mut tx, catalogue.as_str())
+        .await?
+        .into_iter()
+        .find(|o| o.entry.id == option_id)
+        .ok_or(ApiError::NotFound)?;
+    tx.commit().await?;
+    Ok(retired)
+}
+
+/// The engine's catalogue of stored options. Every option added since issue 13 is of a group
+/// and variant the engine defines; one stored before that is not (the migration retired it)
+/// is left out rather than failing every plan and job.
+pub fn engine_catalogue(entries: &[CatalogueEntry]) -> anyhow::Result<Catalogue> {
+    let known: Vec<CatalogueEntry> = entries
+        .iter()
+        .filter(|e| Group::parse(&e.group).is_ok() && Variant::parse(&e.variant).is_ok())
+        .cloned()
+        .collect();
+    Ok(protocol::engine::catalogue(&known)?)
 }
 
 /// Every advice set.

@@ -125,7 +125,9 @@ pub async fn rank(
         message: "the patient has no active goal today".into(),
         field: None,
     })?;
-    let known = |id: &str| p.catalogue.iter().any(|c| c.id == id);
+    // The state may hold an option retired since the robot's plan: known, just not offered.
+    let entries = db::catalogue::list_options(conn, crate::inference::engine::CATALOGUE).await?;
+    let known = |id: &str| entries.iter().any(|c| c.id == id);
     if let Some(i) = req.state.activities.iter().position(|a| !known(&a.option)) {
         return Err(ApiError::invalid(
             format!("state.activities[{i}].option"),
@@ -133,6 +135,7 @@ pub async fn rank(
         ));
     }
     let ranking = plan::rank::rank(
+        &entries,
         &p.catalogue,
         &goal.target_groups,
         goal.session_length_s,
