@@ -189,15 +189,10 @@ async fn a_retired_option_is_kept_for_old_logs_but_no_longer_offered() {
 #[tokio::test]
 async fn even_a_built_in_option_may_be_retired_and_every_plan_still_answers() {
     let app = spawn_app().await;
+    let retire = |id: &str| format!("/api/v1/catalogues/prehab-rsi/options/{id}/retire");
     for id in ["back.standing", "back.non_standing", "neck.standing"] {
-        let r = app
-            .post(
-                &format!("/api/v1/catalogues/prehab-rsi/options/{id}/retire"),
-                &app.admin.token,
-                &json!({}),
-            )
-            .await;
-        assert_eq!(r.status(), 200);
+        let r = app.post(&retire(id), &app.admin.token, &json!({})).await;
+        assert_eq!(r.status(), 200, "{id}");
     }
     let plan: protocol::Plan = app
         .get("/api/v1/robot/plan", &app.a.robot.token)
@@ -207,6 +202,7 @@ async fn even_a_built_in_option_may_be_retired_and_every_plan_still_answers() {
         .unwrap();
     assert_eq!(plan.catalogue.len(), 13);
     assert_eq!(plan.ranking.len(), 13);
+    assert!(plan.ranking.iter().all(|r| !r.option.starts_with("back.")));
     let page = app
         .get(
             &format!("/api/v1/patients/{}/plan", app.a.patient_id),

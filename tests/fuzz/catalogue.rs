@@ -1,16 +1,16 @@
 //! Catalogue changes (issue 13, finding 1): sequences of option additions (any group, variant
 //! and id an admin might type) and retirements, applied as the server applies them
-//! (`server::service::catalogue::parse_option`, the last offered option kept). The property: a
+//! (`server::service::catalogue::parse_option`, `check_retire`). The property: a
 //! refused addition is a 422 naming `id`, `group`, `variant`, `title`, `instructions` or
 //! `media_url`; after any sequence of accepted changes the engine builds the catalogue and a
 //! plan's ranking answers with exactly the offered options, for a state holding any option,
-//! retired ones too.
+//! retired ones too, and the offered options are a catalogue the robots can read.
 use std::cell::Cell;
 
 use orirl::catalogue::Catalogue;
 use proptest::prelude::*;
 use protocol::{CatalogueEntry, SessionState, StateActivity};
-use server::service::catalogue::{CreateOption, engine_catalogue, parse_option};
+use server::service::catalogue::{CreateOption, check_retire, engine_catalogue, parse_option};
 
 const GROUPS: &[&str] = &[
     "neck",
@@ -119,10 +119,18 @@ fn no_sequence_of_catalogue_changes_breaks_the_engine_or_the_plan() {
                             }
                         },
                         Change::Retire(i) => {
-                            let offered = all.iter().filter(|(_, r)| !r).count();
                             let i = i % all.len();
-                            if offered > 1 {
-                                all[i].1 = true;
+                            let offered: Vec<CatalogueEntry> = all
+                                .iter()
+                                .filter(|(_, r)| !r)
+                                .map(|(e, _)| e.clone())
+                                .collect();
+                            match check_retire(&offered, &all[i].0.id) {
+                                Ok(()) => all[i].1 = true,
+                                Err(e) => {
+                                    rejected.set(rejected.get() + 1);
+                                    prop_assert_eq!(e.status_code().as_u16(), 409);
+                                }
                             }
                         }
                     }
@@ -136,6 +144,8 @@ fn no_sequence_of_catalogue_changes_breaks_the_engine_or_the_plan() {
                 let catalogue = engine_catalogue(&entries);
                 prop_assert!(catalogue.is_ok(), "{:?}", catalogue.err());
                 prop_assert!(catalogue.unwrap().is_product());
+                // What robots get is a catalogue they can read.
+                prop_assert!(protocol::engine::catalogue(&offered).is_ok());
                 let done = &entries[pick % entries.len()];
                 let state = SessionState {
                     activities: vec![StateActivity {

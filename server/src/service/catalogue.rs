@@ -141,8 +141,7 @@ pub async fn create_option(
 }
 
 /// Retires an option (admins): it stays for history and old logs but is no longer offered.
-/// Retiring a retired option changes nothing; the catalogue's last offered option stays (409),
-/// so a plan always has something to offer.
+/// Retiring a retired option changes nothing; see [`check_retire`] for what stays (409).
 pub async fn retire_option(
     pool: &SqlitePool,
     caller: &User,
@@ -157,13 +156,12 @@ pub async fn retire_option(
         .find(|o| o.entry.id == option_id)
         .ok_or(ApiError::NotFound)?;
     if option.retired_at.is_none() {
-        let offered = stored.iter().filter(|o| o.retired_at.is_none()).count();
-        if offered == 1 {
-            return Err(ApiError::Conflict {
-                message: "this is the catalogue's last offered option".into(),
-                field: Some("option_id".into()),
-            });
-        }
+        let offered: Vec<CatalogueEntry> = stored
+            .iter()
+            .filter(|o| o.retired_at.is_none())
+            .map(|o| o.entry.clone())
+            .collect();
+        check_retire(&offered, option_id)?;
         db::catalogue::retire(&mut tx, catalogue.as_str(), option_id, &db::now()).await?;
     }
     let retired = db::catalogue::list_stored(&mut tx, catalogue.as_str())
@@ -173,6 +171,21 @@ pub async fn retire_option(
         .ok_or(ApiError::NotFound)?;
     tx.commit().await?;
     Ok(retired)
+}
+
+/// Whether the offered option `id` may be retired: not the catalogue's last offered option, so
+/// a plan always has something to offer (409 naming `option_id`). Any other retirement is
+/// safe: the server ranks with the whole catalogue and offers what is not retired. (A robot
+/// re-ranks offline with the offered options only; when they are no longer every group in
+/// every variant its planner refuses them and it keeps the plan's order, with a warning.)
+pub fn check_retire(offered: &[CatalogueEntry], id: &str) -> Result<()> {
+    if offered.iter().all(|o| o.id == id) {
+        return Err(ApiError::Conflict {
+            message: "this is the catalogue's last offered option".into(),
+            field: Some("option_id".into()),
+        });
+    }
+    Ok(())
 }
 
 /// The engine's catalogue of stored options. Every option added since issue 13 is of a group
@@ -285,4 +298,64 @@ pub async fn create_advice_set(
     db::advice_sets::insert(&mut tx, &set, caller.id).await?;
     tx.commit().await?;
     Ok(set)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn option(id: &str, group: &str, variant: &str) -> CreateOption {
+        CreateOption {
+            id: id.into(),
+            group: group.into(),
+            variant: variant.into(),
+            title: "Wall slide".into(),
+            instructions: "Slide down a wall.".into(),
+            media_url: None,
+        }
+    }
+
+    fn field(req: CreateOption) -> Option<String> {
+        parse_option(req).err().and_then(|e| e.body().field)
+    }
+
+    #[test]
+    fn an_added_option_is_of_a_group_and_variant_the_engine_defines() {
+        let e = parse_option(option("back.standing.wall", "back", "standing")).unwrap();
+        assert_eq!((e.group.as_str(), e.variant.as_str()), ("back", "standing"));
+        assert_eq!(
+            field(option("elbows.standing", "elbows", "standing")).as_deref(),
+            Some("group")
+        );
+        assert_eq!(
+            field(option("back.sitting", "back", "sitting")).as_deref(),
+            Some("variant")
+        );
+        assert_eq!(
+            field(option("hips.standing.x", "back", "standing")).as_deref(),
+            Some("group")
+        );
+        assert_eq!(
+            field(option("back.standing.", "back", "standing")).as_deref(),
+            Some("id")
+        );
+    }
+
+    #[test]
+    fn the_last_offered_option_cannot_be_retired() {
+        let entries = protocol::engine::catalogue_entries(&Catalogue::prehab_rsi());
+        assert!(check_retire(&entries, "back.standing").is_ok());
+        let e = check_retire(&entries[..1], &entries[0].id).unwrap_err();
+        assert_eq!(e.body().field.as_deref(), Some("option_id"));
+    }
+
+    #[test]
+    fn the_engine_catalogue_leaves_out_an_option_stored_before_groups_were_checked() {
+        let mut entries = protocol::engine::catalogue_entries(&Catalogue::prehab_rsi());
+        let mut elbows = entries[0].clone();
+        elbows.id = "elbows.standing".into();
+        elbows.group = "elbows".into();
+        entries.push(elbows);
+        assert_eq!(engine_catalogue(&entries).unwrap().len(), 16);
+    }
 }
