@@ -316,6 +316,16 @@ async fn more_activities_than_the_engine_learns_from_are_refused() {
     log["activities"][2]["duration_s"] = json!(orirl::trajectory::MAX_ACTIVITY_S + 60.0);
     let r = app.upload(&app.a.robot.token, &log).await;
     assert_error(r, 422, "activities[2].duration_s").await;
+    // A ranking's state has the same limit.
+    let state = |n: usize| json!({ "state": { "activities": vec![json!({ "option": "back.standing", "duration_s": 1.0 }); n] } });
+    let r = app
+        .post("/api/v1/robot/rank", &app.a.robot.token, &state(limit + 1))
+        .await;
+    assert_error(r, 422, "state.activities").await;
+    let r = app
+        .post("/api/v1/robot/rank", &app.a.robot.token, &state(limit))
+        .await;
+    assert_eq!(r.status(), 200);
 }
 
 #[tokio::test]

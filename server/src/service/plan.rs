@@ -112,6 +112,14 @@ pub async fn rank(
 ) -> Result<RankResponse> {
     let guard = PatientGuard::robot(robot);
     guard.allow(PatientAction::RunSessions)?;
+    // The engine's limit on a session's activities, as for uploads.
+    let most = orirl::trajectory::MAX_ACTIVITIES;
+    if req.state.activities.len() > most {
+        return Err(ApiError::invalid(
+            "state.activities",
+            format!("a session holds at most {most} activities"),
+        ));
+    }
     for (i, a) in req.state.activities.iter().enumerate() {
         if !a.duration_s.is_finite() || a.duration_s < 0.0 || a.duration_s > 3600.0 {
             return Err(ApiError::invalid(
