@@ -331,7 +331,21 @@ async fn more_activities_than_the_engine_learns_from_are_refused() {
 #[tokio::test]
 async fn times_before_2000_or_past_the_servers_clock_are_refused_by_field() {
     let app = spawn_app().await;
-    // Year 0 used to panic the handler (the year would not format for storage).
+    // Year 0 (here east of UTC: year -1 in UTC) was stored, and made the capability report
+    // 105,761 weeks long; issue 13 also saw such a year panic the handler while formatting it
+    // for storage, which `db::timestamp` can no longer do.
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!("0000-01-01T00:30:00+01:00");
+            l["ended_at"] = json!("0000-01-01T00:40:00+01:00");
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("started_at"),
+    )
+    .await;
     refused(
         &app,
         |l| {
