@@ -381,6 +381,123 @@ async fn an_activity_or_event_outside_the_session_is_refused() {
     .await;
 }
 
+/// A log of `n` one-second activities, one every two seconds, in a session long enough.
+fn many_activities(goal_id: &str, n: usize) -> Value {
+    let mut log = session_log(goal_id);
+    let start = time::macros::datetime!(2026-03-01 10:00 UTC);
+    let at = |s: i64| {
+        (start + time::Duration::seconds(s))
+            .format(&time::format_description::well_known::Rfc3339)
+            .unwrap()
+    };
+    log["ended_at"] = json!(at(2 * n as i64 + 10));
+    log["activities"] = (0..n)
+        .map(|i| json!({ "option": "back.standing", "started_at": at(2 * i as i64 + 1), "duration_s": 1.0 }))
+        .collect();
+    log["events"] = json!([]);
+    log
+}
+
+#[tokio::test]
+async fn more_activities_than_the_engine_learns_from_are_refused() {
+    let app = spawn_app().await;
+    let limit = orirl::trajectory::MAX_ACTIVITIES;
+    for n in [limit + 1, 10_000] {
+        let r = app
+            .upload(&app.a.robot.token, &many_activities(&app.a.goal_id, n))
+            .await;
+        assert_error(r, 422, "activities").await;
+    }
+    assert_eq!(row_counts(&app).await, (0, 0, 0));
+    let r = app
+        .upload(&app.a.robot.token, &many_activities(&app.a.goal_id, limit))
+        .await;
+    assert_eq!(r.status(), 201);
+    // An activity longer than the engine's longest is refused by name, even in a long session.
+    let mut log = session_log(&app.a.goal_id);
+    log["ended_at"] = json!("2026-03-01T15:00:00Z");
+    log["activities"][2]["duration_s"] = json!(orirl::trajectory::MAX_ACTIVITY_S + 60.0);
+    let r = app.upload(&app.a.robot.token, &log).await;
+    assert_error(r, 422, "activities[2].duration_s").await;
+    // A ranking's state has the same limit.
+    let state = |n: usize| json!({ "state": { "activities": vec![json!({ "option": "back.standing", "duration_s": 1.0 }); n] } });
+    let r = app
+        .post("/api/v1/robot/rank", &app.a.robot.token, &state(limit + 1))
+        .await;
+    assert_error(r, 422, "state.activities").await;
+    let r = app
+        .post("/api/v1/robot/rank", &app.a.robot.token, &state(limit))
+        .await;
+    assert_eq!(r.status(), 200);
+}
+
+#[tokio::test]
+async fn times_before_2000_or_past_the_servers_clock_are_refused_by_field() {
+    let app = spawn_app().await;
+    // Year 0 (here east of UTC: year -1 in UTC) was stored, and made the capability report
+    // 105,761 weeks long; issue 13 also saw such a year panic the handler while formatting it
+    // for storage, which `db::timestamp` can no longer do.
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!("0000-01-01T00:30:00+01:00");
+            l["ended_at"] = json!("0000-01-01T00:40:00+01:00");
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("started_at"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!("0000-01-01T00:00:00Z");
+            l["ended_at"] = json!("0000-01-01T00:10:00Z");
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("started_at"),
+    )
+    .await;
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!("1999-12-31T23:55:00Z");
+            l["ended_at"] = json!("2000-01-01T00:05:00Z");
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("started_at"),
+    )
+    .await;
+    let late = (time::OffsetDateTime::now_utc() + time::Duration::minutes(55))
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap();
+    let later = (time::OffsetDateTime::now_utc() + time::Duration::minutes(65))
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap();
+    refused(
+        &app,
+        |l| {
+            l["started_at"] = json!(late);
+            l["ended_at"] = json!(later);
+            l["activities"] = json!([]);
+            l["events"] = json!([]);
+        },
+        422,
+        Some("ended_at"),
+    )
+    .await;
+    assert_eq!(
+        app.get_anonymous("/healthz").await.status(),
+        200,
+        "the server is still up"
+    );
+}
+
 #[tokio::test]
 async fn a_goal_of_another_patient_or_an_unknown_version_is_refused() {
     let app = spawn_app().await;

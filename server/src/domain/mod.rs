@@ -4,14 +4,14 @@ mod goal;
 mod ids;
 mod job;
 mod role;
-mod timestamp;
 pub mod text;
+mod timestamp;
 
 pub use audit::{Action, ActorKind, Entity};
 pub use goal::{GoalSettings, GoalStatus};
 pub use ids::{
     AdviceSetKey, CatalogueName, GoalId, JobId, OptionId, PatientId, RobotId, SessionId, TokenId,
-    UserId, Username,
+    UserId, Username, group_names,
 };
 pub use job::{JobOutcome, JobReason, JobState};
 pub use role::Role;

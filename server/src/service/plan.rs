@@ -112,6 +112,14 @@ pub async fn rank(
 ) -> Result<RankResponse> {
     let guard = PatientGuard::robot(robot);
     guard.allow(PatientAction::RunSessions)?;
+    // The engine's limit on a session's activities, as for uploads.
+    let most = orirl::trajectory::MAX_ACTIVITIES;
+    if req.state.activities.len() > most {
+        return Err(ApiError::invalid(
+            "state.activities",
+            format!("a session holds at most {most} activities"),
+        ));
+    }
     for (i, a) in req.state.activities.iter().enumerate() {
         if !a.duration_s.is_finite() || a.duration_s < 0.0 || a.duration_s > 3600.0 {
             return Err(ApiError::invalid(
@@ -125,7 +133,9 @@ pub async fn rank(
         message: "the patient has no active goal today".into(),
         field: None,
     })?;
-    let known = |id: &str| p.catalogue.iter().any(|c| c.id == id);
+    // The state may hold an option retired since the robot's plan: known, just not offered.
+    let entries = db::catalogue::list_options(conn, crate::inference::engine::CATALOGUE).await?;
+    let known = |id: &str| entries.iter().any(|c| c.id == id);
     if let Some(i) = req.state.activities.iter().position(|a| !known(&a.option)) {
         return Err(ApiError::invalid(
             format!("state.activities[{i}].option"),
@@ -133,6 +143,7 @@ pub async fn rank(
         ));
     }
     let ranking = plan::rank::rank(
+        &entries,
         &p.catalogue,
         &goal.target_groups,
         goal.session_length_s,

@@ -3,6 +3,7 @@
 //! events, its audit row and the patient's inference job are stored in one transaction.
 use std::collections::HashSet;
 
+use orirl::trajectory::SessionRecord;
 use protocol::SessionLog;
 use serde::Serialize;
 use sqlx::{SqliteConnection, SqlitePool};
@@ -171,20 +172,55 @@ fn seconds(d: time::Duration) -> f64 {
     d.as_seconds_f64()
 }
 
-/// Refuses a log that starts after `now` (plus [`FUTURE_SLACK`]): the robot's clock is wrong.
+/// No robot logged a session before this instant; an earlier time is a robot clock that was
+/// never set (year 0, 1970), and would stretch every weekly report back to it.
+pub const EARLIEST_LOG_TIME: time::OffsetDateTime = time::macros::datetime!(2000-01-01 00:00 UTC);
+
+/// Refuses a log any of whose times lies after `now` (plus [`FUTURE_SLACK`]): the robot's clock
+/// is wrong. The error names the first such field.
 pub fn check_clock(log: &SessionLog, now: time::OffsetDateTime) -> Result<()> {
-    if log.started_at > now + FUTURE_SLACK {
+    let latest = now + FUTURE_SLACK;
+    let late = |field: String, t: time::OffsetDateTime| {
+        if t > latest {
+            Err(ApiError::invalid(
+                field,
+                "the time is over an hour after the server's time: check the robot's clock",
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    late("started_at".into(), log.started_at)?;
+    late("ended_at".into(), log.ended_at)?;
+    for (i, a) in log.activities.iter().enumerate() {
+        late(format!("activities[{i}].started_at"), a.started_at)?;
+    }
+    for (i, e) in log.events.iter().enumerate() {
+        late(format!("events[{i}].at"), e.at)?;
+    }
+    Ok(())
+}
+
+/// Refuses a time before [`EARLIEST_LOG_TIME`], naming `field`.
+fn not_too_early(field: impl FnOnce() -> String, t: time::OffsetDateTime) -> Result<()> {
+    if t < EARLIEST_LOG_TIME {
         return Err(ApiError::invalid(
-            "started_at",
-            "the session starts over an hour after the server's time: check the robot's clock",
+            field(),
+            "the time is before 2000-01-01: check the robot's clock",
         ));
     }
     Ok(())
 }
 
-/// Checks a parsed log against itself and the catalogue; the error names the JSON path of
-/// the first offending field.
+/// Checks a parsed log against itself, the catalogue and the engine's limits on a session
+/// (`orirl`'s [`SessionRecord::check`]: activity count and durations, one definition for both),
+/// so that every log accepted is one the engine can learn from; the error names the JSON path
+/// of the first offending field.
 pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str) -> Result<()> {
+    SessionRecord::from(log).check().map_err(|e| match e {
+        orirl::Error::Invalid { field, reason } => ApiError::invalid(field, reason),
+        other => ApiError::invalid("activities", other.to_string()),
+    })?;
     if log.goal_version < 1 {
         return Err(ApiError::invalid(
             "goal_version",
@@ -197,6 +233,8 @@ pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str
             "plan version is negative",
         ));
     }
+    not_too_early(|| "started_at".into(), log.started_at)?;
+    not_too_early(|| "ended_at".into(), log.ended_at)?;
     let window = seconds(log.ended_at - log.started_at);
     if window < 0.0 {
         return Err(ApiError::invalid(
@@ -232,6 +270,7 @@ pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str
                 ),
             ));
         }
+        not_too_early(|| format!("activities[{i}].started_at"), a.started_at)?;
         let start = seconds(a.started_at - log.started_at);
         if start < -SLACK_S || start + a.duration_s > window + SLACK_S {
             return Err(ApiError::invalid(
@@ -241,6 +280,7 @@ pub fn validate_log(log: &SessionLog, options: &HashSet<String>, catalogue: &str
         }
     }
     for (i, e) in log.events.iter().enumerate() {
+        not_too_early(|| format!("events[{i}].at"), e.at)?;
         let at = seconds(e.at - log.started_at);
         if at < -SLACK_S || at > window + SLACK_S {
             return Err(ApiError::invalid(
@@ -317,12 +357,85 @@ mod tests {
     }
 
     #[test]
-    fn a_session_starting_past_the_servers_clock_names_started_at() {
+    fn the_engines_limits_are_the_uploads_limits() {
+        let mut l = log();
+        let a = l.activities[0].clone();
+        l.activities = vec![
+            protocol::ActivityRecord {
+                duration_s: 1.0,
+                ..a.clone()
+            };
+            orirl::trajectory::MAX_ACTIVITIES
+        ];
+        assert!(validate_log(&l, &options(), "prehab-rsi").is_ok());
+        l.activities.push(a);
+        assert_eq!(field_of(&l).as_deref(), Some("activities"));
+        let long = SessionLog {
+            started_at: datetime!(2026-01-01 00:00 UTC),
+            ended_at: datetime!(2026-01-01 05:00 UTC),
+            activities: vec![ActivityRecord {
+                option: "back.standing".into(),
+                started_at: datetime!(2026-01-01 00:00 UTC),
+                duration_s: orirl::trajectory::MAX_ACTIVITY_S + 1.0,
+            }],
+            ..log()
+        };
+        assert_eq!(field_of(&long).as_deref(), Some("activities[0].duration_s"));
+    }
+
+    #[test]
+    fn times_before_2000_name_their_field() {
+        let year0 = datetime!(0000-01-01 00:00 UTC);
+        let l = SessionLog {
+            started_at: year0,
+            ended_at: year0,
+            activities: vec![],
+            ..log()
+        };
+        assert_eq!(field_of(&l).as_deref(), Some("started_at"));
+        let edge = datetime!(2000-01-01 00:00 UTC);
+        let mut l = SessionLog {
+            started_at: edge,
+            ended_at: edge + time::Duration::minutes(10),
+            ..log()
+        };
+        l.activities[0].started_at = edge - time::Duration::seconds(1);
+        assert_eq!(field_of(&l).as_deref(), Some("activities[0].started_at"));
+        l.activities.clear();
+        l.events.push(protocol::SessionEvent {
+            kind: protocol::EventKind::Greet,
+            at: edge - time::Duration::seconds(1),
+        });
+        assert_eq!(field_of(&l).as_deref(), Some("events[0].at"));
+    }
+
+    #[test]
+    fn any_time_past_the_servers_clock_names_its_field() {
         let now = datetime!(2026-01-01 09:00 UTC);
-        // 10:00 is within the hour's slack of 09:00; 10:01 is not.
+        let mut l = SessionLog {
+            started_at: datetime!(2026-01-01 09:55 UTC),
+            ended_at: datetime!(2026-01-01 10:05 UTC),
+            ..log()
+        };
+        assert_eq!(
+            check_clock(&l, now).unwrap_err().body().field.as_deref(),
+            Some("ended_at")
+        );
+        l.ended_at = datetime!(2026-01-01 09:59 UTC);
+        l.activities[0].started_at = datetime!(2026-01-01 10:01 UTC);
+        assert_eq!(
+            check_clock(&l, now).unwrap_err().body().field.as_deref(),
+            Some("activities[0].started_at")
+        );
+    }
+
+    #[test]
+    fn a_session_starting_past_the_servers_clock_names_started_at() {
+        let now = datetime!(2026-01-01 09:10 UTC);
+        // 10:00-10:10 is within the hour's slack of 09:10; a start at 10:11 is not.
         assert!(check_clock(&log(), now).is_ok());
         let late = SessionLog {
-            started_at: datetime!(2026-01-01 10:01 UTC),
+            started_at: datetime!(2026-01-01 10:11 UTC),
             ..log()
         };
         let err = check_clock(&late, now).unwrap_err();
