@@ -13,6 +13,7 @@ mod catalogue;
 mod goal;
 mod graph;
 mod session_log;
+mod timezone;
 
 use proptest::test_runner::{Config, TestRunner};
 
