@@ -219,9 +219,16 @@ fn rules() -> Vec<Rule> {
             "401 201 403 403 403 403 403 403 403",
             |_, _| {
                 Some(
-                    json!({ "id": "shoulders.standing", "group": "shoulders", "variant": "standing", "title": "Shoulder rolls", "instructions": "Roll." }),
+                    json!({ "id": "back.standing.wall", "group": "back", "variant": "standing", "title": "Back stretch against a wall", "instructions": "Lean." }),
                 )
             },
+            true,
+        ),
+        r(
+            "POST",
+            "/api/v1/catalogues/{catalogue}/options/{option_id}/retire",
+            "401 200 403 403 403 403 403 403 403",
+            none,
             true,
         ),
         r("GET", "/api/v1/advice-sets", ANY_STAFF_GET, none, false),
@@ -469,6 +476,7 @@ fn fill(template: &str, ids: &Ids) -> String {
         .replace("{token_id}", &ids.therapist_token_id)
         .replace("{catalogue}", "prehab-rsi")
         .replace("{key}", "pelvic_tilt")
+        .replace("{option_id}", "toes.non_standing")
         .replace(
             "{user_id}",
             if template.starts_with("/api/v1/users/") {
