@@ -325,3 +325,55 @@ async fn a_forced_solver_failure_keeps_the_previous_model_current() {
     assert_eq!(current["version"], 1);
     server.stop().await;
 }
+
+#[tokio::test]
+async fn a_rerun_without_new_sessions_says_so_and_makes_no_version() {
+    let app = spawn_app().await;
+    let logs = simulated_logs("back_lover", &app.a.goal_id, 6, 3);
+    upload_all(&app, &app.a.robot.token, &logs).await;
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
+    // Uploads during a running job queue more jobs: one or more versions, the newest numbered n.
+    let n = model_count(&app.pool, &app.a.patient_id).await;
+    assert!(n >= 1);
+
+    let path = format!("/api/v1/patients/{}/inference", app.a.patient_id);
+    let r = app.post(&path, &app.therapist.token, &json!({})).await;
+    assert_eq!(r.status(), 202);
+    let queued: Value = r.json().await.unwrap();
+    wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    let job: Value = app
+        .get(
+            &format!("/api/v1/jobs/{}", queued["id"].as_str().unwrap()),
+            &app.therapist.token,
+        )
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(job["state"], "succeeded");
+    assert_eq!(job["outcome"], "unchanged", "{job}");
+    assert_eq!(
+        job["model_version"], n,
+        "it names the model it would have refitted"
+    );
+    assert_eq!(model_count(&app.pool, &app.a.patient_id).await, n);
+
+    // The job page says it in words; a new session makes the next rerun fit again.
+    let client = robota_e2e::web::cookie_client();
+    robota_e2e::web::submit_login(&client, &app.base, "therapist", &app.therapist.password).await;
+    let html = client
+        .get(app.url(&format!("/jobs/{}", queued["id"].as_str().unwrap())))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(html.contains("nothing new to learn"), "job page");
+    assert!(!html.contains("this page updates by itself"));
+    let more = simulated_logs("back_lover", &app.a.goal_id, 1, 99);
+    upload_all(&app, &app.a.robot.token, &more).await;
+    wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert_eq!(model_count(&app.pool, &app.a.patient_id).await, n + 1);
+}

@@ -25,7 +25,10 @@
       .then(function (r) { return r.ok ? r.json() : Promise.reject(r.status); })
       .then(function (job) {
         if (updateJob(el, job)) setTimeout(function () { poll(el); }, 1500);
-        else el.removeAttribute("data-live");
+        else {
+          el.removeAttribute("data-live");
+          el.querySelectorAll("[data-live-note]").forEach(function (n) { n.remove(); });
+        }
       })
       .catch(function () { setTimeout(function () { poll(el); }, 5000); });
   }

@@ -26,7 +26,9 @@ pub struct Job {
     /// The model version the job stored, when it succeeded.
     pub model_version: Option<i64>,
     /// `current` (became current), `kept_previous` (shadow check failed), `superseded` (a
-    /// stop cut it off while a newer job for the patient was queued; state `failed`) or none yet.
+    /// stop cut it off while a newer job for the patient was queued; state `failed`),
+    /// `unchanged` (no session since the newest model: no new version; `model_version` names
+    /// that one) or none yet.
     pub outcome: Option<JobOutcome>,
     pub created_at: Timestamp,
     pub started_at: Option<Timestamp>,

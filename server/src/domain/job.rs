@@ -34,6 +34,9 @@ pub enum JobOutcome {
     KeptPrevious,
     /// A stop cut the job off while a newer one for the patient was queued (state `failed`).
     Superseded,
+    /// No session arrived since the newest model: nothing was refitted, no version stored (the
+    /// job names that version).
+    Unchanged,
 }
 
 /// Why a job was queued.
@@ -69,7 +72,7 @@ macro_rules! names {
 }
 
 names!(JobState { Queued => "queued", Running => "running", Succeeded => "succeeded", Failed => "failed" });
-names!(JobOutcome { Current => "current", KeptPrevious => "kept_previous", Superseded => "superseded" });
+names!(JobOutcome { Current => "current", KeptPrevious => "kept_previous", Superseded => "superseded", Unchanged => "unchanged" });
 names!(JobReason { Sessions => "sessions", OnDemand => "on_demand", Demo => "demo" });
 
 #[cfg(test)]

@@ -16,6 +16,7 @@ use tokio::sync::Notify;
 
 use crate::db;
 use crate::db::jobs::Job;
+use crate::db::models::ModelRow;
 use crate::domain::{JobId, JobOutcome};
 
 /// Handle to wake the workers when a job is queued. Cheap to clone.
@@ -133,6 +134,19 @@ async fn mark_failed(pool: &SqlitePool, id: JobId, error: &str) -> sqlx::Result<
     db::jobs::fail(&mut conn, id, error).await
 }
 
+/// Whether `newest` already learned from exactly these sessions (so a rerun would refit the same
+/// model). A diagnostics override of the solver (`--solver-max-iter`) always refits: it exists
+/// to make a job run differently.
+fn nothing_new(newest: &ModelRow, input: &engine::EngineInput, settings: &JobSettings) -> bool {
+    settings.solver_max_iter.is_none()
+        && newest.session_ids.len() == input.sessions.len()
+        && newest
+            .session_ids
+            .iter()
+            .zip(&input.sessions)
+            .all(|(a, (b, _))| a == b)
+}
+
 /// Load the patient's data, run the engine off the runtime, store the result atomically.
 async fn run_job(
     pool: &SqlitePool,
@@ -143,6 +157,11 @@ async fn run_job(
     let input = engine::load_input(&mut conn, job.patient_id).await?;
     let previous = db::models::current(&mut conn, job.patient_id).await?;
     let newest = db::models::newest(&mut conn, job.patient_id).await?;
+    if let Some(n) = newest.as_ref().filter(|n| nothing_new(n, &input, settings)) {
+        // The same sessions would fit the same model again: say so, store no second copy.
+        db::jobs::succeed(&mut conn, job.id, n.version, JobOutcome::Unchanged).await?;
+        return Ok(JobOutcome::Unchanged);
+    }
     drop(conn);
 
     let handle = tokio::runtime::Handle::current();
