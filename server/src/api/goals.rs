@@ -46,7 +46,7 @@ pub async fn list_goals(mut p: StaffPatient) -> Result<ApiJson<Vec<Goal>>> {
 }
 
 #[utoipa::path(post, path = "/api/v1/patients/{patient_id}/goals", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path)), request_body = CreateGoal,
-    responses((status = 201, body = Goal, description = "linked therapists only"), (status = 403), (status = 404), (status = 422)))]
+    responses((status = 201, body = Goal, description = "linked therapists only"), (status = 403), (status = 404), (status = 409, description = "the patient is archived"), (status = 422)))]
 pub async fn create_goal(
     State(state): State<AppState>,
     Staff(user): Staff,
@@ -67,7 +67,7 @@ pub async fn get_goal(
 }
 
 #[utoipa::path(patch, path = "/api/v1/patients/{patient_id}/goals/{goal_id}", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path), ("goal_id" = crate::domain::GoalId, Path)), request_body = UpdateGoal,
-    responses((status = 200, body = Goal, description = "a new version; linked therapists only"), (status = 403), (status = 404), (status = 422)))]
+    responses((status = 200, body = Goal, description = "a new version; linked therapists only"), (status = 403), (status = 404), (status = 409, description = "the patient is archived"), (status = 422)))]
 pub async fn update_goal(
     State(state): State<AppState>,
     Staff(user): Staff,
@@ -86,7 +86,7 @@ pub struct SetGoalStatus {
 }
 
 #[utoipa::path(post, path = "/api/v1/patients/{patient_id}/goals/{goal_id}/status", tag = "goals", params(("patient_id" = crate::domain::PatientId, Path), ("goal_id" = crate::domain::GoalId, Path)), request_body = SetGoalStatus,
-    responses((status = 200, body = Goal, description = "a new version; linked therapists only"), (status = 403), (status = 404)))]
+    responses((status = 200, body = Goal, description = "a new version; linked therapists only"), (status = 403), (status = 404), (status = 409, description = "the patient is archived")))]
 pub async fn set_goal_status(
     State(state): State<AppState>,
     Staff(user): Staff,
