@@ -11,7 +11,6 @@ use anyhow::Context;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{SqliteConnection, SqlitePool};
 use time::OffsetDateTime;
-use time::format_description::well_known::Rfc3339;
 
 pub mod advice_sets;
 pub mod audit;
@@ -125,39 +124,9 @@ pub fn now() -> crate::domain::Timestamp {
     crate::domain::Timestamp::now()
 }
 
-/// How times are stored: RFC 3339 in UTC with all nine digits of the second's fraction, so
-/// every stored time has the same width and text order is time order (`ORDER BY at`, `>=`).
-const STORED: &[time::format_description::BorrowedFormatItem<'static>] = time::macros::format_description!(
-    "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:9]Z"
-);
-
-/// The earliest and latest times [`STORED`] can write (four-digit years).
-const STORABLE: (OffsetDateTime, OffsetDateTime) = (
-    time::macros::datetime!(0000-01-01 00:00 UTC),
-    time::macros::datetime!(9999-12-31 23:59:59.999_999_999 UTC),
-);
-
-/// A time as stored (see [`STORED`]). Total: the services refuse times outside a sane window
-/// before anything is stored, so a time outside four-digit years never gets here; if one did,
-/// it would be written as the nearest storable time rather than panic the request.
+/// A time as stored ([`crate::domain::Timestamp::stored`]: fixed-width RFC 3339 in UTC).
 pub fn timestamp(t: OffsetDateTime) -> String {
-    let (earliest, latest) = STORABLE;
-    let utc = t
-        .checked_to_offset(time::UtcOffset::UTC)
-        .unwrap_or(if t.offset().is_negative() {
-            latest
-        } else {
-            earliest
-        });
-    // A UTC time of a four-digit year has every component `STORED` asks for.
-    utc.clamp(earliest, latest)
-        .format(STORED)
-        .unwrap_or_default()
-}
-
-/// Reads a stored timestamp back.
-pub fn parse_timestamp(s: &str) -> anyhow::Result<OffsetDateTime> {
-    OffsetDateTime::parse(s, &Rfc3339).with_context(|| format!("stored timestamp `{s}`"))
+    crate::domain::Timestamp(t).stored()
 }
 
 /// A fresh random id, for rows whose id no caller names (audit entries, web sessions).
@@ -168,6 +137,7 @@ pub fn new_id() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use time::format_description::well_known::Rfc3339;
 
     #[test]
     fn stored_times_have_one_width_so_text_order_is_time_order() {
@@ -176,7 +146,7 @@ mod tests {
         let (ta, tb) = (timestamp(a), timestamp(b));
         assert_eq!(ta.len(), tb.len());
         assert!(ta < tb, "{ta} < {tb}");
-        assert_eq!(parse_timestamp(&tb).unwrap(), b);
+        assert_eq!(crate::domain::Timestamp::parse(&tb).unwrap().0, b);
     }
 
     #[test]
@@ -184,6 +154,7 @@ mod tests {
         let early = OffsetDateTime::parse("0000-01-01T00:00:00Z", &Rfc3339).unwrap()
             - time::Duration::days(400);
         assert_eq!(timestamp(early), "0000-01-01T00:00:00.000000000Z");
-        assert_eq!(timestamp(STORABLE.1).len(), timestamp(early).len());
+        let latest = crate::domain::timestamp::STORABLE.1;
+        assert_eq!(timestamp(latest).len(), timestamp(early).len());
     }
 }

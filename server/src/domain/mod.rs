@@ -5,7 +5,7 @@ mod ids;
 mod job;
 mod role;
 pub mod text;
-mod timestamp;
+pub mod timestamp;
 
 pub use audit::{Action, ActorKind, Entity};
 pub use goal::{GoalSettings, GoalStatus};

@@ -11,9 +11,16 @@ use time::OffsetDateTime;
 use time::format_description::BorrowedFormatItem;
 use time::format_description::well_known::Rfc3339;
 
-/// The stored and wire form.
+/// The stored and wire form: RFC 3339 in UTC with all nine digits of the second's fraction, so
+/// every stored time has the same width and text order is time order (`ORDER BY at`, `>=`).
 const FIXED: &[BorrowedFormatItem<'static>] = time::macros::format_description!(
     "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:9]Z"
+);
+
+/// The earliest and latest times [`FIXED`] can write (four-digit years).
+pub const STORABLE: (OffsetDateTime, OffsetDateTime) = (
+    time::macros::datetime!(0000-01-01 00:00 UTC),
+    time::macros::datetime!(9999-12-31 23:59:59.999_999_999 UTC),
 );
 
 /// A moment, in UTC.
@@ -27,9 +34,23 @@ impl Timestamp {
         Timestamp(OffsetDateTime::now_utc())
     }
 
-    /// The fixed-width text; `None` for a year outside 0000–9999 (refused before it is stored).
-    pub fn try_format(self) -> Option<String> {
-        self.0.to_offset(time::UtcOffset::UTC).format(FIXED).ok()
+    /// The fixed-width text. Total: the services refuse times outside a sane window before
+    /// anything is stored, so a time outside four-digit years never gets here; if one did, it
+    /// would be written as the nearest storable time rather than fail or panic the request.
+    pub fn stored(self) -> String {
+        let (earliest, latest) = STORABLE;
+        let t = self.0;
+        let utc =
+            t.checked_to_offset(time::UtcOffset::UTC)
+                .unwrap_or(if t.offset().is_negative() {
+                    latest
+                } else {
+                    earliest
+                });
+        // A UTC time of a four-digit year has every component `FIXED` asks for.
+        utc.clamp(earliest, latest)
+            .format(FIXED)
+            .unwrap_or_default()
     }
 
     /// Parses RFC 3339 (any fraction width, any offset).
@@ -59,10 +80,7 @@ impl From<OffsetDateTime> for Timestamp {
 
 impl fmt::Display for Timestamp {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.try_format() {
-            Some(s) => f.write_str(&s),
-            None => write!(f, "{}", self.0),
-        }
+        f.write_str(&self.stored())
     }
 }
 
@@ -90,10 +108,7 @@ impl sqlx::Type<Sqlite> for Timestamp {
 
 impl sqlx::Encode<'_, Sqlite> for Timestamp {
     fn encode_by_ref(&self, buf: &mut SqliteArgumentsBuffer) -> Result<IsNull, BoxDynError> {
-        let s = self
-            .try_format()
-            .ok_or("a time outside the years 0000-9999 cannot be stored")?;
-        <String as sqlx::Encode<Sqlite>>::encode(s, buf)
+        <String as sqlx::Encode<Sqlite>>::encode(self.stored(), buf)
     }
 }
 

@@ -209,7 +209,7 @@ mod tests {
 
     #[test]
     fn a_robot_seen_minutes_ago_is_online_and_one_never_seen_offline() {
-        let now = crate::db::parse_timestamp("2026-01-01T12:00:00Z").unwrap();
+        let now = Timestamp::parse("2026-01-01T12:00:00Z").unwrap().0;
         assert_eq!(
             robot_state(&robot(Some("2026-01-01T11:55:00Z")), now),
             RobotState::Online
@@ -223,7 +223,7 @@ mod tests {
 
     #[test]
     fn a_robot_behind_the_newest_plan_is_stale() {
-        let now = crate::db::parse_timestamp("2026-01-01T12:00:00Z").unwrap();
+        let now = Timestamp::parse("2026-01-01T12:00:00Z").unwrap().0;
         let fetched = |v| Robot {
             plan_fetched_version: Some(v),
             ..robot(None)
