@@ -77,16 +77,8 @@ pub fn local_day(
     timezone: &str,
     now: OffsetDateTime,
 ) -> anyhow::Result<(time::Date, OffsetDateTime)> {
-    let tz = jiff::tz::TimeZone::get(timezone).unwrap_or(jiff::tz::TimeZone::UTC);
-    let zoned = jiff::Timestamp::from_second(now.unix_timestamp())?.to_zoned_datetime(tz);
-    let d = zoned.date();
-    let today = time::Date::from_calendar_date(
-        i32::from(d.year()),
-        time::Month::try_from(d.month() as u8)?,
-        d.day() as u8,
-    )?;
-    let start = zoned.start_of_day()?.timestamp().as_second();
-    Ok((today, OffsetDateTime::from_unix_timestamp(start)?))
+    let today = local_date(timezone, now)?;
+    Ok((today, local_day_start(timezone, today)?))
 }
 
 fn zone(timezone: &str) -> jiff::tz::TimeZone {
@@ -105,18 +97,22 @@ pub fn local_date(timezone: &str, t: OffsetDateTime) -> anyhow::Result<time::Dat
     )?)
 }
 
-/// When the patient's calendar day `date` ends (the next day's local midnight).
-pub fn local_day_end(timezone: &str, date: time::Date) -> anyhow::Result<OffsetDateTime> {
-    let next = date.next_day().context("the last date")?;
+/// When the patient's calendar day `date` begins (its first moment in the zone).
+fn local_day_start(timezone: &str, date: time::Date) -> anyhow::Result<OffsetDateTime> {
     let civil = jiff::civil::Date::new(
-        i16::try_from(next.year())?,
-        i8::try_from(u8::from(next.month()))?,
-        i8::try_from(next.day())?,
+        i16::try_from(date.year())?,
+        i8::try_from(u8::from(date.month()))?,
+        i8::try_from(date.day())?,
     )?;
     let start = civil.to_zoned_datetime(zone(timezone))?;
     Ok(OffsetDateTime::from_unix_timestamp(
         start.timestamp().as_second(),
     )?)
+}
+
+/// When the patient's calendar day `date` ends (the next day's local start).
+pub fn local_day_end(timezone: &str, date: time::Date) -> anyhow::Result<OffsetDateTime> {
+    local_day_start(timezone, date.next_day().context("the last date")?)
 }
 
 /// The plan's content at `now` (version 0: `current_plan` numbers it).
