@@ -37,25 +37,20 @@ pub async fn days(
     let today = local_date(&tz, now)?;
     let first = today - time::Duration::days(i64::from(days) - 1);
     let since = local_day_end(&tz, first - time::Duration::days(1))?;
-    let fmt = time::macros::format_description!("[year]-[month]-[day]");
     let versions = db::goals::versions_for_patient(conn, guard.patient_id())
         .await?
         .into_iter()
         .map(|r| {
+            let settings = r.version.settings()?;
             Ok(VersionFact {
                 goal_id: r.version.goal_id,
                 advice_set: r.advice_set,
                 version: r.version.version,
                 saved_at: r.version.created_at.0,
                 status: r.version.status,
-                sessions_per_day: r.version.sessions_per_day,
-                start_date: time::Date::parse(&r.version.start_date, fmt)?,
-                end_date: r
-                    .version
-                    .end_date
-                    .as_deref()
-                    .map(|d| time::Date::parse(d, fmt))
-                    .transpose()?,
+                sessions_per_day: settings.sessions_per_day,
+                start_date: settings.start_date,
+                end_date: settings.end_date,
             })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
