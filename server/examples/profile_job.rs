@@ -69,17 +69,19 @@ async fn main() -> anyhow::Result<()> {
     );
     let row = server::db::models::ModelRow {
         patient_id: patient,
-        version: 1,
-        job_id: server::domain::JobId::new(),
-        estimator: first.estimator.clone(),
-        solver_status: first.solver_status.clone(),
-        sessions_used: first.session_ids.len() as i64,
+        summary: server::db::models::ModelSummaryRow {
+            version: 1,
+            job_id: server::domain::JobId::new(),
+            estimator: first.estimator.clone(),
+            solver_status: first.solver_status.clone(),
+            sessions_used: first.session_ids.len() as i64,
+            shadow: sqlx::types::Json(first.shadow.clone()),
+            accepted: first.accepted,
+            created_at: server::domain::Timestamp::now(),
+        },
         session_ids: sqlx::types::Json(first.session_ids.clone()),
         result: sqlx::types::Json(first.result.clone()),
         prediction: sqlx::types::Json(first.prediction.clone()),
-        shadow: sqlx::types::Json(first.shadow.clone()),
-        accepted: first.accepted,
-        created_at: server::domain::Timestamp::now(),
     };
     let t = Instant::now();
     engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;

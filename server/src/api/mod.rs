@@ -50,8 +50,7 @@ impl FromRequestParts<AppState> for StaffPatient {
             .get("patient_id")
             .and_then(|s| s.parse().ok())
             .ok_or(ApiError::NotFound)?;
-        let mut conn = state.db.acquire().await?;
-        let guard = PatientGuard::staff(&mut conn, &user, patient).await?;
+        let (conn, guard) = PatientGuard::open(&state.db, &user, patient).await?;
         Ok(StaffPatient { conn, guard })
     }
 }

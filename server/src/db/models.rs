@@ -13,21 +13,15 @@ use crate::inference::engine::ShadowCheck;
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct ModelRow {
     pub patient_id: PatientId,
-    pub version: i64,
-    pub job_id: JobId,
-    pub estimator: String,
-    pub solver_status: String,
-    pub sessions_used: i64,
+    /// Version, job, estimator, shadow check and the rest of what a list shows.
+    #[sqlx(flatten)]
+    pub summary: ModelSummaryRow,
     /// The sessions it learned from, oldest first.
     pub session_ids: Json<Vec<SessionId>>,
     #[sqlx(rename = "result_json")]
     pub result: Json<InferenceResult>,
     #[sqlx(rename = "prediction_json")]
     pub prediction: Json<Vec<PredictionPoint>>,
-    #[sqlx(rename = "shadow_json")]
-    pub shadow: Json<ShadowCheck>,
-    pub accepted: bool,
-    pub created_at: Timestamp,
 }
 
 /// A model version as listed: everything but the engine's result and the prediction points,

@@ -187,7 +187,7 @@ fn shadow_check(
     let scored =
         |held: usize, cand: Option<f64>, prev: Option<f64>, accepted: bool, reason: String| {
             ShadowCheck {
-                previous_version: Some(previous.version),
+                previous_version: Some(previous.summary.version),
                 held_out_sessions: held,
                 candidate_nll: cand,
                 previous_nll: prev,
@@ -257,7 +257,7 @@ fn reusable_points(
     input: &EngineInput,
     estimator: &str,
 ) -> BTreeMap<usize, PredictionPoint> {
-    let Some(row) = newest.filter(|r| r.estimator == estimator) else {
+    let Some(row) = newest.filter(|r| r.summary.estimator == estimator) else {
         return BTreeMap::new();
     };
     let shared = row
@@ -345,17 +345,19 @@ mod tests {
     fn row(version: i64, output: &EngineOutput) -> ModelRow {
         ModelRow {
             patient_id: PatientId::new(),
-            version,
-            job_id: crate::domain::JobId::new(),
-            estimator: output.estimator.clone(),
-            solver_status: output.solver_status.clone(),
-            sessions_used: output.session_ids.len() as i64,
+            summary: crate::db::models::ModelSummaryRow {
+                version,
+                job_id: crate::domain::JobId::new(),
+                estimator: output.estimator.clone(),
+                solver_status: output.solver_status.clone(),
+                sessions_used: output.session_ids.len() as i64,
+                shadow: Json(output.shadow.clone()),
+                accepted: output.accepted,
+                created_at: crate::domain::Timestamp::now(),
+            },
             session_ids: Json(output.session_ids.clone()),
             result: Json(output.result.clone()),
             prediction: Json(output.prediction.clone()),
-            shadow: Json(output.shadow.clone()),
-            accepted: output.accepted,
-            created_at: crate::domain::Timestamp::now(),
         }
     }
 

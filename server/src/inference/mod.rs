@@ -159,7 +159,7 @@ async fn run_job(
     let newest = db::models::newest(&mut conn, job.patient_id).await?;
     if let Some(n) = newest.as_ref().filter(|n| nothing_new(n, &input, settings)) {
         // The same sessions would fit the same model again: say so, store no second copy.
-        db::jobs::succeed(&mut conn, job.id, n.version, JobOutcome::Unchanged).await?;
+        db::jobs::succeed(&mut conn, job.id, n.summary.version, JobOutcome::Unchanged).await?;
         return Ok(JobOutcome::Unchanged);
     }
     drop(conn);

@@ -11,6 +11,7 @@ use super::PageError;
 use crate::auth::web::PageUser;
 use crate::domain::PatientId;
 use crate::error::ApiError;
+use crate::extract::ApiPath;
 use crate::service::PatientGuard;
 use crate::state::AppState;
 
@@ -88,10 +89,10 @@ impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for PagePat
     type Rejection = PageError;
 
     async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, PageError> {
-        axum::extract::Path::<T>::from_request_parts(parts, state)
+        ApiPath::<T>::from_request_parts(parts, state)
             .await
-            .map(|axum::extract::Path(t)| PagePath(t))
-            .map_err(|_| PageError::NotFound)
+            .map(|ApiPath(t)| PagePath(t))
+            .map_err(PageError::from)
     }
 }
 
@@ -101,7 +102,5 @@ pub async fn open(
     user: &PageUser,
     patient: PatientId,
 ) -> Result<(PoolConnection<Sqlite>, PatientGuard), PageError> {
-    let mut conn = state.db.acquire().await?;
-    let guard = PatientGuard::staff(&mut conn, &user.user, patient).await?;
-    Ok((conn, guard))
+    Ok(PatientGuard::open(&state.db, &user.user, patient).await?)
 }

@@ -182,7 +182,7 @@ async fn compute(
         )?;
         if let (Some(m), Some(row)) = (&model, &model_row) {
             plan_model = Some(PlanModel {
-                model_version: row.version,
+                model_version: row.summary.version,
                 estimator: m.estimator.as_str().to_string(),
                 feature_names: m.feature_names.clone(),
                 theta: m.theta.clone(),

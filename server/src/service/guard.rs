@@ -7,6 +7,7 @@
 //! functions then take `&PatientGuard`, check the role rule for what they do
 //! ([`PatientGuard::allow`], 403) and write the audit row themselves
 //! ([`PatientGuard::audit`]), so no handler or page can forget or misname one.
+use sqlx::pool::PoolConnection;
 use sqlx::{Sqlite, SqliteConnection, SqlitePool, Transaction};
 
 use super::audit::{self, Actor};
@@ -49,6 +50,18 @@ impl PatientGuard {
             patient_id,
             patient: Some(patient),
         })
+    }
+
+    /// The opening of a read of a patient's data: a connection and the staff guard, obtained on
+    /// it (API handlers and pages both start here).
+    pub async fn open(
+        pool: &SqlitePool,
+        user: &User,
+        patient_id: PatientId,
+    ) -> Result<(PoolConnection<Sqlite>, PatientGuard)> {
+        let mut conn = pool.acquire().await?;
+        let guard = PatientGuard::staff(&mut conn, user, patient_id).await?;
+        Ok((conn, guard))
     }
 
     /// The opening of a change to a patient's data: a write transaction (`BEGIN IMMEDIATE`), the

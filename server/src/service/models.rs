@@ -64,17 +64,7 @@ fn summary(row: &ModelSummaryRow, current: Option<i64>) -> ModelSummary {
 
 fn view(row: ModelRow, current: Option<i64>) -> ModelView {
     ModelView {
-        summary: ModelSummary {
-            version: row.version,
-            job_id: row.job_id,
-            estimator: row.estimator,
-            solver_status: row.solver_status,
-            sessions_used: row.sessions_used,
-            accepted: row.accepted,
-            current: current == Some(row.version),
-            created_at: row.created_at,
-            shadow: row.shadow.0,
-        },
+        summary: summary(&row.summary, current),
         session_ids: row.session_ids.0,
         result: row.result.0,
         prediction: row.prediction.0,
@@ -82,7 +72,9 @@ fn view(row: ModelRow, current: Option<i64>) -> ModelView {
 }
 
 async fn current_version(conn: &mut SqliteConnection, patient: PatientId) -> Result<Option<i64>> {
-    Ok(db::models::current(conn, patient).await?.map(|m| m.version))
+    Ok(db::models::current(conn, patient)
+        .await?
+        .map(|m| m.summary.version))
 }
 
 /// Queues an inference job for the patient (coalesced with one already queued; therapists).
@@ -173,10 +165,10 @@ pub async fn current(conn: &mut SqliteConnection, guard: &PatientGuard) -> Resul
             conn,
             Action::Read,
             Entity::Model,
-            Some(row.version.to_string()),
+            Some(row.summary.version.to_string()),
         )
         .await?;
-    let version = row.version;
+    let version = row.summary.version;
     Ok(view(row, Some(version)))
 }
 

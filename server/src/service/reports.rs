@@ -63,8 +63,8 @@ pub async fn preferences(
         .zip(result.theta.iter().copied())
         .collect();
     Ok(PreferencesView {
-        model_version: Some(row.version),
-        estimator: Some(row.estimator.clone()),
+        model_version: Some(row.summary.version),
+        estimator: Some(row.summary.estimator.clone()),
         report: Some(preference_report(&theta, STRONGEST)),
     })
 }
@@ -127,7 +127,7 @@ pub async fn motivation(
         });
     }
     Ok(MotivationView {
-        model_version: row.map(|r| r.version),
+        model_version: row.map(|r| r.summary.version),
         goals,
     })
 }
@@ -228,7 +228,7 @@ async fn quality_of(
         }
     }
     Ok(QualityView {
-        model_version: Some(row.version),
+        model_version: Some(row.summary.version),
         prediction: row.prediction.0.clone(),
         theta_convergence: result
             .iterations
