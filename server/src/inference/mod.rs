@@ -155,13 +155,13 @@ async fn run_job(
 ) -> anyhow::Result<JobOutcome> {
     let mut conn = pool.acquire().await?;
     let input = engine::load_input(&mut conn, job.patient_id).await?;
-    let previous = db::models::current(&mut conn, job.patient_id).await?;
     let newest = db::models::newest(&mut conn, job.patient_id).await?;
     if let Some(n) = newest.as_ref().filter(|n| nothing_new(n, &input, settings)) {
         // The same sessions would fit the same model again: say so, store no second copy.
         db::jobs::succeed(&mut conn, job.id, n.summary.version, JobOutcome::Unchanged).await?;
         return Ok(JobOutcome::Unchanged);
     }
+    let previous = db::models::current(&mut conn, job.patient_id).await?;
     drop(conn);
 
     let handle = tokio::runtime::Handle::current();

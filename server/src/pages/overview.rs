@@ -5,7 +5,6 @@ use time::{Duration, OffsetDateTime};
 
 use crate::db::goals::Goal;
 use crate::db::robots::Robot;
-use crate::domain::Timestamp;
 use crate::reports::adherence::{Adherence, DayState};
 
 /// A robot not heard from for longer than this is shown offline (agents poll every few minutes).
@@ -182,14 +181,10 @@ pub fn timeline(goals: &[Goal], a: &Adherence) -> Timeline {
     }
 }
 
-/// A stored timestamp shortened for a table (`2026-12-13 09:30`).
-pub fn short_time(ts: &Timestamp) -> String {
-    ts.minute()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::Timestamp;
 
     fn robot(last_seen: Option<&str>) -> Robot {
         Robot {

@@ -105,9 +105,7 @@ async fn list_patients(
             let sessions = sessions::list(&mut conn, &guard, Some(1)).await?;
             let days = adherence::days(&mut conn, &guard, 7, now).await?;
             (
-                sessions
-                    .first()
-                    .map(|s| overview::short_time(&s.started_at)),
+                sessions.first().map(|s| s.started_at.minute()),
                 Some(overview::week_progress(&days)),
             )
         } else {
@@ -227,7 +225,7 @@ impl PatientPage {
         overview::LEGEND
     }
     fn short(&self, ts: &Timestamp) -> String {
-        overview::short_time(ts)
+        ts.minute()
     }
 }
 
