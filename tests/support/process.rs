@@ -87,7 +87,10 @@ fn build(bin: Bin, profile: Profile) -> Result<PathBuf, String> {
     };
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = std::process::Command::new(cargo);
-    cmd.args(["build", "--quiet", "-p", bin.name(), "--bin", bin.name()])
+    // `--workspace --bins` selects the packages `cargo test --workspace` selects, so cargo
+    // unifies dependency features the same way and reuses its artifacts; `-p <bin>` alone would
+    // build a second copy of most dependencies (time, and disk a CI machine ran out of).
+    cmd.args(["build", "--quiet", "--workspace", "--bins"])
         .arg("--target-dir")
         .arg(target_dir)
         .current_dir(env!("CARGO_MANIFEST_DIR"));
