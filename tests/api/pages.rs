@@ -43,7 +43,9 @@ async fn login_sets_a_strict_http_only_session_cookie_and_shows_patients() {
         .unwrap();
     assert_eq!(page.status(), 200);
     let html = page.text().await.unwrap();
-    assert!(html.contains("pelvic_tilt") && html.contains("Sessions") && html.contains("Robots"));
+    // The caregiver reads the advice set's title, not its stored key.
+    assert!(html.contains("Pelvic tilt") && html.contains("Sessions") && html.contains("Robots"));
+    assert!(!html.contains("pelvic_tilt"), "{html}");
 }
 
 #[tokio::test]

@@ -3,6 +3,7 @@
 //! `tests/screenshots/` (gitignored) for a human to look at.
 //!
 //! Needs Debian's `chromium` and `chromium-driver`; without them the test fails and says so.
+mod reports;
 mod webdriver;
 
 use std::path::{Path, PathBuf};
@@ -326,15 +327,10 @@ async fn clinic_dashboard_works_end_to_end_in_headless_chromium() {
         &format!("/patients/{}/report", linked.patient_id),
     )
     .await;
-    for (chart, mark) in [
-        ("#chart-preferences", "rect.bar"),
-        ("#chart-theta", "polyline"),
-        ("#chart-nll", "polyline"),
-        ("#chart-prediction", "circle"),
-    ] {
-        let n = b.find_all(&format!("{chart} svg {mark}")).await.len();
-        assert!(n > 0, "{chart} draws its data ({mark}: {n})");
-    }
+    // The model-quality plots are the therapist's (tests/browser/reports.rs).
+    let n = b.find_all("#chart-preferences svg rect.bar").await.len();
+    assert!(n > 0, "the preference chart draws its data ({n} bars)");
+    assert!(b.find_all("#chart-theta, #chart-nll").await.is_empty());
     assert!(
         !b.find_all(".group-card svg polyline, .group-card svg circle")
             .await

@@ -6,7 +6,10 @@ use super::{esc, fmt_num, open_svg};
 /// One bar.
 pub struct Bar {
     pub label: String,
+    /// Signed length (positive to the right).
     pub value: f64,
+    /// What is written at the bar's end (the value itself when empty).
+    pub value_label: String,
 }
 
 const W: f64 = 640.0;
@@ -15,8 +18,9 @@ const ROW: f64 = 30.0;
 const TOP: f64 = 10.0;
 
 /// The bars as an inline `<svg>` (positive weights in the accent colour, negative in a warm one);
-/// `ends` names the two directions, e.g. `("dislikes", "likes")`.
-pub fn bar_chart(title: &str, bars: &[Bar], ends: (&str, &str)) -> String {
+/// `ends` names the two directions, e.g. `("dislikes", "likes")`, and `desc` says what the
+/// lengths are.
+pub fn bar_chart(title: &str, desc: &str, bars: &[Bar], ends: (&str, &str)) -> String {
     if bars.is_empty() {
         return format!(
             r#"<p class="muted chart-empty">No data yet for “{}”.</p>"#,
@@ -34,14 +38,7 @@ pub fn bar_chart(title: &str, bars: &[Bar], ends: (&str, &str)) -> String {
     let zero = LABEL_W + 55.0 + plot_w / 2.0;
     let half = plot_w / 2.0;
     let mut out = String::new();
-    open_svg(
-        &mut out,
-        W,
-        h,
-        title,
-        "weights; bars to the right are liked, to the left disliked",
-        "bar-chart",
-    );
+    open_svg(&mut out, W, h, title, desc, "bar-chart");
     let _ = write!(out, r#"<g data-points="{}">"#, bars.len());
     for (i, b) in bars.iter().enumerate() {
         let y = TOP + ROW * i as f64;
@@ -59,7 +56,11 @@ pub fn bar_chart(title: &str, bars: &[Bar], ends: (&str, &str)) -> String {
             label = esc(&b.label),
             ry = y + 5.0,
             bh = ROW - 10.0,
-            v = fmt_num(b.value),
+            v = if b.value_label.is_empty() {
+                fmt_num(b.value)
+            } else {
+                esc(&b.value_label)
+            },
             vx = if b.value >= 0.0 {
                 zero + len + 5.0
             } else {
@@ -90,19 +91,26 @@ mod tests {
     fn every_weight_gets_a_bar_on_its_side_of_zero() {
         let svg = bar_chart(
             "weights",
+            "how much more often each is picked",
             &[
                 Bar {
                     label: "standing".into(),
                     value: 0.8,
+                    value_label: "2×".into(),
                 },
                 Bar {
                     label: "long".into(),
                     value: -0.4,
+                    value_label: String::new(),
                 },
             ],
             ("◀ dislikes", "likes ▶"),
         );
         assert_eq!(svg.matches("class=\"bar pos\"").count(), 1);
         assert_eq!(svg.matches("class=\"bar neg\"").count(), 1);
+        assert!(
+            svg.contains(">2×</text>") && svg.contains(">-0.4</text>"),
+            "{svg}"
+        );
     }
 }

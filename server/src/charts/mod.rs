@@ -53,28 +53,115 @@ pub fn fmt_num(v: f64) -> String {
     }
 }
 
-/// Evenly spaced "nice" tick values (steps of 1, 2 or 5 × 10ⁿ) covering `lo..=hi`.
+/// Evenly spaced "nice" tick values (steps of 1, 2 or 5 × 10ⁿ) covering `lo..=hi`: the first
+/// tick is at or below `lo` and the last at or above `hi`, so an axis drawn from the first tick
+/// to the last holds every value. An empty range at zero becomes 0…1 (a count of nothing is not
+/// negative).
 pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
-    let (lo, hi) = if (hi - lo).abs() < 1e-12 {
-        (lo - 1.0, hi + 1.0)
+    ticks_with_step(lo, hi, target, 0.0)
+}
+
+/// [`nice_ticks`] with whole-number steps, for counts (no "2.5 activities").
+pub fn count_ticks(hi: f64, target: usize) -> Vec<f64> {
+    ticks_with_step(0.0, hi.max(0.0), target, 1.0)
+}
+
+fn ticks_with_step(lo: f64, hi: f64, target: usize, min_step: f64) -> Vec<f64> {
+    let (lo, hi) = if !(lo.is_finite() && hi.is_finite()) {
+        (0.0, 1.0)
+    } else if (hi - lo).abs() < 1e-12 {
+        if lo.abs() < 1e-12 {
+            (0.0, 1.0)
+        } else {
+            (lo - lo.abs() * 0.5, hi + hi.abs() * 0.5)
+        }
     } else {
-        (lo, hi)
+        (lo.min(hi), hi.max(lo))
     };
     let raw = (hi - lo) / target.max(1) as f64;
     let mag = 10f64.powf(raw.log10().floor());
     let step = [1.0, 2.0, 5.0, 10.0]
         .iter()
         .map(|m| m * mag)
-        .find(|s| *s >= raw)
-        .unwrap_or(10.0 * mag);
-    let first = (lo / step).floor() * step;
-    let mut ticks = vec![];
-    let mut t = first;
-    while t <= hi + step * 0.5 && ticks.len() < 20 {
-        ticks.push(if t.abs() < step * 1e-9 { 0.0 } else { t });
-        t += step;
+        .find(|s| *s >= raw * (1.0 - 1e-9))
+        .unwrap_or(10.0 * mag)
+        .max(min_step);
+    let first = (lo / step + 1e-9).floor();
+    let last = (hi / step - 1e-9).ceil();
+    // `step` ≥ the range / target, so there are at most target + 2 steps.
+    let n = ((last - first).round() as usize).max(1);
+    (0..=n)
+        .map(|i| {
+            let t = (first + i as f64) * step;
+            if t.abs() < step * 1e-9 { 0.0 } else { t }
+        })
+        .collect()
+}
+
+/// The drawing area of a chart in SVG units. The tick font size mirrors `style.css`, so
+/// that labels can be spaced without overlapping; each size is chosen so that the chart is
+/// drawn at about its own size in the page (a chart scaled down shrinks its text).
+#[derive(Debug, Clone, Copy)]
+pub struct Frame {
+    pub width: f64,
+    pub height: f64,
+    pub left: f64,
+    pub right: f64,
+    pub top: f64,
+    pub bottom: f64,
+    /// Font size of tick labels (`.chart .tick`, `.chart.compact .tick`).
+    pub tick_font: f64,
+}
+
+impl Frame {
+    /// Full-width charts (model quality), about 480 px wide in the page.
+    pub const WIDE: Frame = Frame {
+        width: 480.0,
+        height: 260.0,
+        left: 58.0,
+        right: 14.0,
+        top: 28.0,
+        bottom: 48.0,
+        tick_font: 11.0,
+    };
+    /// Small multiples (one per body-part group), about 300 px wide in the page.
+    pub const COMPACT: Frame = Frame {
+        width: 300.0,
+        height: 190.0,
+        left: 48.0,
+        // Room for half of the last week's label, centred on the last point.
+        right: 24.0,
+        top: 12.0,
+        bottom: 42.0,
+        tick_font: 12.0,
+    };
+
+    /// The plotted area: `(x0, x1, y0, y1)` with y0 the top.
+    pub fn plot(&self) -> (f64, f64, f64, f64) {
+        (
+            self.left,
+            self.width - self.right,
+            self.top,
+            self.height - self.bottom,
+        )
     }
-    ticks
+
+    /// About how wide a tick label of `chars` characters is drawn (digits and lower case
+    /// letters average a little over half the font size).
+    pub fn label_width(&self, chars: usize) -> f64 {
+        chars as f64 * self.tick_font * 0.62
+    }
+}
+
+/// Which of `n` evenly spaced labels to draw, each `width` units wide over `span` units, so
+/// that neighbours keep a gap: every k-th one, from the first.
+pub fn thin_every(n: usize, width: f64, span: f64) -> usize {
+    if n < 2 {
+        return 1;
+    }
+    let spacing = span / (n - 1) as f64;
+    let needed = width + 8.0;
+    ((needed / spacing).ceil() as usize).max(1)
 }
 
 /// The opening `<svg>` tag with an accessible name and description.
@@ -97,6 +184,42 @@ mod tests {
         assert_eq!(t.first(), Some(&0.0));
         assert!(*t.last().unwrap() >= 0.93);
         assert!((t[1] - t[0] - 0.2).abs() < 1e-9 || (t[1] - t[0] - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_last_tick_is_at_or_above_the_maximum() {
+        // 12 on a 0–10 axis and 46 on 0–40 were drawn outside their charts.
+        for (hi, target) in [
+            (12.0, 4),
+            (46.0, 4),
+            (7.0, 4),
+            (101.0, 5),
+            (0.93, 4),
+            (3.0, 3),
+        ] {
+            let t = count_ticks(hi, target);
+            assert_eq!(t[0], 0.0, "{hi}: {t:?}");
+            assert!(*t.last().unwrap() >= hi, "{hi}: {t:?}");
+            assert!(t.len() <= target + 3, "{hi}: {t:?}");
+            let n = nice_ticks(0.0, hi, target);
+            assert!(n[0] == 0.0 && *n.last().unwrap() >= hi, "{hi}: {n:?}");
+        }
+        assert_eq!(count_ticks(12.0, 4), vec![0.0, 5.0, 10.0, 15.0]);
+    }
+
+    #[test]
+    fn counts_step_in_whole_numbers_and_nothing_is_zero_to_one() {
+        assert_eq!(count_ticks(2.0, 4), vec![0.0, 1.0, 2.0]);
+        assert_eq!(count_ticks(0.0, 4), vec![0.0, 1.0]);
+        assert_eq!(nice_ticks(0.0, 0.0, 4), vec![0.0, 0.5, 1.0]);
+    }
+
+    #[test]
+    fn labels_are_thinned_to_keep_a_gap() {
+        // 12 labels 30 units wide over 200 units: 18 units apart, so every third.
+        let every = thin_every(12, 30.0, 200.0);
+        assert!(200.0 / 11.0 * every as f64 >= 30.0, "{every}");
+        assert_eq!(thin_every(3, 30.0, 200.0), 1);
     }
 
     #[test]

@@ -15,6 +15,7 @@ mod plan;
 mod reports;
 mod robots;
 mod template;
+mod words;
 
 use askama::Template;
 use axum::Router;

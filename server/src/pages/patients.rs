@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 use super::layout::{Errors, Nav, PagePath, field_error, open, require_csrf};
 use super::overview::{self, RobotBadge, Timeline, WeekProgress};
+use super::words::{self, AdviceTitles};
 use super::{HtmlTemplate, PageError};
 use crate::auth::access::PatientAction;
 use crate::auth::web::PageUser;
@@ -17,10 +18,10 @@ use crate::db::goals::Goal;
 use crate::db::jobs::Job;
 use crate::db::patients::Patient;
 use crate::db::sessions::SessionSummary;
-use crate::domain::{PatientId, Timestamp};
+use crate::domain::{PatientId, Role, Timestamp};
 use crate::service::models::ModelSummary;
 use crate::service::patients::{self as service, CreatePatient};
-use crate::service::{PatientGuard, adherence, goals, models, plan, robots, sessions};
+use crate::service::{PatientGuard, adherence, catalogue, goals, models, plan, robots, sessions};
 use crate::state::AppState;
 
 /// How many jobs the patient page lists.
@@ -105,7 +106,9 @@ async fn list_patients(
             let sessions = sessions::list(&mut conn, &guard, Some(1)).await?;
             let days = adherence::days(&mut conn, &guard, 7, now).await?;
             (
-                sessions.first().map(|s| s.started_at.minute()),
+                sessions
+                    .first()
+                    .map(|s| words::local_time(s.started_at, &patient.timezone)),
                 Some(overview::week_progress(&days)),
             )
         } else {
@@ -203,6 +206,8 @@ struct PatientPage {
     nav: Nav,
     patient: Patient,
     clinical: bool,
+    /// Therapists see the model's jobs and versions; caregivers read the care report instead.
+    diagnostics: bool,
     can_edit_goals: bool,
     can_manage_robots: bool,
     goals: Vec<Goal>,
@@ -212,6 +217,7 @@ struct PatientPage {
     robots: Vec<RobotBadge>,
     jobs: Vec<Job>,
     models: Vec<ModelSummary>,
+    titles: AdviceTitles,
 }
 
 impl PatientPage {
@@ -224,8 +230,18 @@ impl PatientPage {
     fn legend(&self) -> [crate::reports::adherence::DayState; 6] {
         overview::LEGEND
     }
+    /// A time in the patient's zone.
     fn short(&self, ts: &Timestamp) -> String {
-        ts.minute()
+        words::local_time(*ts, &self.patient.timezone)
+    }
+    fn title(&self, advice_set: &str) -> String {
+        self.titles.title(advice_set)
+    }
+    fn mins(&self, seconds: &f64) -> String {
+        words::minutes(*seconds)
+    }
+    fn ended(&self, s: &SessionSummary) -> &'static str {
+        words::end_reason(s.end_reason)
     }
 }
 
@@ -238,6 +254,7 @@ async fn show_patient(
     let (mut conn, guard) = open(&state, &user, patient_id).await?;
     let patient = service::get(&mut conn, &guard).await?;
     let clinical = guard.may(PatientAction::ReadClinical);
+    let diagnostics = clinical && user.user.role() == Role::Therapist;
     let now = time::OffsetDateTime::now_utc();
     let (goals, sessions, jobs, models, days) = if clinical {
         (
@@ -251,6 +268,7 @@ async fn show_patient(
         (vec![], vec![], vec![], vec![], None)
     };
     let robots = robot_badges(&mut conn, &guard, now).await?;
+    let titles = AdviceTitles::new(catalogue::advice_sets(&mut conn).await?);
     drop(conn);
     let (timeline, week) = match &days {
         Some(d) => (overview::timeline(&goals, d), overview::week_progress(d)),
@@ -269,6 +287,7 @@ async fn show_patient(
         can_manage_robots: guard.may(PatientAction::ManageRobots),
         patient,
         clinical,
+        diagnostics,
         goals,
         sessions,
         timeline,
@@ -276,5 +295,6 @@ async fn show_patient(
         robots,
         jobs,
         models,
+        titles,
     }))
 }

@@ -142,23 +142,28 @@ pub fn capability_report(groups: &[String], sessions: &[SessionFacts]) -> Capabi
                 _ => None,
             };
             let mut flags = vec![];
+            let w = super::group_name_words(g);
             if advised.len() >= MIN_ADVISED_FOR_FLAG
                 && (advised_done as f64) < AVOID_SHARE * advised.len() as f64
             {
                 flags.push(format!(
-                    "avoids {g} exercises even when advised ({advised_done} of {} advised sessions)",
+                    "avoids {w} exercises even when advised ({advised_done} of {} advised sessions)",
                     advised.len()
                 ));
             }
             let observed: Vec<f64> = weekly_mean.iter().rev().map_while(|m| *m).collect();
             if observed.len() > FALLING_WEEKS && observed.windows(2).take(FALLING_WEEKS).all(|w| w[0] < w[1]) {
-                flags.push(format!("{g} durations falling for {FALLING_WEEKS} weeks"));
+                flags.push(format!("{w} exercises getting shorter for {FALLING_WEEKS} weeks in a row"));
             }
-            if let Some(shift) = standing_shift.filter(|s| enough_for_flag && s.abs() >= SHIFT_FLAG) {
+            if let (Some(shift), Some(e), Some(l)) = (standing_shift, early, late)
+                && enough_for_flag
+                && shift.abs() >= SHIFT_FLAG
+            {
                 let way = if shift > 0.0 { "more" } else { "less" };
                 flags.push(format!(
-                    "does {g} exercises standing {way} often than before ({:+.0} points)",
-                    shift * 100.0
+                    "does {w} exercises standing {way} often than before ({:.0}% of the time, was {:.0}%)",
+                    l * 100.0,
+                    e * 100.0
                 ));
             }
             all_flags.extend(flags.iter().cloned());
@@ -246,7 +251,7 @@ mod tests {
         assert!(
             r.flags
                 .iter()
-                .any(|f| f.starts_with("avoids wrists exercises even when advised")),
+                .any(|f| f.starts_with("avoids wrist exercises even when advised")),
             "{:?}",
             r.flags
         );
@@ -278,7 +283,7 @@ mod tests {
         assert_eq!(r.groups[2].weekly_mean_duration_s[3], Some(60.0));
         assert!(
             r.flags
-                .contains(&"back durations falling for 3 weeks".to_string()),
+                .contains(&"back exercises getting shorter for 3 weeks in a row".to_string()),
             "{:?}",
             r.flags
         );
@@ -298,7 +303,8 @@ mod tests {
         assert!(
             r.flags
                 .iter()
-                .any(|f| f.contains("neck exercises standing more often")),
+                .any(|f| f
+                    == "does neck exercises standing more often than before (100% of the time, was 0%)"),
             "{:?}",
             r.flags
         );

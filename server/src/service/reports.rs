@@ -65,7 +65,7 @@ pub async fn preferences(
     Ok(PreferencesView {
         model_version: Some(row.summary.version),
         estimator: Some(row.summary.estimator.clone()),
-        report: Some(preference_report(&theta, STRONGEST)),
+        report: Some(preference_report(&theta, result.alpha, STRONGEST)),
     })
 }
 
@@ -78,7 +78,7 @@ pub struct GoalMotivation {
     pub status: crate::domain::GoalStatus,
     /// Learned motivation k (1 = the prior; `None` when no session under this advice set was seen).
     pub k: Option<f64>,
-    /// In words.
+    /// In words, without the number (caregivers read it).
     pub summary: String,
 }
 
@@ -92,10 +92,10 @@ pub struct MotivationView {
 fn motivation_words(k: Option<f64>) -> String {
     match k {
         None => "not enough sessions under this advice yet".into(),
-        Some(k) if k >= 1.5 => format!("follows this advice strongly (k = {k:.2})"),
-        Some(k) if k >= 0.75 => format!("follows this advice (k = {k:.2})"),
-        Some(k) if k > 0.25 => format!("follows this advice only a little (k = {k:.2})"),
-        Some(k) => format!("does not follow this advice (k = {k:.2})"),
+        Some(k) if k >= 1.5 => "follows this advice strongly".into(),
+        Some(k) if k >= 0.75 => "follows this advice".into(),
+        Some(k) if k > 0.25 => "follows this advice only a little".into(),
+        Some(_) => "does not follow this advice".into(),
     }
 }
 
