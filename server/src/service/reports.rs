@@ -238,3 +238,21 @@ async fn quality_of(
         nll_by_task,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn motivation_is_said_in_words_without_the_models_number() {
+        assert_eq!(motivation_words(Some(2.85)), "follows this advice strongly");
+        assert_eq!(motivation_words(Some(0.1)), "does not follow this advice");
+        for k in [None, Some(0.5), Some(1.0), Some(3.0)] {
+            let w = motivation_words(k);
+            assert!(
+                !w.contains("k =") && !w.chars().any(|c| c.is_ascii_digit()),
+                "{w}"
+            );
+        }
+    }
+}
