@@ -6,6 +6,7 @@ mod bench;
 mod catalogue;
 mod fields;
 mod goals;
+mod job_times;
 mod meta;
 mod pages;
 mod patients;

@@ -51,3 +51,18 @@ pub async fn submit_login(
         .expect("POST /login");
     (csrf, r)
 }
+
+/// A cookie client signed in through the login form at `base` (panics if the sign-in fails).
+pub async fn signed_in(base: &str, username: &str, password: &str) -> Client {
+    let client = cookie_client();
+    let (_, r) = submit_login(&client, base, username, password).await;
+    assert_eq!(r.status(), 303, "signing in as {username}");
+    client
+}
+
+/// The value of the hidden field `name` in a page's form, if it has one.
+pub fn hidden_value(html: &str, name: &str) -> Option<String> {
+    let key = format!("name=\"{name}\" value=\"");
+    let at = html.find(&key)? + key.len();
+    html[at..].split('"').next().map(str::to_string)
+}

@@ -1,14 +1,19 @@
 // RobOTA pages work without this file. It only adds: live job progress without a page reload,
-// a print button on the report, and a confirmation before revoking a robot.
+// a print button on the report, a confirmation before revoking a robot, and focus on the first
+// field to correct.
 (function () {
   "use strict";
 
+  // The job page's words and local times come with the poll (`/jobs/{id}/progress`), so a job
+  // that finishes while the page is open shows its outcome as a reload would.
   function updateJob(el, job) {
-    const pct = job.state === "succeeded" ? 100
-      : job.max_iterations > 0 ? Math.min(100, Math.round(job.iteration * 100 / job.max_iterations)) : 0;
+    const pct = job.percent;
     el.querySelectorAll("[data-field]").forEach(function (f) {
       const v = job[f.dataset.field];
-      if (v !== undefined && v !== null) f.textContent = f.dataset.field === "model_version" ? "v" + v : v;
+      if (v !== undefined && v !== null) {
+        f.textContent = f.dataset.field === "model_version" ? "v" + v : v;
+        f.hidden = false;
+      }
     });
     const bar = el.querySelector(".progress");
     if (bar) {
@@ -39,6 +44,10 @@
       b.hidden = false;
       b.addEventListener("click", function () { window.print(); });
     });
+    // After a refused form the cursor goes to the first field to correct (the page marks it
+    // `autofocus` as well; this covers a page shown from the back/forward cache).
+    const bad = document.querySelector("form [autofocus]");
+    if (bad && document.activeElement !== bad) bad.focus();
     document.querySelectorAll("form[data-confirm]").forEach(function (f) {
       f.addEventListener("submit", function (e) {
         if (!window.confirm(f.dataset.confirm)) e.preventDefault();

@@ -64,10 +64,14 @@ pub async fn enqueue(
     .await
 }
 
-/// Take the oldest queued job whose patient has no running job, marking it running.
+/// Take the oldest queued job whose patient has no running job, marking it running. Call it in
+/// a write transaction (`db::begin_write`): the start time is read once the write lock is held,
+/// so a job queued by a transaction that held the lock first is never "started" before it was
+/// queued. `MAX(…, created_at)` keeps the order even if the wall clock steps back.
 pub async fn claim_next(conn: &mut SqliteConnection) -> sqlx::Result<Option<Job>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "UPDATE inference_jobs SET state = 'running', attempts = attempts + 1, started_at = ?, \
+        "UPDATE inference_jobs SET state = 'running', attempts = attempts + 1, \
+         started_at = MAX(?, created_at), \
          iteration = 0 WHERE id = (SELECT q.id FROM inference_jobs q WHERE q.state = 'queued' \
          AND NOT EXISTS (SELECT 1 FROM inference_jobs r WHERE r.patient_id = q.patient_id \
          AND r.state = 'running') ORDER BY q.created_at, q.id LIMIT 1) RETURNING {COLUMNS}"
@@ -120,7 +124,7 @@ pub async fn succeed(
 ) -> sqlx::Result<()> {
     sqlx::query(
         "UPDATE inference_jobs SET state = 'succeeded', model_version = ?, outcome = ?, \
-         finished_at = ?, error = NULL WHERE id = ?",
+         finished_at = MAX(?, COALESCE(started_at, created_at)), error = NULL WHERE id = ?",
     )
     .bind(model_version)
     .bind(outcome)
@@ -133,7 +137,8 @@ pub async fn succeed(
 
 pub async fn fail(conn: &mut SqliteConnection, id: JobId, error: &str) -> sqlx::Result<()> {
     sqlx::query(
-        "UPDATE inference_jobs SET state = 'failed', error = ?, finished_at = ? WHERE id = ?",
+        "UPDATE inference_jobs SET state = 'failed', error = ?, \
+         finished_at = MAX(?, COALESCE(started_at, created_at)) WHERE id = ?",
     )
     .bind(error)
     .bind(super::now())

@@ -70,6 +70,25 @@ impl Timestamp {
             t.minute()
         )
     }
+
+    /// `YYYY-MM-DD HH:MM` and the zone's abbreviation, in the IANA zone `timezone` (UTC when
+    /// unknown): what a page shows of a patient's times, in the patient's local time.
+    pub fn local_minute(self, timezone: &str) -> String {
+        self.local(timezone, "%Y-%m-%d %H:%M %Z")
+    }
+
+    /// As [`Timestamp::local_minute`] with seconds, where events a moment apart are compared.
+    pub fn local_second(self, timezone: &str) -> String {
+        self.local(timezone, "%Y-%m-%d %H:%M:%S %Z")
+    }
+
+    fn local(self, timezone: &str, format: &str) -> String {
+        let zone = jiff::tz::TimeZone::get(timezone).unwrap_or(jiff::tz::TimeZone::UTC);
+        match jiff::Timestamp::new(self.0.unix_timestamp(), 0) {
+            Ok(t) => t.to_zoned_datetime(zone).strftime(format).to_string(),
+            Err(_) => format!("{} UTC", self.minute()),
+        }
+    }
 }
 
 impl From<OffsetDateTime> for Timestamp {
@@ -133,5 +152,16 @@ mod tests {
         assert_eq!(Timestamp::parse(&b.to_string()).unwrap(), b);
         assert_eq!(serde_json::to_value(b).unwrap(), b.to_string());
         assert_eq!(b.minute(), "2026-12-15 10:00");
+    }
+
+    #[test]
+    fn local_times_are_in_the_patients_zone_and_name_it() {
+        let t = Timestamp::parse("2026-12-15T10:00:05.7Z").unwrap();
+        assert_eq!(t.local_minute("Europe/Amsterdam"), "2026-12-15 11:00 CET");
+        assert_eq!(
+            t.local_second("America/New_York"),
+            "2026-12-15 05:00:05 EST"
+        );
+        assert_eq!(t.local_minute("Not/A_Zone"), "2026-12-15 10:00 UTC");
     }
 }

@@ -79,8 +79,10 @@ pub async fn start(
 async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: usize) {
     loop {
         let claimed = async {
-            let mut conn = pool.acquire().await?;
-            db::jobs::claim_next(&mut conn).await
+            let mut tx = db::begin_write(&pool).await?;
+            let job = db::jobs::claim_next(&mut tx).await?;
+            tx.commit().await?;
+            Ok::<_, sqlx::Error>(job)
         }
         .await;
         match claimed {
