@@ -9,6 +9,7 @@ mod goals;
 mod job_times;
 mod meta;
 mod pages;
+mod patient_pages;
 mod patients;
 mod restart;
 mod robots;

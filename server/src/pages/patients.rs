@@ -1,5 +1,7 @@
-//! `/patients` (the staff member's patients with search and badges), `/patients/new`, and
-//! `/patients/{id}`: one patient's goals, sessions timeline, robots, inference jobs and models.
+//! `/patients` (the staff member's patients with search and badges), `/patients/new`,
+//! `/patients/{id}`: one patient's goals, sessions timeline, robots, inference jobs and models,
+//! and `/patients/{id}/edit` and `/patients/{id}/archive` (the record's details, and archiving
+//! it after a confirmation: the data is kept, the patient leaves the lists).
 use askama::Template;
 use axum::extract::{Query, State};
 use axum::http::StatusCode;
@@ -19,7 +21,7 @@ use crate::db::patients::Patient;
 use crate::db::sessions::SessionSummary;
 use crate::domain::{PatientId, Timestamp};
 use crate::service::models::ModelSummary;
-use crate::service::patients::{self as service, CreatePatient};
+use crate::service::patients::{self as service, CreatePatient, UpdatePatient};
 use crate::service::{PatientGuard, adherence, goals, models, plan, robots, sessions};
 use crate::state::AppState;
 
@@ -33,6 +35,14 @@ pub fn router() -> Router<AppState> {
         .route("/patients", get(list_patients).post(create_patient))
         .route("/patients/new", get(new_patient))
         .route("/patients/{patient_id}", get(show_patient))
+        .route(
+            "/patients/{patient_id}/edit",
+            get(edit_patient).post(update_patient),
+        )
+        .route(
+            "/patients/{patient_id}/archive",
+            get(confirm_archive).post(archive_patient),
+        )
 }
 
 /// A patient in the list with its badges (`None` where the role may not read clinical data).
@@ -142,13 +152,41 @@ struct PatientForm {
     notes: String,
 }
 
+impl PatientForm {
+    fn from_patient(p: &Patient) -> PatientForm {
+        PatientForm {
+            csrf: String::new(),
+            display_name: p.display_name.clone(),
+            date_of_birth: p.date_of_birth.clone().unwrap_or_default(),
+            timezone: p.timezone.clone(),
+            notes: p.notes.clone(),
+        }
+    }
+}
+
+/// The form's text, trimmed; empty as `None`.
+fn opt(s: &str) -> Option<String> {
+    Some(s.trim().to_string()).filter(|s| !s.is_empty())
+}
+
+/// The patient form, to add a patient (`patient: None`) or edit one.
 #[derive(Template)]
 #[template(path = "patient_form.html")]
 struct PatientFormPage {
     title: String,
     nav: Nav,
+    patient: Option<Patient>,
     form: PatientForm,
     errors: Errors,
+}
+
+impl PatientFormPage {
+    fn action(&self) -> String {
+        match &self.patient {
+            Some(p) => format!("/patients/{}/edit", p.id),
+            None => "/patients".into(),
+        }
+    }
 }
 
 async fn new_patient(user: PageUser) -> Result<HtmlTemplate<PatientFormPage>, PageError> {
@@ -158,6 +196,7 @@ async fn new_patient(user: PageUser) -> Result<HtmlTemplate<PatientFormPage>, Pa
     Ok(HtmlTemplate(PatientFormPage {
         title: "New patient".into(),
         nav: Nav::from(&user),
+        patient: None,
         form: PatientForm {
             timezone: "Europe/Amsterdam".into(),
             ..PatientForm::default()
@@ -172,7 +211,6 @@ async fn create_patient(
     Form(form): Form<PatientForm>,
 ) -> Result<Response, PageError> {
     require_csrf(&user, &form.csrf)?;
-    let opt = |s: &str| Some(s.trim().to_string()).filter(|s| !s.is_empty());
     let req = CreatePatient {
         display_name: form.display_name.clone(),
         date_of_birth: opt(&form.date_of_birth),
@@ -188,6 +226,67 @@ async fn create_patient(
             let page = PatientFormPage {
                 title: "New patient".into(),
                 nav: Nav::from(&user),
+                patient: None,
+                form,
+                errors,
+            };
+            Ok((StatusCode::UNPROCESSABLE_ENTITY, HtmlTemplate(page)).into_response())
+        }
+    }
+}
+
+/// The record of a patient the caller may edit (admins, linked therapists; else 403/404).
+async fn editable(
+    state: &AppState,
+    user: &PageUser,
+    patient_id: PatientId,
+) -> Result<Patient, PageError> {
+    let (mut conn, guard) = open(state, user, patient_id).await?;
+    guard.allow(PatientAction::EditRecord)?;
+    Ok(service::get(&mut conn, &guard).await?)
+}
+
+async fn edit_patient(
+    State(state): State<AppState>,
+    user: PageUser,
+    PagePath(patient_id): PagePath<PatientId>,
+) -> Result<HtmlTemplate<PatientFormPage>, PageError> {
+    let patient = editable(&state, &user, patient_id).await?;
+    Ok(HtmlTemplate(PatientFormPage {
+        title: format!("Edit · {}", patient.display_name),
+        nav: Nav::from(&user),
+        form: PatientForm::from_patient(&patient),
+        patient: Some(patient),
+        errors: Errors::default(),
+    }))
+}
+
+async fn update_patient(
+    State(state): State<AppState>,
+    user: PageUser,
+    PagePath(patient_id): PagePath<PatientId>,
+    Form(form): Form<PatientForm>,
+) -> Result<Response, PageError> {
+    require_csrf(&user, &form.csrf)?;
+    let date_of_birth = opt(&form.date_of_birth);
+    let req = UpdatePatient {
+        display_name: Some(form.display_name.clone()),
+        clear_date_of_birth: date_of_birth.is_none(),
+        date_of_birth,
+        notes: Some(form.notes.trim().to_string()),
+        timezone: Some(form.timezone.trim().to_string()),
+    };
+    match service::update(&state.db, &user.user, patient_id, req).await {
+        Ok(p) => Ok(Redirect::to(&format!("/patients/{}", p.id)).into_response()),
+        Err(e) => {
+            let (field, message) = field_error(e)?;
+            let mut errors = Errors::default();
+            errors.add(&field, &message);
+            let patient = editable(&state, &user, patient_id).await?;
+            let page = PatientFormPage {
+                title: format!("Edit · {}", patient.display_name),
+                nav: Nav::from(&user),
+                patient: Some(patient),
                 form,
                 errors,
             };
@@ -197,12 +296,66 @@ async fn create_patient(
 }
 
 #[derive(Template)]
+#[template(path = "patient_archive.html")]
+struct ArchivePage {
+    title: String,
+    nav: Nav,
+    patient: Patient,
+    /// Shown again after a submit without the confirmation box ticked.
+    unconfirmed: bool,
+}
+
+async fn confirm_archive(
+    State(state): State<AppState>,
+    user: PageUser,
+    PagePath(patient_id): PagePath<PatientId>,
+) -> Result<HtmlTemplate<ArchivePage>, PageError> {
+    let patient = editable(&state, &user, patient_id).await?;
+    Ok(HtmlTemplate(ArchivePage {
+        title: format!("Archive · {}", patient.display_name),
+        nav: Nav::from(&user),
+        patient,
+        unconfirmed: false,
+    }))
+}
+
+#[derive(Debug, Deserialize)]
+struct ArchiveForm {
+    #[serde(default)]
+    csrf: String,
+    #[serde(default)]
+    confirm: Option<String>,
+}
+
+async fn archive_patient(
+    State(state): State<AppState>,
+    user: PageUser,
+    PagePath(patient_id): PagePath<PatientId>,
+    Form(form): Form<ArchiveForm>,
+) -> Result<Response, PageError> {
+    require_csrf(&user, &form.csrf)?;
+    if form.confirm.as_deref() != Some("yes") {
+        let patient = editable(&state, &user, patient_id).await?;
+        let page = ArchivePage {
+            title: format!("Archive · {}", patient.display_name),
+            nav: Nav::from(&user),
+            patient,
+            unconfirmed: true,
+        };
+        return Ok((StatusCode::UNPROCESSABLE_ENTITY, HtmlTemplate(page)).into_response());
+    }
+    service::archive(&state.db, &user.user, patient_id).await?;
+    Ok(Redirect::to(&format!("/patients/{patient_id}")).into_response())
+}
+
+#[derive(Template)]
 #[template(path = "patient.html")]
 struct PatientPage {
     title: String,
     nav: Nav,
     patient: Patient,
     clinical: bool,
+    can_edit_record: bool,
     can_edit_goals: bool,
     can_manage_robots: bool,
     goals: Vec<Goal>,
@@ -265,6 +418,7 @@ async fn show_patient(
     Ok(HtmlTemplate(PatientPage {
         title: patient.display_name.clone(),
         nav: Nav::from(&user),
+        can_edit_record: guard.may(PatientAction::EditRecord),
         can_edit_goals: guard.may(PatientAction::EditGoals),
         can_manage_robots: guard.may(PatientAction::ManageRobots),
         patient,

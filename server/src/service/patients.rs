@@ -35,6 +35,9 @@ pub struct UpdatePatient {
     /// `YYYY-MM-DD`; `null` keeps the stored value.
     #[serde(default)]
     pub date_of_birth: Option<String>,
+    /// Removes the stored date of birth (when no `date_of_birth` is sent).
+    #[serde(default)]
+    pub clear_date_of_birth: bool,
     #[serde(default)]
     pub notes: Option<String>,
     #[serde(default)]
@@ -166,7 +169,11 @@ pub async fn update(
     let old = guard.patient()?.clone();
     let fields = check_fields(PatientFields {
         display_name: req.display_name.unwrap_or(old.display_name),
-        date_of_birth: req.date_of_birth.or(old.date_of_birth),
+        date_of_birth: match (req.date_of_birth, req.clear_date_of_birth) {
+            (Some(d), _) => Some(d),
+            (None, true) => None,
+            (None, false) => old.date_of_birth,
+        },
         notes: req.notes.unwrap_or(old.notes),
         timezone: req.timezone.unwrap_or(old.timezone),
     })?;
