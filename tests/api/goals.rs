@@ -235,3 +235,124 @@ async fn an_archived_patients_goals_are_closed_to_changes() {
     assert_eq!(g["current_version"], 1);
     assert_eq!(g["status"], "active");
 }
+
+#[tokio::test]
+async fn a_repeated_submission_key_creates_one_goal_and_answers_with_it() {
+    let app = spawn_app().await;
+    let path = format!("/api/v1/patients/{}/goals", app.a.patient_id);
+    let key = uuid::Uuid::new_v4().to_string();
+    let body = json!({ "advice_set": "wrist_tension", "submission_key": key });
+    let before = app.count("goals").await;
+    let first = app.post(&path, &app.therapist.token, &body).await;
+    assert_eq!(first.status(), 201);
+    let first: Value = first.json().await.unwrap();
+    let again = app.post(&path, &app.therapist.token, &body).await;
+    assert_eq!(again.status(), 200, "a resubmission creates nothing");
+    let again: Value = again.json().await.unwrap();
+    assert_eq!(again["id"], first["id"]);
+    assert_eq!(app.count("goals").await, before + 1);
+}
+
+#[tokio::test]
+async fn a_second_active_goal_with_the_same_advice_set_needs_a_confirmation() {
+    let app = spawn_app().await;
+    let path = format!("/api/v1/patients/{}/goals", app.a.patient_id);
+    let before = app.count("goals").await;
+    let r = app
+        .post(
+            &path,
+            &app.therapist.token,
+            &json!({ "advice_set": "pelvic_tilt" }),
+        )
+        .await;
+    let e = assert_error(r, 409, "advice_set").await;
+    assert!(e.message.contains(&app.a.goal_id), "{}", e.message);
+    assert!(e.message.contains("confirm_duplicate"), "{}", e.message);
+    assert_eq!(app.count("goals").await, before, "nothing stored");
+    // A paused one is no second active goal; making it active again asks as well.
+    let r = app
+        .post(
+            &path,
+            &app.therapist.token,
+            &json!({ "advice_set": "pelvic_tilt", "status": "paused" }),
+        )
+        .await;
+    assert_eq!(r.status(), 201);
+    let paused: Value = r.json().await.unwrap();
+    let status = format!("{path}/{}/status", paused["id"].as_str().unwrap());
+    let r = app
+        .post(
+            &status,
+            &app.therapist.token,
+            &json!({ "status": "active" }),
+        )
+        .await;
+    assert_error(r, 409, "advice_set").await;
+    let r = app
+        .post(
+            &status,
+            &app.therapist.token,
+            &json!({ "status": "active", "confirm_duplicate": true }),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let r = app
+        .post(
+            &path,
+            &app.therapist.token,
+            &json!({ "advice_set": "pelvic_tilt", "confirm_duplicate": true }),
+        )
+        .await;
+    assert_eq!(r.status(), 201, "confirmed, a third is added");
+}
+
+#[tokio::test]
+async fn an_edit_that_changes_nothing_makes_no_version() {
+    let app = spawn_app().await;
+    let goal = format!(
+        "/api/v1/patients/{}/goals/{}",
+        app.a.patient_id, app.a.goal_id
+    );
+    let same = json!({ "sessions_per_day": 2, "session_length_s": 600, "break_time_s": 300,
+        "start_date": "2026-01-01", "priority": 0, "advice_text": "Stretch your back" });
+    let r = app.patch(&goal, &app.therapist.token, &same).await;
+    assert_eq!(r.status(), 200);
+    let g: Value = r.json().await.unwrap();
+    assert_eq!(g["current_version"], 1);
+    assert_eq!(app.count("goal_versions").await, 2, "one per fixture goal");
+    let r = app
+        .patch(&goal, &app.therapist.token, &json!({ "priority": 3 }))
+        .await;
+    let g: Value = r.json().await.unwrap();
+    assert_eq!(g["current_version"], 2);
+}
+
+#[tokio::test]
+async fn every_version_names_who_saved_it_and_when() {
+    let app = spawn_app().await;
+    let goal = format!(
+        "/api/v1/patients/{}/goals/{}",
+        app.a.patient_id, app.a.goal_id
+    );
+    app.patch(&goal, &app.therapist.token, &json!({ "priority": 3 }))
+        .await;
+    let versions: Vec<Value> = app
+        .get(&format!("{goal}/versions"), &app.caregiver.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(versions.len(), 2);
+    for v in &versions {
+        assert_eq!(v["saved_by"], "therapist", "{v}");
+        assert!(v["created_at"].is_string(), "{v}");
+    }
+    let v2: Value = app
+        .get(&format!("{goal}/versions/2"), &app.caregiver.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(v2["saved_by"], "therapist");
+    assert_eq!(v2["priority"], 3);
+}

@@ -5,6 +5,7 @@ mod authz;
 mod bench;
 mod catalogue;
 mod fields;
+mod goal_pages;
 mod goals;
 mod job_times;
 mod meta;

@@ -172,18 +172,6 @@ pub async fn list_for_patient(
     .await
 }
 
-pub async fn list_versions(
-    conn: &mut SqliteConnection,
-    goal_id: GoalId,
-) -> sqlx::Result<Vec<GoalVersion>> {
-    sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {VERSION_COLUMNS} FROM goal_versions WHERE goal_id = ? ORDER BY version"
-    )))
-    .bind(goal_id)
-    .fetch_all(conn)
-    .await
-}
-
 pub async fn get_version(
     conn: &mut SqliteConnection,
     goal_id: GoalId,
@@ -238,6 +226,30 @@ pub async fn versions_for_patient(
          WHERE g.patient_id = ? ORDER BY g.created_at, g.id, v.version",
     )
     .bind(patient_id)
+    .fetch_all(conn)
+    .await
+}
+
+/// A version with the display name of whoever saved it.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct AuthoredVersion {
+    #[sqlx(flatten)]
+    pub version: GoalVersion,
+    pub saved_by: String,
+}
+
+/// Every version of a goal with its author's name, oldest first.
+pub async fn list_versions_by(
+    conn: &mut SqliteConnection,
+    goal_id: GoalId,
+) -> sqlx::Result<Vec<AuthoredVersion>> {
+    sqlx::query_as(
+        "SELECT v.goal_id, v.version, v.advice_text, v.sessions_per_day, v.session_length_s, \
+         v.break_time_s, v.start_date, v.end_date, v.priority, v.status, v.created_by, \
+         v.created_at, u.display_name AS saved_by FROM goal_versions v \
+         JOIN users u ON u.id = v.created_by WHERE v.goal_id = ? ORDER BY v.version",
+    )
+    .bind(goal_id)
     .fetch_all(conn)
     .await
 }

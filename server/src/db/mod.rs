@@ -23,6 +23,7 @@ pub mod plans;
 pub mod robots;
 pub mod sessions;
 pub mod stats;
+pub mod submissions;
 pub mod tokens;
 pub mod users;
 pub mod web_sessions;

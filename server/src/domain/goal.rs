@@ -68,60 +68,147 @@ pub const EARLIEST_GOAL_DATE: Date = time::macros::date!(2000 - 01 - 01);
 pub const LATEST_GOAL_DATE: Date = time::macros::date!(2100 - 12 - 31);
 
 impl GoalSettings {
-    /// Checks the ranges; the error names the offending field.
+    /// Checks the ranges; the error names the first offending field (in form order).
     pub fn parse(s: GoalSettings) -> Result<GoalSettings, (&'static str, String)> {
-        if s.advice_text.trim().is_empty() {
-            return Err(("advice_text", "advice text must not be empty".into()));
+        match GoalDraft::from(s.clone()).problems().into_iter().next() {
+            Some(problem) => Err(problem),
+            None => Ok(s),
         }
-        if let Err(m) = super::text::no_nul(&s.advice_text) {
-            return Err(("advice_text", m));
+    }
+}
+
+/// Goal settings being checked, each field `None` where it is missing (a form's blank field,
+/// reported as such by whoever read the form), so that every other field is still checked.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GoalDraft {
+    pub advice_text: Option<String>,
+    pub sessions_per_day: Option<i64>,
+    pub session_length_s: Option<f64>,
+    pub break_time_s: Option<f64>,
+    pub start_date: Option<Date>,
+    /// `None`: no end date (or one that could not be read, reported already).
+    pub end_date: Option<Date>,
+    pub priority: Option<i64>,
+}
+
+impl From<GoalSettings> for GoalDraft {
+    fn from(s: GoalSettings) -> Self {
+        GoalDraft {
+            advice_text: Some(s.advice_text),
+            sessions_per_day: Some(s.sessions_per_day),
+            session_length_s: Some(s.session_length_s),
+            break_time_s: Some(s.break_time_s),
+            start_date: Some(s.start_date),
+            end_date: s.end_date,
+            priority: Some(s.priority),
         }
-        if s.advice_text.len() > 4000 {
-            return Err((
-                "advice_text",
-                "advice text is longer than 4000 bytes".into(),
-            ));
+    }
+}
+
+impl GoalDraft {
+    /// The settings when every field but the end date is present and nothing is wrong; else
+    /// every problem, a missing field as "… is required".
+    pub fn check(self) -> Result<GoalSettings, Vec<(&'static str, String)>> {
+        let mut problems = self.problems();
+        let missing = [
+            ("advice_text", "advice text", self.advice_text.is_none()),
+            (
+                "sessions_per_day",
+                "sessions per day",
+                self.sessions_per_day.is_none(),
+            ),
+            ("priority", "priority", self.priority.is_none()),
+            (
+                "session_length_s",
+                "session length",
+                self.session_length_s.is_none(),
+            ),
+            ("break_time_s", "break time", self.break_time_s.is_none()),
+            ("start_date", "start date", self.start_date.is_none()),
+        ];
+        for (field, words, absent) in missing {
+            if absent {
+                problems.push((field, format!("{words} is required")));
+            }
         }
-        if !(1..=10).contains(&s.sessions_per_day) {
-            return Err(("sessions_per_day", "sessions per day must be 1-10".into()));
+        match self {
+            GoalDraft {
+                advice_text: Some(advice_text),
+                sessions_per_day: Some(sessions_per_day),
+                session_length_s: Some(session_length_s),
+                break_time_s: Some(break_time_s),
+                start_date: Some(start_date),
+                end_date,
+                priority: Some(priority),
+            } if problems.is_empty() => Ok(GoalSettings {
+                advice_text,
+                sessions_per_day,
+                session_length_s,
+                break_time_s,
+                start_date,
+                end_date,
+                priority,
+            }),
+            _ => Err(problems),
+        }
+    }
+
+    /// Every problem with the fields present, at most one per field, in form order; a rule
+    /// between two fields (break before the end of the session, end after start) runs when both
+    /// are present.
+    pub fn problems(&self) -> Vec<(&'static str, String)> {
+        let mut out: Vec<(&'static str, String)> = vec![];
+        let mut add = |field: &'static str, message: &str| out.push((field, message.into()));
+        if let Some(text) = &self.advice_text {
+            if text.trim().is_empty() {
+                add("advice_text", "advice text must not be empty");
+            } else if let Err(m) = super::text::no_nul(text) {
+                add("advice_text", &m);
+            } else if text.len() > 4000 {
+                add("advice_text", "advice text is longer than 4000 bytes");
+            }
+        }
+        if let Some(n) = self.sessions_per_day
+            && !(1..=10).contains(&n)
+        {
+            add("sessions_per_day", "sessions per day must be 1-10");
+        }
+        if let Some(n) = self.priority
+            && !(0..=100).contains(&n)
+        {
+            add("priority", "priority must be 0-100");
         }
         // The engine's task limits: a goal it could not plan for would fail every job.
         let lengths = orirl::task::MIN_SESSION_S..=orirl::task::MAX_SESSION_S;
-        if !(s.session_length_s.is_finite() && lengths.contains(&s.session_length_s)) {
-            return Err((
-                "session_length_s",
-                "session length must be 60-3600 seconds".into(),
-            ));
+        let length = self
+            .session_length_s
+            .filter(|l| l.is_finite() && lengths.contains(l));
+        if self.session_length_s.is_some() && length.is_none() {
+            add("session_length_s", "session length must be 60-3600 seconds");
         }
-        if !(s.break_time_s.is_finite() && s.break_time_s >= 0.0) {
-            return Err((
-                "break_time_s",
-                "break time must be 0 or more seconds".into(),
-            ));
+        if let Some(b) = self.break_time_s {
+            if !(b.is_finite() && b >= 0.0) {
+                add("break_time_s", "break time must be 0 or more seconds");
+            } else if length.is_some_and(|l| b >= l) {
+                add(
+                    "break_time_s",
+                    "break time must be shorter than the session length",
+                );
+            }
         }
-        if s.break_time_s >= s.session_length_s {
-            return Err((
-                "break_time_s",
-                "break time must be shorter than the session length".into(),
-            ));
+        let in_range = |d: &Date| (EARLIEST_GOAL_DATE..=LATEST_GOAL_DATE).contains(d);
+        let start = self.start_date.filter(in_range);
+        if self.start_date.is_some() && start.is_none() {
+            add("start_date", "start date must be in 2000-2100");
         }
-        if !(EARLIEST_GOAL_DATE..=LATEST_GOAL_DATE).contains(&s.start_date) {
-            return Err(("start_date", "start date must be in 2000-2100".into()));
+        if let Some(end) = self.end_date {
+            if !in_range(&end) {
+                add("end_date", "end date must be in 2000-2100");
+            } else if start.is_some_and(|s| end < s) {
+                add("end_date", "end date is before the start date");
+            }
         }
-        if let Some(end) = s.end_date
-            && !(EARLIEST_GOAL_DATE..=LATEST_GOAL_DATE).contains(&end)
-        {
-            return Err(("end_date", "end date must be in 2000-2100".into()));
-        }
-        if let Some(end) = s.end_date
-            && end < s.start_date
-        {
-            return Err(("end_date", "end date is before the start date".into()));
-        }
-        if !(0..=100).contains(&s.priority) {
-            return Err(("priority", "priority must be 0-100".into()));
-        }
-        Ok(s)
+        out
     }
 }
 
@@ -205,5 +292,40 @@ mod tests {
             };
             assert_eq!(GoalSettings::parse(s).unwrap_err().0, "sessions_per_day");
         }
+    }
+
+    #[test]
+    fn every_problem_is_reported_once_in_form_order() {
+        let d = GoalDraft {
+            sessions_per_day: Some(12),
+            session_length_s: Some(30.0),
+            break_time_s: Some(-1.0),
+            start_date: Some(date!(1999 - 01 - 01)),
+            end_date: Some(date!(2101 - 01 - 01)),
+            priority: Some(101),
+            ..GoalDraft::default()
+        };
+        let fields: Vec<_> = d.problems().into_iter().map(|(f, _)| f).collect();
+        assert_eq!(
+            fields,
+            [
+                "sessions_per_day",
+                "priority",
+                "session_length_s",
+                "break_time_s",
+                "start_date",
+                "end_date"
+            ]
+        );
+    }
+
+    #[test]
+    fn a_missing_field_skips_the_rules_that_need_it() {
+        let d = GoalDraft {
+            break_time_s: Some(5000.0),
+            end_date: Some(date!(2001 - 01 - 01)),
+            ..GoalDraft::default()
+        };
+        assert!(d.problems().is_empty(), "{:?}", d.problems());
     }
 }

@@ -112,6 +112,11 @@ record_id!(
     /// A personal API token (its id, not its secret).
     TokenId
 );
+record_id!(
+    /// A form's one-time submission key: a fresh one each time a form is shown, so that
+    /// submitting the same form twice saves once.
+    SubmissionKey
+);
 
 /// Declares a string key newtype for names chosen by people (catalogue names, advice set keys).
 macro_rules! name_key {

@@ -8,10 +8,10 @@ pub mod text;
 pub mod timestamp;
 
 pub use audit::{Action, ActorKind, Entity};
-pub use goal::{GoalSettings, GoalStatus};
+pub use goal::{GoalDraft, GoalSettings, GoalStatus};
 pub use ids::{
-    AdviceSetKey, CatalogueName, GoalId, JobId, OptionId, PatientId, RobotId, SessionId, TokenId,
-    UserId, Username, group_names,
+    AdviceSetKey, CatalogueName, GoalId, JobId, OptionId, PatientId, RobotId, SessionId,
+    SubmissionKey, TokenId, UserId, Username, group_names,
 };
 pub use job::{JobOutcome, JobReason, JobState};
 pub use role::Role;

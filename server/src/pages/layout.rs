@@ -54,6 +54,12 @@ impl Errors {
     }
 }
 
+impl From<Vec<(String, String)>> for Errors {
+    fn from(problems: Vec<(String, String)>) -> Self {
+        Errors(problems)
+    }
+}
+
 /// 403 unless the form carries the session's CSRF token (checked before anything else runs).
 pub fn require_csrf(user: &PageUser, submitted: &str) -> Result<(), PageError> {
     if user.csrf_ok(submitted) {
