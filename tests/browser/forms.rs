@@ -1,5 +1,6 @@
-//! The goal form in Chromium (issue 12): after a refused submit every error shows at once, the
-//! cursor is on the first field to correct, and "Mark cancelled" asks before it cancels.
+//! Forms and live pages in Chromium (issue 12): after a refused goal form every error shows at
+//! once and the cursor is on the first field to correct; "Mark cancelled" asks before it
+//! cancels; a job page shows the finished job's outcome without a reload, times in order.
 use std::time::{Duration, Instant};
 
 use super::webdriver::Browser;
@@ -78,5 +79,79 @@ async fn a_refused_goal_form_shows_every_error_and_focuses_the_first() {
         "not cancelled: {}",
         h1(&b).await
     );
+    b.quit().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_page_shows_the_outcome_without_a_reload_and_times_in_order() {
+    let server = Server::start_demo().await;
+    // The last demo patient's job is the last to run: most likely still queued or running.
+    let patient = server.creds.patients.last().unwrap().clone();
+    let b = Browser::launch().await;
+    login(&b, &server, "therapist").await;
+    open(&b, &server, &format!("/patients/{}", patient.patient_id)).await;
+    b.click("form[action$='/inference'] button").await;
+    wait_for(&b, "[data-job]").await;
+    let live = !b.find_all("[data-job][data-live]").await.is_empty();
+    if !live {
+        // The job finished before the page loaded (a rerun without new sessions is quick). Put
+        // the page back as it was shown while the job ran, and start the page's poll again, as
+        // an open page sees the job finish.
+        b.script(
+            "const el = document.querySelector('[data-job]'); el.setAttribute('data-live', ''); \
+             const o = el.querySelector('[data-field=outcome_words]'); o.textContent = ''; \
+             o.hidden = true; \
+             const p = el.querySelector('[data-field=progress_words]'); \
+             p.textContent = '1 of at most 7 iterations'; \
+             const note = document.createElement('span'); note.setAttribute('data-live-note', ''); \
+             note.textContent = ' · this page updates by itself'; p.after(note); \
+             const s = document.createElement('script'); s.src = '/static/app.js'; \
+             s.onload = function () { document.dispatchEvent(new Event('DOMContentLoaded')); }; \
+             document.body.appendChild(s); return true;",
+        )
+        .await;
+    }
+    b.script("window.notReloaded = true; return true;").await;
+    let deadline = Instant::now() + Duration::from_secs(240);
+    loop {
+        let shown = b
+            .script(
+                "const o = document.querySelector('[data-field=outcome_words]'); \
+                 return o && !o.hidden ? o.textContent : '';",
+            )
+            .await;
+        if shown.as_str().is_some_and(|t| !t.is_empty()) {
+            println!("outcome: {shown} (the page was live: {live})");
+            break;
+        }
+        assert!(Instant::now() < deadline, "no outcome on the job page");
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    assert_eq!(
+        b.script("return window.notReloaded === true;").await,
+        true,
+        "the outcome came without a reload"
+    );
+    assert!(b.find_all("[data-live-note]").await.is_empty());
+    let progress = b.text_of("[data-field=progress_words]").await;
+    assert!(
+        !progress.contains("of at most") || progress.starts_with("Finished"),
+        "{progress}"
+    );
+    let (queued, started, finished) = (
+        b.text_of("[data-field=queued_local]").await,
+        b.text_of("[data-field=started_local]").await,
+        b.text_of("[data-field=finished_local]").await,
+    );
+    // One zone, one format: text order is time order.
+    assert!(
+        queued <= started && started <= finished,
+        "{queued} / {started} / {finished}"
+    );
+    assert!(
+        queued.as_bytes().get(10) == Some(&b' ') && !queued.ends_with('Z'),
+        "local, not RFC 3339: {queued}"
+    );
+    b.screenshot(&shot("23-job-finished")).await;
     b.quit().await;
 }
