@@ -39,6 +39,11 @@ pub fn app(state: AppState) -> Router {
         .layer(CatchPanicLayer::custom(panic_response))
         // Outside the timeout so that its bare 408 gets the error shape too.
         .layer(middleware::from_fn(shape_errors))
+        // Outside `shape_errors`, so every HTML error page keeps the signed-in user's navigation.
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            pages::keep_navigation,
+        ))
         .layer(middleware::from_fn(crate::ops::security_headers::add))
         .layer(crate::ops::request_id::propagate_layer())
         .layer(crate::ops::request_id::trace_layer())

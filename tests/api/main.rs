@@ -1,6 +1,7 @@
 //! End-to-end API tests on a real listener: one binary, a module per feature.
 mod accounts;
 mod adherence;
+mod admin_pages;
 mod authz;
 mod bench;
 mod catalogue;
@@ -11,5 +12,6 @@ mod pages;
 mod patients;
 mod restart;
 mod robots;
+mod session_pages;
 mod sessions;
 mod staff;

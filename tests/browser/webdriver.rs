@@ -92,6 +92,8 @@ impl Browser {
         let caps = json!({"capabilities": {"alwaysMatch": {
             "browserName": "chrome",
             "goog:chromeOptions": {"binary": CHROMIUM, "args": args},
+            // Console messages (a failed favicon request, a script error) for `console_errors`.
+            "goog:loggingPrefs": {"browser": "ALL"},
         }}});
         let r: Value = http
             .post(format!("{base}/session"))
@@ -276,6 +278,26 @@ impl Browser {
         std::fs::create_dir_all(path.parent().expect("screenshot dir")).expect("mkdir");
         std::fs::write(path, png).expect("write screenshot");
         self.set_window(width, 900).await;
+    }
+
+    /// The browser console's errors since the last call (chromedriver's log endpoint), such
+    /// as a resource that answered 404.
+    pub async fn console_errors(&self) -> Vec<String> {
+        let v = self
+            .call(
+                reqwest::Method::POST,
+                "/se/log",
+                Some(json!({"type": "browser"})),
+            )
+            .await;
+        v.as_array()
+            .map(|a| {
+                a.iter()
+                    .filter(|e| e["level"] == "SEVERE")
+                    .map(|e| e["message"].as_str().unwrap_or_default().to_string())
+                    .collect()
+            })
+            .unwrap_or_default()
     }
 
     /// Ends the browser session.

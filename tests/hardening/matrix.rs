@@ -146,6 +146,14 @@ fn rules() -> Vec<Rule> {
             |_, _| Some(json!({ "display_name": "Renamed" })),
             false,
         ),
+        // A new one-time password for the other caregiver: their later calls need a new one.
+        r(
+            "POST",
+            "/api/v1/users/{user_id}/reset-password",
+            ADMIN_ONLY,
+            empty,
+            true,
+        ),
         // Therapists and caregivers see only linked patients in the list (an empty list for
         // the unlinked ones is still 200).
         r("GET", "/api/v1/patients", ANY_STAFF_GET, none, false),

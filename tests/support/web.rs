@@ -51,3 +51,11 @@ pub async fn submit_login(
         .expect("POST /login");
     (csrf, r)
 }
+
+/// A cookie client signed in through the login form as `username` (asserts the sign-in worked).
+pub async fn signed_in(base: &str, username: &str, password: &str) -> Client {
+    let client = cookie_client();
+    let (_, r) = submit_login(&client, base, username, password).await;
+    assert_eq!(r.status(), 303, "{username} signs in");
+    client
+}

@@ -25,6 +25,7 @@ use crate::state::AppState;
         users::list_users,
         users::create_user,
         users::update_user,
+        users::reset_password,
         patients::list_patients,
         patients::create_patient,
         patients::get_patient,

@@ -1,7 +1,10 @@
-//! `/patients/{patient_id}/sessions`: uploaded session logs, for the patient's linked staff.
-//! Thin adapters over [`crate::service::sessions`].
+//! `/patients/{patient_id}/sessions`: uploaded session logs, for the patient's linked staff, as
+//! JSON (the default) or, with `Accept: text/csv`, as a spreadsheet download with one row per
+//! activity. Thin adapters over [`crate::service::sessions`].
 use axum::Router;
 use axum::extract::Query;
+use axum::http::{HeaderMap, HeaderValue, header};
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use serde::Deserialize;
 
@@ -24,20 +27,75 @@ pub fn router() -> Router<AppState> {
 
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
 pub struct ListQuery {
-    /// At most this many, newest first (default 100, max 1000).
+    /// At most this many, newest first (default 100, max 1000; JSON only: the CSV holds every
+    /// session).
     #[serde(default)]
     pub limit: Option<i64>,
 }
 
+/// Whether an `Accept` header prefers `text/csv` to JSON: the higher `q` wins, and on a tie the
+/// type listed first. Without `text/csv` in it the answer is JSON, the default.
+pub fn prefers_csv(headers: &HeaderMap) -> bool {
+    let mut best: Option<(f64, bool)> = None;
+    for value in headers.get_all(header::ACCEPT) {
+        let Ok(value) = value.to_str() else { continue };
+        for range in value.split(',') {
+            let mut parts = range.split(';');
+            let kind = parts.next().unwrap_or_default().trim().to_ascii_lowercase();
+            let csv = match kind.as_str() {
+                "text/csv" => true,
+                "application/json" => false,
+                _ => continue,
+            };
+            let q = parts
+                .filter_map(|p| p.trim().strip_prefix("q=").and_then(|q| q.parse().ok()))
+                .next()
+                .unwrap_or(1.0);
+            if q > 0.0 && best.is_none_or(|(bq, _)| q > bq) {
+                best = Some((q, csv));
+            }
+        }
+    }
+    best.is_some_and(|(_, csv)| csv)
+}
+
+/// A CSV body as a download named `filename`, never cached (it is health data).
+pub fn csv_attachment(filename: &str, body: String) -> Response {
+    let disposition = HeaderValue::from_str(&format!("attachment; filename=\"{filename}\""))
+        .unwrap_or(HeaderValue::from_static("attachment"));
+    (
+        [
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("text/csv; charset=utf-8"),
+            ),
+            (header::CONTENT_DISPOSITION, disposition),
+            (header::CACHE_CONTROL, HeaderValue::from_static("no-store")),
+        ],
+        body,
+    )
+        .into_response()
+}
+
+/// The file name of a patient's sessions export.
+pub fn export_filename(patient: PatientId) -> String {
+    format!("sessions-{patient}.csv")
+}
+
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/sessions", tag = "sessions", params(("patient_id" = crate::domain::PatientId, Path), ListQuery),
-    responses((status = 200, body = [SessionSummary]), (status = 403), (status = 404)))]
+    responses((status = 200, description = "JSON by default: session headers, newest first. With `Accept: text/csv`: every session as a download (`Content-Disposition: attachment`), one row per activity, oldest first, with a header row: session_id, started_local (patient's zone), started_utc, goal_id, goal, goal_version, option_id, option_title, group, variant, standing, minutes, advised, end_reason (words), end_reason_code; a session without activities is one row with the activity columns empty.",
+        content((Vec<SessionSummary> = "application/json"), (String = "text/csv"))),
+        (status = 403), (status = 404)))]
 pub async fn list_sessions(
     mut p: StaffPatient,
+    headers: HeaderMap,
     Query(q): Query<ListQuery>,
-) -> Result<ApiJson<Vec<SessionSummary>>> {
-    Ok(ApiJson(
-        service::list(&mut p.conn, &p.guard, q.limit).await?,
-    ))
+) -> Result<Response> {
+    if prefers_csv(&headers) {
+        let body = service::export_csv(&mut p.conn, &p.guard).await?;
+        return Ok(csv_attachment(&export_filename(p.guard.patient_id()), body));
+    }
+    Ok(ApiJson(service::list(&mut p.conn, &p.guard, q.limit).await?).into_response())
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/sessions/{session_id}", tag = "sessions", params(("patient_id" = crate::domain::PatientId, Path), ("session_id" = crate::domain::SessionId, Path)),
@@ -47,4 +105,26 @@ pub async fn get_session(
     ApiPath(path): ApiPath<(PatientId, SessionId)>,
 ) -> Result<ApiJson<SessionView>> {
     Ok(ApiJson(service::get(&mut p.conn, &p.guard, path.1).await?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn accept(v: &str) -> HeaderMap {
+        let mut h = HeaderMap::new();
+        h.insert(header::ACCEPT, HeaderValue::from_str(v).unwrap());
+        h
+    }
+
+    #[test]
+    fn csv_only_when_the_client_prefers_it() {
+        assert!(!prefers_csv(&HeaderMap::new()), "JSON is the default");
+        assert!(prefers_csv(&accept("text/csv")));
+        assert!(prefers_csv(&accept("text/csv, application/json")));
+        assert!(!prefers_csv(&accept("application/json, text/csv")));
+        assert!(!prefers_csv(&accept("text/csv;q=0.5, application/json")));
+        assert!(!prefers_csv(&accept("text/csv;q=0")));
+        assert!(!prefers_csv(&accept("*/*")));
+    }
 }

@@ -2,7 +2,7 @@
 use axum::Router;
 use axum::extract::State;
 use axum::http::StatusCode;
-use axum::routing::{get, patch};
+use axum::routing::{get, patch, post};
 use serde::{Deserialize, Serialize};
 
 use crate::auth::Staff;
@@ -16,6 +16,7 @@ pub fn router() -> Router<AppState> {
     Router::new()
         .route("/users", get(list_users).post(create_user))
         .route("/users/{user_id}", patch(update_user))
+        .route("/users/{user_id}/reset-password", post(reset_password))
 }
 
 #[utoipa::path(get, path = "/api/v1/users", tag = "users",
@@ -80,4 +81,19 @@ pub async fn update_user(
     let mut conn = state.db.acquire().await?;
     let user = service::update(&mut conn, &admin, user_id, &req).await?;
     Ok(ApiJson(user.into()))
+}
+
+#[utoipa::path(post, path = "/api/v1/users/{user_id}/reset-password", tag = "users", params(("user_id" = crate::domain::UserId, Path)),
+    responses((status = 200, body = CreatedUser, description = "admins only: a new one-time password, shown this once; the user's page sessions end and they must set their own password at sign-in"),
+        (status = 403), (status = 404), (status = 422, description = "your own account (use /me/password)")))]
+pub async fn reset_password(
+    State(state): State<AppState>,
+    Staff(admin): Staff,
+    ApiPath(user_id): ApiPath<UserId>,
+) -> Result<ApiJson<CreatedUser>> {
+    let (user, password) = service::reset_password(&state.db, &admin, user_id).await?;
+    Ok(ApiJson(CreatedUser {
+        user: user.into(),
+        password,
+    }))
 }

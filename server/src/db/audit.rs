@@ -44,19 +44,36 @@ pub async fn insert(
     Ok(())
 }
 
-/// The latest entries, newest first, optionally for one patient.
-pub async fn list(
+/// Which entries a search keeps; `None` keeps all. Times are a half-open range `[from, until)`.
+#[derive(Debug, Clone, Default)]
+pub struct AuditFilter {
+    pub patient_id: Option<PatientId>,
+    pub actor_id: Option<String>,
+    pub action: Option<Action>,
+    pub from: Option<Timestamp>,
+    pub until: Option<Timestamp>,
+}
+
+/// Entries matching `filter`, newest first, `limit` of them after skipping `offset`.
+pub async fn search(
     conn: &mut SqliteConnection,
-    patient_id: Option<PatientId>,
+    filter: &AuditFilter,
     limit: i64,
+    offset: i64,
 ) -> sqlx::Result<Vec<AuditEntry>> {
     sqlx::query_as(
         "SELECT id, at, actor_kind, actor_id, action, patient_id, entity, entity_id FROM audit_log \
-         WHERE (? IS NULL OR patient_id = ?) ORDER BY at DESC, rowid DESC LIMIT ?",
+         WHERE (?1 IS NULL OR patient_id = ?1) AND (?2 IS NULL OR actor_id = ?2) \
+         AND (?3 IS NULL OR action = ?3) AND (?4 IS NULL OR at >= ?4) AND (?5 IS NULL OR at < ?5) \
+         ORDER BY at DESC, rowid DESC LIMIT ?6 OFFSET ?7",
     )
-    .bind(patient_id)
-    .bind(patient_id)
+    .bind(filter.patient_id)
+    .bind(filter.actor_id.as_deref())
+    .bind(filter.action)
+    .bind(filter.from)
+    .bind(filter.until)
     .bind(limit)
+    .bind(offset)
     .fetch_all(conn)
     .await
 }

@@ -197,3 +197,21 @@ pub async fn list_staff(
     .fetch_all(conn)
     .await
 }
+
+/// One staff link: which user is linked to which patient, since when.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct StaffLink {
+    pub patient_id: PatientId,
+    pub user_id: UserId,
+    pub linked_at: Timestamp,
+}
+
+/// Every link between patients and staff, by patient then user.
+pub async fn list_all_links(conn: &mut SqliteConnection) -> sqlx::Result<Vec<StaffLink>> {
+    sqlx::query_as(
+        "SELECT patient_id, user_id, created_at AS linked_at FROM patient_staff \
+         ORDER BY patient_id, user_id",
+    )
+    .fetch_all(conn)
+    .await
+}

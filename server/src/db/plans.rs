@@ -18,6 +18,13 @@ pub async fn latest(
     .await
 }
 
+/// The newest published plan version of every patient that has one.
+pub async fn latest_versions(conn: &mut SqliteConnection) -> sqlx::Result<Vec<(PatientId, i64)>> {
+    sqlx::query_as("SELECT patient_id, MAX(version) FROM plan_versions GROUP BY patient_id")
+        .fetch_all(conn)
+        .await
+}
+
 /// What a new plan version records.
 pub struct NewPlan<'a> {
     pub patient_id: PatientId,

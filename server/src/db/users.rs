@@ -129,3 +129,18 @@ pub async fn set_password_hash(
         .await?;
     Ok(())
 }
+
+/// Stores a one-time password an admin was shown: the user must replace it at sign-in.
+pub async fn set_one_time_password(
+    conn: &mut SqliteConnection,
+    id: UserId,
+    password_hash: &str,
+) -> sqlx::Result<u64> {
+    let done =
+        sqlx::query("UPDATE users SET password_hash = ?, must_change_password = TRUE WHERE id = ?")
+            .bind(password_hash)
+            .bind(id)
+            .execute(conn)
+            .await?;
+    Ok(done.rows_affected())
+}

@@ -51,6 +51,53 @@ pub enum Action {
     SeedDemo,
     /// A user replaced their password (a one-time one at first sign-in, or their own).
     ChangePassword,
+    /// An admin gave a user a new one-time password.
+    ResetPassword,
+    /// Downloaded several at once (the sessions CSV).
+    Export,
+}
+
+impl Action {
+    /// Every action, for filters.
+    pub const ALL: [Action; 17] = [
+        Action::List,
+        Action::Read,
+        Action::ReadVersions,
+        Action::ReadVersion,
+        Action::Create,
+        Action::Update,
+        Action::UpdateStatus,
+        Action::Archive,
+        Action::Link,
+        Action::Unlink,
+        Action::Register,
+        Action::Revoke,
+        Action::Upload,
+        Action::SeedDemo,
+        Action::ChangePassword,
+        Action::ResetPassword,
+        Action::Export,
+    ];
+
+    /// The stored name (`read`, `update_status`, …).
+    pub fn name(self) -> String {
+        stored_name(self)
+    }
+}
+
+impl Entity {
+    /// The stored name (`patient`, `inference_job`, …).
+    pub fn name(self) -> String {
+        stored_name(self)
+    }
+}
+
+/// The name serde stores for a unit variant (one definition: the `rename_all` above).
+fn stored_name(v: impl Serialize) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_default()
 }
 
 /// What was read or changed.
@@ -85,5 +132,14 @@ mod tests {
     fn names_are_the_stored_words() {
         let json = serde_json::to_string(&(Action::UpdateStatus, Entity::InferenceJob)).unwrap();
         assert_eq!(json, r#"["update_status","inference_job"]"#);
+        assert_eq!(Action::ResetPassword.name(), "reset_password");
+    }
+
+    #[test]
+    fn every_action_is_listed_once() {
+        let names: std::collections::HashSet<String> =
+            Action::ALL.iter().map(|a| a.name()).collect();
+        assert_eq!(names.len(), Action::ALL.len());
+        assert!(names.contains("export"));
     }
 }

@@ -72,6 +72,21 @@ impl Timestamp {
     }
 }
 
+impl Timestamp {
+    /// `YYYY-MM-DD HH:MM ZONE` on the clock of `timezone` (an IANA name; UTC when unknown),
+    /// for people who read times where the patient lives.
+    pub fn local_minute(self, timezone: &str) -> String {
+        let zone = jiff::tz::TimeZone::get(timezone).unwrap_or(jiff::tz::TimeZone::UTC);
+        match jiff::Timestamp::from_second(self.0.unix_timestamp()) {
+            Ok(t) => t
+                .to_zoned_datetime(zone)
+                .strftime("%Y-%m-%d %H:%M %Z")
+                .to_string(),
+            Err(_) => self.minute(),
+        }
+    }
+}
+
 impl From<OffsetDateTime> for Timestamp {
     fn from(t: OffsetDateTime) -> Self {
         Timestamp(t)
@@ -133,5 +148,20 @@ mod tests {
         assert_eq!(Timestamp::parse(&b.to_string()).unwrap(), b);
         assert_eq!(serde_json::to_value(b).unwrap(), b.to_string());
         assert_eq!(b.minute(), "2026-12-15 10:00");
+    }
+
+    #[test]
+    fn local_minutes_are_on_the_patients_clock_with_the_zone() {
+        let winter = Timestamp::parse("2026-01-15T10:00:00Z").unwrap();
+        let summer = Timestamp::parse("2026-07-15T10:00:00Z").unwrap();
+        assert_eq!(
+            winter.local_minute("Europe/Amsterdam"),
+            "2026-01-15 11:00 CET"
+        );
+        assert_eq!(
+            summer.local_minute("Europe/Amsterdam"),
+            "2026-07-15 12:00 CEST"
+        );
+        assert_eq!(winter.local_minute("Not/AZone"), "2026-01-15 10:00 UTC");
     }
 }

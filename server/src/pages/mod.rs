@@ -3,6 +3,7 @@
 //! carries the session's CSRF token; patient data is read through the same service functions
 //! as the API's ([`crate::service`]), so pages authorise, validate and audit exactly as the
 //! API does. Shared pieces (navigation, form errors, CSRF, path ids) are in [`layout`].
+mod admin;
 mod goals;
 mod jobs;
 mod layout;
@@ -14,6 +15,7 @@ mod patients;
 mod plan;
 mod reports;
 mod robots;
+mod sessions;
 mod template;
 
 use askama::Template;
@@ -21,13 +23,16 @@ use axum::Router;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 
+use crate::auth::web::PageUser;
 use crate::state::AppState;
+use layout::Nav;
 pub use template::HtmlTemplate;
 
 /// Every page route.
 pub fn router() -> Router<AppState> {
     Router::new()
         .merge(login::router())
+        .merge(admin::router())
         .merge(password::router())
         .merge(patients::router())
         .merge(goals::router())
@@ -35,6 +40,14 @@ pub fn router() -> Router<AppState> {
         .merge(jobs::router())
         .merge(plan::router())
         .merge(reports::router())
+        .merge(sessions::router())
+        // Browsers ask for /favicon.ico whatever the page links; answer with the icon it links.
+        .route(
+            "/favicon.ico",
+            axum::routing::get(|| async {
+                axum::response::Redirect::permanent("/static/favicon.svg")
+            }),
+        )
         .layer(axum::middleware::from_fn(origin::refuse_cross_site))
 }
 
@@ -44,6 +57,57 @@ struct ErrorPage {
     title: String,
     status: u16,
     message: String,
+    /// The signed-in user's navigation, when known ([`keep_navigation`] adds it).
+    nav: Option<Nav>,
+}
+
+/// What an HTML error page says, kept on its response so that [`keep_navigation`] can draw it
+/// again with the signed-in user's navigation.
+#[derive(Debug, Clone)]
+struct ErrorShown {
+    title: String,
+    status: u16,
+    message: String,
+}
+
+/// Draws an HTML error page again with the navigation and sign-out of the user who met it (a
+/// 403 or 404 is not the end of the session). Errors happen outside any one page, so the user
+/// is looked up here, only when an error page is answered.
+pub async fn keep_navigation(
+    axum::extract::State(state): axum::extract::State<AppState>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let (parts, body) = req.into_parts();
+    let mut user_parts = parts.clone();
+    let response = next
+        .run(axum::extract::Request::from_parts(parts, body))
+        .await;
+    let Some(shown) = response.extensions().get::<ErrorShown>().cloned() else {
+        return response;
+    };
+    use axum::extract::FromRequestParts;
+    let Ok(user) = PageUser::from_request_parts(&mut user_parts, &state).await else {
+        return response;
+    };
+    let page = ErrorPage {
+        title: shown.title,
+        status: shown.status,
+        message: shown.message,
+        nav: Some(Nav::from(&user)),
+    };
+    let (mut parts, _) = response.into_parts();
+    let (fresh, body) = (
+        StatusCode::from_u16(shown.status).unwrap_or(parts.status),
+        HtmlTemplate(page),
+    )
+        .into_response()
+        .into_parts();
+    parts.headers.remove(axum::http::header::CONTENT_LENGTH);
+    for (k, v) in fresh.headers.iter() {
+        parts.headers.insert(k, v.clone());
+    }
+    Response::from_parts(parts, body)
 }
 
 /// An error on a page, answered with the HTML error page.
@@ -99,11 +163,19 @@ impl IntoResponse for PageError {
             s if s.is_server_error() => "Something went wrong on our side. It has been logged.",
             _ => "The request could not be handled.",
         };
-        let page = ErrorPage {
+        let shown = ErrorShown {
             title: status.canonical_reason().unwrap_or("Error").to_string(),
             status: status.as_u16(),
             message: message.to_string(),
         };
-        (status, HtmlTemplate(page)).into_response()
+        let page = ErrorPage {
+            title: shown.title.clone(),
+            status: shown.status,
+            message: shown.message.clone(),
+            nav: None,
+        };
+        let mut response = (status, HtmlTemplate(page)).into_response();
+        response.extensions_mut().insert(shown);
+        response
     }
 }

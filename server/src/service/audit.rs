@@ -5,10 +5,10 @@ use sqlx::SqliteConnection;
 
 use crate::auth::access::require_role;
 use crate::db;
-pub use crate::db::audit::AuditEntry;
+pub use crate::db::audit::{AuditEntry, AuditFilter};
 use crate::db::users::User;
-use crate::domain::{Action, ActorKind, Entity, PatientId, RobotId, Role, UserId};
-use crate::error::Result;
+use crate::domain::{Action, ActorKind, Entity, PatientId, RobotId, Role, Timestamp, UserId};
+use crate::error::{ApiError, Result};
 
 /// Who acted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,14 +41,85 @@ pub async fn record(
     Ok(())
 }
 
-/// The latest entries, newest first (admins only; `limit` is clamped to 1–5000).
+/// An audit search as a query string or filter form sends it: text, empty meaning "any".
+#[derive(Debug, Clone, Default, serde::Deserialize, utoipa::IntoParams)]
+pub struct AuditSearch {
+    /// Only entries about this patient.
+    #[serde(default)]
+    pub patient_id: Option<String>,
+    /// Only entries by this user or robot (its id).
+    #[serde(default)]
+    pub actor_id: Option<String>,
+    /// Only this action (`read`, `update`, `export`, …).
+    #[serde(default)]
+    pub action: Option<String>,
+    /// From this day on (`YYYY-MM-DD`, UTC).
+    #[serde(default)]
+    pub from: Option<String>,
+    /// Up to and including this day (`YYYY-MM-DD`, UTC).
+    #[serde(default)]
+    pub to: Option<String>,
+}
+
+fn given(v: &Option<String>) -> Option<&str> {
+    v.as_deref().map(str::trim).filter(|s| !s.is_empty())
+}
+
+fn day(field: &str, v: &Option<String>) -> Result<Option<time::Date>> {
+    let fmt = time::macros::format_description!("[year]-[month]-[day]");
+    given(v)
+        .map(|s| {
+            time::Date::parse(s, fmt)
+                .map_err(|_| ApiError::invalid(field, "a day is written YYYY-MM-DD"))
+        })
+        .transpose()
+}
+
+impl AuditSearch {
+    /// The filter it asks for; 422 naming the field that does not parse.
+    pub fn filter(&self) -> Result<AuditFilter> {
+        let patient_id = given(&self.patient_id)
+            .map(|s| {
+                s.parse::<PatientId>()
+                    .map_err(|_| ApiError::invalid("patient_id", "not a patient id"))
+            })
+            .transpose()?;
+        let action = given(&self.action)
+            .map(|s| {
+                serde_json::from_value::<Action>(serde_json::Value::String(s.into()))
+                    .map_err(|_| ApiError::invalid("action", format!("no action is called `{s}`")))
+            })
+            .transpose()?;
+        let from = day("from", &self.from)?;
+        let to = day("to", &self.to)?;
+        if let (Some(f), Some(t)) = (from, to)
+            && t < f
+        {
+            return Err(ApiError::invalid("to", "the range ends before it starts"));
+        }
+        let midnight = |d: time::Date| Timestamp(d.midnight().assume_utc());
+        Ok(AuditFilter {
+            patient_id,
+            actor_id: given(&self.actor_id).map(str::to_string),
+            action,
+            from: from.map(midnight),
+            until: to.and_then(|d| d.next_day()).map(midnight),
+        })
+    }
+}
+
+/// Entries matching `search`, newest first (admins only, checked before the search is parsed;
+/// `limit` is clamped to 1–5000).
 pub async fn list(
     conn: &mut SqliteConnection,
     caller: &User,
-    patient: Option<PatientId>,
+    search: &AuditSearch,
     limit: Option<i64>,
+    offset: Option<i64>,
 ) -> Result<Vec<AuditEntry>> {
     require_role(caller, Role::Admin)?;
+    let filter = search.filter()?;
     let limit = limit.unwrap_or(200).clamp(1, 5000);
-    Ok(db::audit::list(conn, patient, limit).await?)
+    let offset = offset.unwrap_or(0).max(0);
+    Ok(db::audit::search(conn, &filter, limit, offset).await?)
 }

@@ -1,5 +1,7 @@
 //! Robots: admins register them to a patient (the token is shown once) and revoke them; the
 //! patient's linked staff see them and when they were last seen; a robot reports a heartbeat.
+use std::collections::HashMap;
+
 use serde::Serialize;
 use sqlx::{SqliteConnection, SqlitePool};
 
@@ -7,6 +9,7 @@ use super::PatientGuard;
 use crate::auth::access::{PatientAction, require_role};
 use crate::auth::token;
 use crate::db;
+use crate::db::patients::Patient;
 use crate::db::robots::Robot;
 use crate::db::users::User;
 use crate::domain::{Action, Entity, PatientId, RobotId, Role, text};
@@ -37,6 +40,39 @@ pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<V
 pub async fn list_all(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<Robot>> {
     require_role(caller, Role::Admin)?;
     Ok(db::robots::list_all(conn).await?)
+}
+
+/// A robot of the clinic with its patient and the patient's newest plan version.
+#[derive(Debug, Clone)]
+pub struct ClinicRobot {
+    pub robot: Robot,
+    pub patient: Patient,
+    pub latest_plan: Option<i64>,
+}
+
+/// Every robot of the clinic with its patient (archived ones too) and the newest plan version
+/// it should run (admins).
+pub async fn clinic(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<ClinicRobot>> {
+    let robots = list_all(conn, caller).await?;
+    let patients: HashMap<PatientId, Patient> = db::patients::list_all(conn, true)
+        .await?
+        .into_iter()
+        .map(|p| (p.id, p))
+        .collect();
+    let plans: HashMap<PatientId, i64> = db::plans::latest_versions(conn)
+        .await?
+        .into_iter()
+        .collect();
+    Ok(robots
+        .into_iter()
+        .filter_map(|robot| {
+            Some(ClinicRobot {
+                patient: patients.get(&robot.patient_id)?.clone(),
+                latest_plan: plans.get(&robot.patient_id).copied(),
+                robot,
+            })
+        })
+        .collect())
 }
 
 /// Registers a robot to a patient inside the caller's transaction (no access check: the

@@ -1,16 +1,17 @@
 //! Sessions: robots upload logs (SPEC §5), staff read them. An upload is idempotent on
 //! `session_id`; every field is checked before anything is stored; the log, its activities and
 //! events, its audit row and the patient's inference job are stored in one transaction.
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 use orirl::trajectory::SessionRecord;
-use protocol::SessionLog;
+use protocol::{ActivityRecord, CatalogueEntry, EndReason, EventKind, SessionLog};
 use serde::Serialize;
 use sqlx::{SqliteConnection, SqlitePool};
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
 use crate::db;
+use crate::db::goals::GoalVersion;
 use crate::db::sessions::SessionSummary;
 use crate::domain::{Action, Entity, JobReason, RobotId, SessionId, Timestamp};
 use crate::error::{ApiError, Result};
@@ -63,6 +64,243 @@ pub async fn get(
         advice_set: stored.advice_set,
         received_at: stored.received_at,
     })
+}
+
+/// Why a session ended, in the words a caregiver reads (the wire names stay in the JSON).
+pub fn end_reason_words(reason: EndReason) -> &'static str {
+    match reason {
+        EndReason::TimeBudget => "the session's time was used up",
+        EndReason::PatientStopped => "the patient chose to stop",
+        EndReason::Aborted => "cut off before its end (robot fault or power loss)",
+    }
+}
+
+/// What the robot did at a moment of the session, in words.
+pub fn event_words(kind: EventKind) -> &'static str {
+    match kind {
+        EventKind::BreakPrompt => "Suggested a short break",
+        EventKind::Greet => "Greeted the patient",
+        EventKind::AdvicePresented => "Presented today's advice",
+        EventKind::Farewell => "Said goodbye",
+    }
+}
+
+/// One activity of a session in the catalogue's and the goal's terms.
+#[derive(Debug, Clone, Serialize)]
+pub struct ActivityLine {
+    pub option_id: String,
+    /// The option's title (its id when the catalogue no longer knows it).
+    pub title: String,
+    pub group: String,
+    pub variant: String,
+    pub standing: bool,
+    /// The option's group is one the goal's advice set targets.
+    pub advised: bool,
+    pub started_at: Timestamp,
+    pub duration_s: f64,
+}
+
+impl ActivityLine {
+    pub fn minutes(&self) -> f64 {
+        self.duration_s / 60.0
+    }
+}
+
+/// The catalogue and target groups of one advice set, to describe its sessions' activities.
+struct Describer {
+    title: String,
+    targets: HashSet<String>,
+    options: HashMap<String, CatalogueEntry>,
+}
+
+impl Describer {
+    async fn load(conn: &mut SqliteConnection, advice_set: &str) -> Result<Describer> {
+        let set = db::advice_sets::get(conn, advice_set)
+            .await?
+            .ok_or_else(|| anyhow::anyhow!("a session names a missing advice set"))?;
+        // Retired options too: old sessions name them.
+        let options = db::catalogue::list_options(conn, &set.catalogue)
+            .await?
+            .into_iter()
+            .map(|o| (o.id.clone(), o))
+            .collect();
+        Ok(Describer {
+            title: set.title,
+            targets: set.target_groups.into_iter().collect(),
+            options,
+        })
+    }
+
+    fn line(&self, a: &ActivityRecord) -> ActivityLine {
+        let entry = self.options.get(&a.option);
+        let group = entry.map(|o| o.group.clone()).unwrap_or_default();
+        let variant = entry.map(|o| o.variant.clone()).unwrap_or_default();
+        ActivityLine {
+            option_id: a.option.clone(),
+            title: entry.map_or_else(|| a.option.clone(), |o| o.title.clone()),
+            advised: self.targets.contains(&group),
+            standing: variant == "standing",
+            group,
+            variant,
+            started_at: Timestamp(a.started_at),
+            duration_s: a.duration_s,
+        }
+    }
+}
+
+/// A session as its page shows it: the stored log, its activities described, the goal version
+/// it ran under and the plan versions (its own and the patient's newest).
+#[derive(Debug, Serialize)]
+pub struct SessionDetail {
+    pub session: SessionView,
+    pub advice_title: String,
+    pub activities: Vec<ActivityLine>,
+    pub goal_version: Option<GoalVersion>,
+    pub goal_current_version: Option<i64>,
+    pub latest_plan_version: Option<i64>,
+}
+
+/// One stored session of the patient with its activities described (audited as a read of the
+/// session, like [`get`]).
+pub async fn detail(
+    conn: &mut SqliteConnection,
+    guard: &PatientGuard,
+    id: SessionId,
+) -> Result<SessionDetail> {
+    let session = get(conn, guard, id).await?;
+    let describer = Describer::load(conn, &session.advice_set).await?;
+    let activities = session
+        .log
+        .activities
+        .iter()
+        .map(|a| describer.line(a))
+        .collect();
+    let goal_id = crate::domain::GoalId(session.log.goal_id);
+    let goal_version = db::goals::get_version(conn, goal_id, session.log.goal_version).await?;
+    let goal_current_version = db::goals::get(conn, goal_id)
+        .await?
+        .map(|g| g.current_version);
+    let latest_plan_version = db::plans::latest(conn, guard.patient_id())
+        .await?
+        .map(|(v, _)| v);
+    Ok(SessionDetail {
+        advice_title: describer.title,
+        session,
+        activities,
+        goal_version,
+        goal_current_version,
+        latest_plan_version,
+    })
+}
+
+/// The columns of the sessions export, in order.
+pub const EXPORT_COLUMNS: [&str; 15] = [
+    "session_id",
+    "started_local",
+    "started_utc",
+    "goal_id",
+    "goal",
+    "goal_version",
+    "option_id",
+    "option_title",
+    "group",
+    "variant",
+    "standing",
+    "minutes",
+    "advised",
+    "end_reason",
+    "end_reason_code",
+];
+
+/// Every session of the patient as CSV (RFC 4180, a header row), one row per activity, oldest
+/// session first; a session without activities is one row with the activity columns empty, so
+/// that no session is missing from the file. Audited as one export of the patient's sessions.
+pub async fn export_csv(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<String> {
+    guard
+        .read(
+            conn,
+            PatientAction::ReadClinical,
+            Action::Export,
+            Entity::Session,
+            None,
+        )
+        .await?;
+    let timezone = guard.patient()?.timezone.clone();
+    let mut sessions = db::sessions::list_stored_for_patient(conn, guard.patient_id()).await?;
+    sessions.sort_by_key(|s| (s.log.started_at, s.upload_seq));
+    let mut describers: HashMap<String, Describer> = HashMap::new();
+    let mut out = String::new();
+    csv_row(&mut out, EXPORT_COLUMNS.iter().map(|c| c.to_string()));
+    for s in &sessions {
+        if !describers.contains_key(&s.advice_set) {
+            let d = Describer::load(conn, &s.advice_set).await?;
+            describers.insert(s.advice_set.clone(), d);
+        }
+        let describer = &describers[&s.advice_set];
+        let started = Timestamp(s.log.started_at);
+        let head = [
+            s.log.session_id.to_string(),
+            started.local_minute(&timezone),
+            started.to_string(),
+            s.log.goal_id.to_string(),
+            describer.title.clone(),
+            s.log.goal_version.to_string(),
+        ];
+        let tail = [
+            end_reason_words(s.log.end_reason).to_string(),
+            s.log.end_reason.as_str().to_string(),
+        ];
+        let yes_no = |b: bool| if b { "yes" } else { "no" }.to_string();
+        let lines: Vec<Option<ActivityLine>> = if s.log.activities.is_empty() {
+            vec![None]
+        } else {
+            s.log
+                .activities
+                .iter()
+                .map(|a| Some(describer.line(a)))
+                .collect()
+        };
+        for line in lines {
+            let middle = match line {
+                Some(l) => [
+                    l.option_id.clone(),
+                    l.title.clone(),
+                    l.group.clone(),
+                    l.variant.clone(),
+                    yes_no(l.standing),
+                    format!("{:.2}", l.minutes()),
+                    yes_no(l.advised),
+                ],
+                None => Default::default(),
+            };
+            csv_row(&mut out, head.iter().chain(&middle).chain(&tail).cloned());
+        }
+    }
+    Ok(out)
+}
+
+/// Appends one CSV record (CRLF-terminated). A field with a comma, quote or line break is
+/// quoted with its quotes doubled; a field a spreadsheet would run as a formula (`=`, `+`, `-`,
+/// `@` first) gets a leading apostrophe, since titles are typed by staff.
+fn csv_row(out: &mut String, fields: impl Iterator<Item = String>) {
+    for (i, f) in fields.enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        let f = if f.starts_with(['=', '+', '-', '@']) && f.parse::<f64>().is_err() {
+            format!("'{f}")
+        } else {
+            f
+        };
+        if f.contains([',', '"', '\r', '\n']) {
+            out.push('"');
+            out.push_str(&f.replace('"', "\"\""));
+            out.push('"');
+        } else {
+            out.push_str(&f);
+        }
+    }
+    out.push_str("\r\n");
 }
 
 /// Whether an upload stored a new session or found it stored already.
@@ -324,6 +562,23 @@ mod tests {
         validate_log(l, &options(), "prehab-rsi")
             .err()
             .and_then(|e| e.body().field)
+    }
+
+    #[test]
+    fn csv_fields_with_commas_quotes_or_formulas_are_quoted_or_defused() {
+        let mut out = String::new();
+        let fields = [
+            "plain",
+            "Neck, \"gentle\"",
+            "line\nbreak",
+            "=HYPERLINK(1)",
+            "-1.5",
+        ];
+        csv_row(&mut out, fields.iter().map(|f| f.to_string()));
+        assert_eq!(
+            out,
+            "plain,\"Neck, \"\"gentle\"\"\",\"line\nbreak\",'=HYPERLINK(1),-1.5\r\n"
+        );
     }
 
     #[test]

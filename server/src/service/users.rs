@@ -7,6 +7,7 @@ use super::audit::{self, Actor};
 use crate::auth::access::require_role;
 use crate::auth::{password, token};
 use crate::db;
+use crate::db::patients::StaffLink;
 use crate::db::tokens::ApiToken;
 use crate::db::users::User;
 use crate::domain::{Action, Entity, Role, Timestamp, TokenId, UserId, Username, text};
@@ -280,6 +281,60 @@ pub async fn update(
         .ok_or(ApiError::NotFound)?;
     tx.commit().await?;
     Ok(user)
+}
+
+/// Gives a user a new one-time password (admins; not themselves: their own password is changed
+/// on the password page). The user must replace it at their next sign-in, their page sessions
+/// end at once, and until then their API tokens answer `password_change_required`. Returns the
+/// user and the password, shown this once.
+pub async fn reset_password(
+    pool: &SqlitePool,
+    caller: &User,
+    id: UserId,
+) -> Result<(User, String)> {
+    require_role(caller, Role::Admin)?;
+    if id == caller.id {
+        return Err(ApiError::invalid(
+            "user_id",
+            "change your own password on the password page",
+        ));
+    }
+    let secret = password::generate();
+    let hash = password::hash(secret.clone()).await?;
+    let mut tx = db::begin_write(pool).await?;
+    if db::users::set_one_time_password(&mut tx, id, &hash).await? == 0 {
+        return Err(ApiError::NotFound);
+    }
+    db::web_sessions::delete_for_user(&mut tx, id).await?;
+    audit::record(
+        &mut tx,
+        Actor::User(caller.id),
+        Action::ResetPassword,
+        None,
+        Entity::User,
+        Some(id.to_string()),
+    )
+    .await?;
+    let user = db::users::find_by_id(&mut tx, id)
+        .await?
+        .ok_or(ApiError::NotFound)?;
+    tx.commit().await?;
+    Ok((user, secret))
+}
+
+/// Every link between a patient and a therapist or caregiver (admins, who manage them).
+pub async fn links(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<StaffLink>> {
+    require_role(caller, Role::Admin)?;
+    audit::record(
+        conn,
+        Actor::User(caller.id),
+        Action::List,
+        None,
+        Entity::PatientStaff,
+        None,
+    )
+    .await?;
+    Ok(db::patients::list_all_links(conn).await?)
 }
 
 /// Creates a personal API token for a user; returns it with its record (the only time the
