@@ -78,14 +78,19 @@ pub async fn keep_navigation(
     req: axum::extract::Request,
     next: axum::middleware::Next,
 ) -> Response {
-    let (parts, body) = req.into_parts();
-    let mut user_parts = parts.clone();
-    let response = next
-        .run(axum::extract::Request::from_parts(parts, body))
-        .await;
-    let Some(shown) = response.extensions().get::<ErrorShown>().cloned() else {
+    // Only the session cookie is needed, and only off the API (robots poll there).
+    let cookie = (!crate::routes::is_api(req.uri().path()))
+        .then(|| req.headers().get(axum::http::header::COOKIE).cloned())
+        .flatten();
+    let response = next.run(req).await;
+    let (Some(shown), Some(cookie)) = (response.extensions().get::<ErrorShown>().cloned(), cookie)
+    else {
         return response;
     };
+    let (mut user_parts, ()) = axum::http::Request::new(()).into_parts();
+    user_parts
+        .headers
+        .insert(axum::http::header::COOKIE, cookie);
     use axum::extract::FromRequestParts;
     let Ok(user) = PageUser::from_request_parts(&mut user_parts, &state).await else {
         return response;

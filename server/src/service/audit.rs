@@ -123,3 +123,51 @@ pub async fn list(
     let offset = offset.unwrap_or(0).max(0);
     Ok(db::audit::search(conn, &filter, limit, offset).await?)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn search(from: &str, to: &str) -> AuditSearch {
+        AuditSearch {
+            from: Some(from.into()),
+            to: Some(to.into()),
+            action: Some(" ".into()),
+            ..AuditSearch::default()
+        }
+    }
+
+    #[test]
+    fn a_day_range_is_half_open_and_includes_the_last_day() {
+        let f = search("2026-03-01", "2026-03-02").filter().unwrap();
+        assert_eq!(
+            f.from.unwrap().to_string(),
+            "2026-03-01T00:00:00.000000000Z"
+        );
+        assert_eq!(
+            f.until.unwrap().to_string(),
+            "2026-03-03T00:00:00.000000000Z"
+        );
+        assert_eq!(f.action, None, "a blank field filters nothing");
+    }
+
+    #[test]
+    fn filters_that_do_not_parse_name_their_field() {
+        let field = |s: AuditSearch| s.filter().unwrap_err().body().field;
+        assert_eq!(field(search("2026-3-1", "")).as_deref(), Some("from"));
+        assert_eq!(
+            field(search("2026-03-02", "2026-03-01")).as_deref(),
+            Some("to")
+        );
+        let bad_action = AuditSearch {
+            action: Some("delete".into()),
+            ..AuditSearch::default()
+        };
+        assert_eq!(field(bad_action).as_deref(), Some("action"));
+        let bad_patient = AuditSearch {
+            patient_id: Some("p-1".into()),
+            ..AuditSearch::default()
+        };
+        assert_eq!(field(bad_patient).as_deref(), Some("patient_id"));
+    }
+}
