@@ -132,10 +132,13 @@ async fn users_page(
     let mut conn = state.db.acquire().await?;
     let accounts = users::list(&mut conn, &user.user).await?;
     let links = users::links(&mut conn, &user.user).await?;
-    let patients = patients::list(&mut conn, &user.user, false).await?;
-    let names: HashMap<PatientId, String> = patients
-        .iter()
-        .map(|p| (p.id, p.display_name.clone()))
+    // Archived patients keep their links (and names here); only live ones take new links.
+    let all = patients::list(&mut conn, &user.user, true).await?;
+    let names: HashMap<PatientId, String> =
+        all.iter().map(|p| (p.id, p.display_name.clone())).collect();
+    let patients = all
+        .into_iter()
+        .filter(|p| p.archived_at.is_none())
         .collect();
     let rows = accounts
         .into_iter()
