@@ -13,7 +13,7 @@ use super::{esc, open_svg};
 
 const NODE_W: f64 = 132.0;
 const NODE_H: f64 = 54.0;
-const PITCH: f64 = 210.0;
+const PITCH: f64 = 180.0;
 const MARGIN: f64 = 24.0;
 
 /// What a node does, in a word or two.
@@ -415,11 +415,20 @@ pub fn layout(g: &ExecutionGraph) -> Layout {
             };
             let (lw, lh) = label_size(&p.lines);
             let (lo, hi) = (p.a.min(p.b), p.a.max(p.b));
-            // Gaps between columns the arc passes over, middle first; a loop on one box has
-            // its label under the box.
-            let mut gaps: Vec<f64> = (lo..hi).map(|gp| (cx(gp) + cx(gp + 1)) / 2.0).collect();
+            // Where along its lane the label may sit: the gaps between the columns the arc
+            // passes over first (no port is there), then every few pixels along the lane; the
+            // middle first. A loop on one box has its label under the box.
             let middle = (cx(lo) + cx(hi)) / 2.0;
-            gaps.sort_by(|u, v| (u - middle).abs().total_cmp(&(v - middle).abs()));
+            let by_middle = |u: &f64, v: &f64| (u - middle).abs().total_cmp(&(v - middle).abs());
+            let mut gaps: Vec<f64> = (lo..hi).map(|gp| (cx(gp) + cx(gp + 1)) / 2.0).collect();
+            gaps.sort_by(by_middle);
+            let (x0, x1) = (xa.min(xb) + lw / 2.0, xa.max(xb) - lw / 2.0);
+            let mut along: Vec<f64> = (0..)
+                .map(|i| x0 + 6.0 * f64::from(i))
+                .take_while(|x| *x <= x1)
+                .collect();
+            along.sort_by(by_middle);
+            gaps.extend(along);
             if gaps.is_empty() {
                 gaps.push(cx(lo));
             }
