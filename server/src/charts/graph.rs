@@ -778,6 +778,28 @@ mod tests {
     }
 
     #[test]
+    fn every_goal_length_and_break_draws_cleanly() {
+        for (length, brk) in [
+            (300.0, 120.0),
+            (750.0, 290.0),
+            (1800.0, 1500.0),
+            (3600.0, 1799.0),
+        ] {
+            let g = crate::plan::compile::compile(
+                &crate::plan::compile::GoalTemplate {
+                    patient_name: "Ada".into(),
+                    advice_text: "Stretch.".into(),
+                    session_length_s: length,
+                    break_time_s: brk,
+                },
+                1,
+            )
+            .unwrap();
+            assert_clean(&g);
+        }
+    }
+
+    #[test]
     fn farewell_comes_after_choose_perform_and_break_and_end_last() {
         let g = compiled();
         let lay = layout(&g);
