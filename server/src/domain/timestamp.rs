@@ -163,5 +163,10 @@ mod tests {
             "2026-12-15 05:00:05 EST"
         );
         assert_eq!(t.local_minute("Not/A_Zone"), "2026-12-15 10:00 UTC");
+        let summer = Timestamp::parse("2026-07-15T10:00:00Z").unwrap();
+        assert_eq!(
+            summer.local_minute("Europe/Amsterdam"),
+            "2026-07-15 12:00 CEST"
+        );
     }
 }
