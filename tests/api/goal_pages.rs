@@ -338,10 +338,10 @@ async fn the_goal_page_shows_who_saved_each_version_in_local_time() {
     .unwrap()
     .to_offset(time::macros::offset!(+9));
     let local = format!(
-        "{:04}-{:02}-{:02} {:02}:{:02} JST",
-        saved.year(),
-        u8::from(saved.month()),
+        "{} {} {}, {:02}:{:02} JST",
         saved.day(),
+        &saved.month().to_string()[..3],
+        saved.year(),
         saved.hour(),
         saved.minute()
     );

@@ -57,7 +57,18 @@ async fn a_job_queued_while_a_worker_waits_for_the_write_lock_starts_after_it_wa
         .text()
         .await
         .unwrap();
-    let local = format!("{} {} UTC", &queued[..10], &queued[11..19]);
+    // The test patient lives in UTC: "15 Dec 2026, 03:56:45 UTC".
+    let q = time::OffsetDateTime::parse(queued, &time::format_description::well_known::Rfc3339)
+        .expect("queued is RFC 3339");
+    let local = format!(
+        "{} {} {}, {:02}:{:02}:{:02} UTC",
+        q.day(),
+        &q.month().to_string()[..3],
+        q.year(),
+        q.hour(),
+        q.minute(),
+        q.second()
+    );
     assert!(
         html.contains(&format!("data-field=\"queued_local\">{local}</dd>")),
         "{local} in {html}"

@@ -42,7 +42,7 @@ async fn the_session_page_tells_therapist_and_caregiver_what_was_done_in_words()
         assert_eq!(status, 200, "{who}");
         // Local time on the patient's clock, with the zone.
         assert!(
-            html.contains("Session of 2026-03-01 11:00 CET"),
+            html.contains("Session of 1 Mar 2026, 11:00 CET"),
             "{who}: {html}"
         );
         for words in [
@@ -55,7 +55,7 @@ async fn the_session_page_tells_therapist_and_caregiver_what_was_done_in_words()
             "7.4 minutes of exercise, 2 of them advised",
             "time was used up",
             "Suggested a short break",
-            "2026-03-01 11:05 CET",
+            "1 Mar 2026, 11:05 CET",
             "Pelvic tilt</a>, version 1",
             "Robot plan</dt><dd>version 0",
             "10.0 minutes",

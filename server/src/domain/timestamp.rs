@@ -71,15 +71,22 @@ impl Timestamp {
         )
     }
 
-    /// `YYYY-MM-DD HH:MM` and the zone's abbreviation, in the IANA zone `timezone` (UTC when
-    /// unknown): what a page shows of a patient's times, in the patient's local time.
+    /// "15 Dec 2026, 11:00 CET": the moment on the clock of the IANA zone `timezone` (UTC when
+    /// unknown) with the zone's abbreviation. Every page shows a patient's times this way, in
+    /// the patient's zone, so a caregiver and a therapist in another zone read the same thing.
     pub fn local_minute(self, timezone: &str) -> String {
-        self.local(timezone, "%Y-%m-%d %H:%M %Z")
+        self.local(timezone, "%-d %b %Y, %H:%M %Z")
     }
 
-    /// As [`Timestamp::local_minute`] with seconds, where events a moment apart are compared.
+    /// As [`Timestamp::local_minute`] with seconds, where events a moment apart are compared
+    /// (a job's queued, started and finished times).
     pub fn local_second(self, timezone: &str) -> String {
-        self.local(timezone, "%Y-%m-%d %H:%M:%S %Z")
+        self.local(timezone, "%-d %b %Y, %H:%M:%S %Z")
+    }
+
+    /// "2026-12-15 11:00 CET": the local minute in a form that sorts as text, for exports.
+    pub fn local_sortable(self, timezone: &str) -> String {
+        self.local(timezone, "%Y-%m-%d %H:%M %Z")
     }
 
     fn local(self, timezone: &str, format: &str) -> String {
@@ -157,16 +164,20 @@ mod tests {
     #[test]
     fn local_times_are_in_the_patients_zone_and_name_it() {
         let t = Timestamp::parse("2026-12-15T10:00:05.7Z").unwrap();
-        assert_eq!(t.local_minute("Europe/Amsterdam"), "2026-12-15 11:00 CET");
+        assert_eq!(t.local_minute("Europe/Amsterdam"), "15 Dec 2026, 11:00 CET");
         assert_eq!(
             t.local_second("America/New_York"),
-            "2026-12-15 05:00:05 EST"
+            "15 Dec 2026, 05:00:05 EST"
         );
-        assert_eq!(t.local_minute("Not/A_Zone"), "2026-12-15 10:00 UTC");
-        let summer = Timestamp::parse("2026-07-15T10:00:00Z").unwrap();
+        assert_eq!(t.local_minute("Not/A_Zone"), "15 Dec 2026, 10:00 UTC");
+        let summer = Timestamp::parse("2026-07-01T10:00:00Z").unwrap();
         assert_eq!(
             summer.local_minute("Europe/Amsterdam"),
-            "2026-07-15 12:00 CEST"
+            "1 Jul 2026, 12:00 CEST"
+        );
+        assert_eq!(
+            summer.local_sortable("Europe/Amsterdam"),
+            "2026-07-01 12:00 CEST"
         );
     }
 }

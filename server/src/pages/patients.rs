@@ -118,7 +118,7 @@ async fn list_patients(
             (
                 sessions
                     .first()
-                    .map(|s| words::local_time(s.started_at, &patient.timezone)),
+                    .map(|s| s.started_at.local_minute(&patient.timezone)),
                 Some(overview::week_progress(&days)),
             )
         } else {
@@ -385,7 +385,7 @@ impl PatientPage {
     }
     /// A time in the patient's zone.
     fn short(&self, ts: &Timestamp) -> String {
-        words::local_time(*ts, &self.patient.timezone)
+        ts.local_minute(&self.patient.timezone)
     }
     fn title(&self, advice_set: &str) -> String {
         self.titles.title(advice_set)
@@ -394,7 +394,7 @@ impl PatientPage {
         words::minutes(*seconds)
     }
     fn ended(&self, s: &SessionSummary) -> &'static str {
-        words::end_reason(s.end_reason)
+        crate::service::sessions::end_reason_words(s.end_reason)
     }
 }
 

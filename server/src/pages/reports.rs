@@ -264,7 +264,7 @@ async fn show_report(
         nav: Nav::from(&user),
         prefs_chart: preference_chart(&prefs),
         motivation_chart: motivation_chart(&motivation),
-        generated_at: words::local_time(Timestamp::now(), &patient.timezone),
+        generated_at: Timestamp::now().local_minute(&patient.timezone),
         therapist,
         week_in_progress,
         patient,

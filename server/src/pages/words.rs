@@ -1,22 +1,10 @@
 //! Plain words for what pages show caregivers and therapists: advice-set titles instead of
-//! keys, why a session ended, lengths in minutes, and times in the patient's own zone. Stored
-//! names (`patient_stopped`, `wrist_tension`) and UTC timestamps stay in the JSON API; pages
-//! say them the way a person would.
+//! keys and lengths in minutes. Stored names (`wrist_tension`) stay in the JSON API; pages say
+//! them the way a person would. Times in the patient's zone are `Timestamp::local_minute`; why a
+//! session ended is `service::sessions::end_reason_words` (the CSV export says it too).
 use std::collections::BTreeMap;
 
-use protocol::EndReason;
-
 use crate::db::advice_sets::AdviceSet;
-use crate::domain::Timestamp;
-
-/// Why a session ended, as a sentence ending: "Ended because …".
-pub fn end_reason(r: EndReason) -> &'static str {
-    match r {
-        EndReason::TimeBudget => "the session time was up",
-        EndReason::PatientStopped => "the patient chose to stop",
-        EndReason::Aborted => "it was interrupted",
-    }
-}
 
 /// Seconds as minutes: "45 s" under a minute, "1.5 min", "10 min".
 pub fn minutes(seconds: f64) -> String {
@@ -31,19 +19,6 @@ pub fn minutes(seconds: f64) -> String {
         format!("{m:.1} min")
     } else {
         format!("{m:.0} min")
-    }
-}
-
-/// A moment in the patient's zone with the zone's abbreviation: "15 Dec 2026, 11:00 CET".
-/// An unknown zone falls back to UTC and says so.
-pub fn local_time(t: Timestamp, timezone: &str) -> String {
-    let zone = jiff::tz::TimeZone::get(timezone).unwrap_or(jiff::tz::TimeZone::UTC);
-    match jiff::Timestamp::from_second(t.0.unix_timestamp()) {
-        Ok(ts) => ts
-            .to_zoned_datetime(zone)
-            .strftime("%-d %b %Y, %H:%M %Z")
-            .to_string(),
-        Err(_) => t.minute(),
     }
 }
 
@@ -77,18 +52,6 @@ pub fn capitalised(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn times_are_local_with_the_zone() {
-        let t = Timestamp::parse("2026-12-15T10:00:00.123456789Z").unwrap();
-        assert_eq!(local_time(t, "Europe/Amsterdam"), "15 Dec 2026, 11:00 CET");
-        let summer = Timestamp::parse("2026-07-01T10:00:00Z").unwrap();
-        assert_eq!(
-            local_time(summer, "Europe/Amsterdam"),
-            "1 Jul 2026, 12:00 CEST"
-        );
-        assert_eq!(local_time(t, "Nowhere/Else"), "15 Dec 2026, 10:00 UTC");
-    }
 
     #[test]
     fn lengths_are_minutes() {

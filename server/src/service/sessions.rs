@@ -240,7 +240,7 @@ pub async fn export_csv(conn: &mut SqliteConnection, guard: &PatientGuard) -> Re
         let started = Timestamp(s.log.started_at);
         let head = [
             s.log.session_id.to_string(),
-            started.local_minute(&timezone),
+            started.local_sortable(&timezone),
             started.to_string(),
             s.log.goal_id.to_string(),
             describer.title.clone(),
