@@ -148,19 +148,26 @@ impl Ranker {
                 format!("dislikes {} exercises ({pref:+.1})", g.as_str()),
             ));
         }
+        // Each reason is true of this option on its own: a seated option for a patient who
+        // prefers standing says it is seated against that preference, never "prefers standing".
         let st = th[ACT_STANDING];
-        match (v, st >= 0.0) {
-            (Variant::Standing, true) => items.push((st, format!("prefers standing ({st:+.1})"))),
-            (Variant::Standing, false) => {
-                items.push((st, format!("prefers sitting or lying ({st:+.1})")))
-            }
-            (Variant::NonStanding, true) => {
-                items.push((-st, format!("prefers standing ({:+.1})", -st)))
-            }
+        items.push(match (v, st >= 0.0) {
+            (Variant::Standing, true) => (st, format!("prefers standing ({st:+.1})")),
+            (Variant::Standing, false) => (
+                st,
+                format!("standing, though the patient usually prefers sitting or lying ({st:+.1})"),
+            ),
+            (Variant::NonStanding, true) => (
+                -st,
+                format!(
+                    "seated or lying, though the patient usually prefers standing ({:+.1})",
+                    -st
+                ),
+            ),
             (Variant::NonStanding, false) => {
-                items.push((-st, format!("prefers sitting or lying ({:+.1})", -st)))
+                (-st, format!("prefers sitting or lying ({:+.1})", -st))
             }
-        }
+        });
         let x = s.x[g.index()] as f64;
         if x >= 1.0 {
             let (a, b, c) = (th[X + g.index()], th[X2 + g.index()], th[XX + g.index()]);
@@ -171,13 +178,22 @@ impl Ranker {
                 2 => "twice".to_string(),
                 n => format!("{n} times"),
             };
-            items.push((rep, format!("just did {} {times} ({rep:+.1})", g.as_str())));
+            let mood = if rep < 0.0 {
+                "may want a change"
+            } else {
+                "likes to keep going"
+            };
+            items.push((
+                rep,
+                format!("just did {} {times}, {mood} ({rep:+.1})", g.as_str()),
+            ));
         }
         items.retain(|(v, _)| v.abs() >= 0.05);
         items.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
         let mut out: Vec<String> = Vec::new();
         if self.task.targets(g) {
-            out.push(if self.k > 0.0 {
+            // Below 0.05 the number reads +0.0: that is little motivation, not a push.
+            out.push(if self.k >= 0.05 {
                 format!("advised today ({:+.1})", self.k)
             } else {
                 format!("advised today, but little motivation ({:+.1})", self.k)
@@ -344,6 +360,91 @@ mod tests {
                 .starts_with("advised today")
         );
         assert!(r.windows(2).all(|w| w[0].score >= w[1].score));
+    }
+
+    /// The number in a reason's parentheses.
+    fn number(reason: &str) -> f64 {
+        let inner = reason.rsplit('(').next().unwrap().trim_end_matches(')');
+        inner
+            .parse()
+            .unwrap_or_else(|_| panic!("no number in {reason:?}"))
+    }
+
+    #[test]
+    fn a_seated_option_never_says_prefers_standing() {
+        let cat = Catalogue::prehab_rsi();
+        let task = Task::prehab_tasks(600.0).remove(0);
+        let mut th = [0.0; N_FEATURES];
+        th[ACT_STANDING] = 0.5;
+        let r = rank(&cat, &task, &th, 1.0, &Counts::default()).unwrap();
+        let toes = r.iter().find(|x| x.option == "toes.non_standing").unwrap();
+        assert!(
+            toes.reasons.contains(
+                &"seated or lying, though the patient usually prefers standing (-0.5)".to_string()
+            ),
+            "{:?}",
+            toes.reasons
+        );
+        let standing = r.iter().find(|x| x.option == "toes.standing").unwrap();
+        assert!(
+            standing
+                .reasons
+                .contains(&"prefers standing (+0.5)".to_string())
+        );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+        /// Every reason reads true of its option alone: what it says matches the option's
+        /// group and variant, and its sign matches its words.
+        #[test]
+        fn every_reason_is_true_of_its_option(
+            groups in proptest::collection::vec(-2.0f64..2.0, 8),
+            standing in -2.0f64..2.0,
+            repeat in -1.0f64..1.0,
+            k in -1.0f64..2.0,
+            done in proptest::sample::select(vec!["neck.standing", "toes.non_standing", "wrists.standing"]),
+        ) {
+            let cat = Catalogue::prehab_rsi();
+            let task = Task::prehab_tasks(600.0).remove(0);
+            let mut th = [0.0; N_FEATURES];
+            for (i, w) in groups.iter().enumerate() {
+                th[ACT_GROUP + i] = *w;
+            }
+            th[ACT_STANDING] = standing;
+            for i in 0..8 {
+                th[X2 + i] = repeat;
+            }
+            let state = SessionSoFar { activities: vec![Activity::new(done, 60.0)] };
+            for o in rank(&cat, &task, &th, k, &state).unwrap() {
+                let (group, variant) = o.option.split_once('.').unwrap();
+                for why in &o.reasons {
+                    let n = number(why);
+                    let says = |p: &str| why.starts_with(p);
+                    if says("prefers standing") {
+                        proptest::prop_assert!(variant == "standing" && n > 0.0, "{} {why}", o.option);
+                    } else if says("prefers sitting or lying") {
+                        proptest::prop_assert!(variant == "non_standing" && n > 0.0, "{} {why}", o.option);
+                    } else if says("seated or lying, though") {
+                        proptest::prop_assert!(variant == "non_standing" && n < 0.0, "{} {why}", o.option);
+                    } else if says("standing, though") {
+                        proptest::prop_assert!(variant == "standing" && n < 0.0, "{} {why}", o.option);
+                    } else if says("likes ") {
+                        proptest::prop_assert!(why.contains(group) && n > 0.0, "{} {why}", o.option);
+                    } else if says("dislikes ") {
+                        proptest::prop_assert!(why.contains(group) && n < 0.0, "{} {why}", o.option);
+                    } else if says("just did") {
+                        proptest::prop_assert!(why.contains(group), "{} {why}", o.option);
+                        proptest::prop_assert_eq!(why.contains("may want a change"), n < 0.0, "{}", why);
+                    } else if says("advised today") {
+                        proptest::prop_assert!(task.targets(crate::features::Group::parse(group).unwrap()));
+                        proptest::prop_assert_eq!(why.contains("little motivation"), n <= 0.0, "{}", why);
+                    } else {
+                        proptest::prop_assert!(false, "unknown reason {why:?}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
