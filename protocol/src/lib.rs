@@ -1,7 +1,7 @@
 //! The `/api/v1` wire contract between the RobOTA server and the robot agent (SPEC §5).
 //!
 //! Plain serde types and the pure logic both sides must agree on (the execution graph and its
-//! validation). No HTTP, database or async runtime here: the server and the agent both depend on
+//! validation, the steering of a ranking by today's advice). No HTTP, database or async runtime here: the server and the agent both depend on
 //! this crate, and nothing in it depends on either. With the `engine` feature, [`engine`] holds
 //! the conversions between these types and the `orirl` engine's own records.
 #![forbid(unsafe_code)]
@@ -13,6 +13,7 @@ pub mod error;
 pub mod graph;
 pub mod plan;
 pub mod session;
+pub mod steering;
 
 pub use error::ErrorBody;
 pub use graph::{Edge, ExecutionGraph, GraphError, Guard, GuardContext, Node, NodeKind};
@@ -21,6 +22,7 @@ pub use plan::{
     SessionState, StateActivity,
 };
 pub use session::{ActivityRecord, EndReason, EventKind, SessionEvent, SessionLog, SessionReceipt};
+pub use steering::{Steering, steer};
 
 /// Version of this wire contract; bumped on any incompatible change.
 pub const PROTOCOL_VERSION: u32 = 1;

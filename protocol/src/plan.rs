@@ -45,6 +45,10 @@ pub struct PlanGoal {
     pub sessions_per_day: i64,
     /// Sessions already done today under this goal.
     pub sessions_done_today: i64,
+    /// How the advice weighs in every ranking of this goal, the robot's own re-rankings too
+    /// ([`crate::steering::steer`]). Absent (a server before steering): `advised_first`.
+    #[serde(default)]
+    pub steering: crate::Steering,
 }
 
 /// The learned model shipped to the robot.

@@ -93,7 +93,7 @@ pub fn run_with_io<R: BufRead, W: Write>(
 ) -> Result<()> {
     // Check everything that can be wrong with the configuration before touching the disk.
     let mut front = if args.interactive {
-        Front::Terminal(Terminal::new(input, output))
+        Front::Terminal(Terminal::new(input, output).with_menu_size(settings.menu_size))
     } else if let Some(spec) = &args.simulate {
         let traits = load_traits(spec)?;
         let seed = args.seed.unwrap_or_else(rand::random);

@@ -36,7 +36,7 @@ pub struct Cli {
 #[derive(Debug, Clone, Default, Args)]
 pub struct CommonArgs {
     /// JSON configuration file with any of: server, token, token_file, data_dir, poll_secs,
-    /// heartbeat_secs, timeout_secs, max_backoff_secs.
+    /// heartbeat_secs, timeout_secs, max_backoff_secs, menu_size.
     #[arg(long, env = "ROBOTA_CONFIG", global = true)]
     pub config: Option<PathBuf>,
     /// Base URL of the care server, e.g. https://care.example.org
@@ -64,6 +64,9 @@ pub struct CommonArgs {
     /// Longest retry delay in seconds after failures [default: 300].
     #[arg(long, env = "ROBOTA_MAX_BACKOFF_SECS", global = true)]
     pub max_backoff_secs: Option<f64>,
+    /// Options the patient's short menu shows before "Something else…" (interactive) [default: 4].
+    #[arg(long, env = "ROBOTA_MENU_SIZE", global = true)]
+    pub menu_size: Option<usize>,
 }
 
 /// The commands.
@@ -121,6 +124,7 @@ struct FileConfig {
     heartbeat_secs: Option<f64>,
     timeout_secs: Option<f64>,
     max_backoff_secs: Option<f64>,
+    menu_size: Option<usize>,
 }
 
 /// Settings after merging flags, environment, file and defaults; server and token not yet checked.
@@ -141,6 +145,8 @@ pub struct Settings {
     pub timeout: Duration,
     /// Backoff cap.
     pub max_backoff: Duration,
+    /// Options on the patient's short menu.
+    pub menu_size: usize,
 }
 
 impl fmt::Debug for Settings {
@@ -154,6 +160,7 @@ impl fmt::Debug for Settings {
             .field("heartbeat", &self.heartbeat)
             .field("timeout", &self.timeout)
             .field("max_backoff", &self.max_backoff)
+            .field("menu_size", &self.menu_size)
             .finish()
     }
 }
@@ -166,6 +173,17 @@ fn secs(name: &str, v: Option<f64>, default: f64) -> Result<Duration> {
         )));
     }
     Ok(Duration::from_secs_f64(v))
+}
+
+/// The short menu's size: 1 to 16 options (a longer "short" menu is the staff list again).
+fn menu_size(v: Option<usize>) -> Result<usize> {
+    let n = v.unwrap_or(crate::patient::interactive::DEFAULT_MENU_SIZE);
+    if !(1..=16).contains(&n) {
+        return Err(AgentError::BadConfig(format!(
+            "menu_size must be 1 to 16 options, got {n}"
+        )));
+    }
+    Ok(n)
 }
 
 impl Settings {
@@ -200,6 +218,7 @@ impl Settings {
                 args.max_backoff_secs.or(file.max_backoff_secs),
                 300.0,
             )?,
+            menu_size: menu_size(args.menu_size.or(file.menu_size))?,
         })
     }
 
@@ -258,6 +277,17 @@ mod tests {
 
     fn parse(args: &[&str]) -> Cli {
         Cli::try_parse_from(std::iter::once("robot-agent").chain(args.iter().copied())).unwrap()
+    }
+
+    #[test]
+    fn the_menu_size_defaults_to_four_and_is_checked() {
+        let s = Settings::resolve(&parse(&["status"]).common).unwrap();
+        assert_eq!(s.menu_size, 4);
+        let s = Settings::resolve(&parse(&["--menu-size", "6", "status"]).common).unwrap();
+        assert_eq!(s.menu_size, 6);
+        let e = Settings::resolve(&parse(&["--menu-size", "0", "status"]).common).unwrap_err();
+        assert_eq!(e.exit(), Exit::BadConfig);
+        assert!(e.to_string().contains("menu_size"), "{e}");
     }
 
     #[test]

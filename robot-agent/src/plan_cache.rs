@@ -211,6 +211,7 @@ pub(crate) mod tests {
                 break_time_s: 300.0,
                 sessions_per_day: 2,
                 sessions_done_today: 0,
+                steering: protocol::Steering::AdvisedFirst,
             }),
             graph: Some(graph(600.0, 300.0)),
             ranking: catalogue

@@ -3,7 +3,9 @@
 //! With a model, the ranking comes from orirl (Q-values under θ + k·R in the current state, with
 //! reasons), the same computation the server ranks with, so the robot needs no network to adapt
 //! the menu after each activity. Without a model, or if the model cannot be used, the plan's own
-//! ranking order is used unchanged.
+//! ranking order is used unchanged. Either way the goal's steering orders the menu by the rule
+//! the server ranks with ([`protocol::steer`]): the same model and state give the same menu
+//! online and offline.
 use orirl::catalogue::Catalogue;
 use orirl::features::{Group, N_FEATURES, feature_index};
 use orirl::planner::PlannerOptions;
@@ -104,8 +106,8 @@ impl<'a> Ranker<'a> {
 
     /// Every option for `state`, best first.
     ///
-    /// The start state's ranking is the plan's own (the server ranked it with the exact planner);
-    /// later states are ranked here. A planner is built per call and dropped after it: its beam
+    /// The start state's ranking is the plan's own (the server ranked and steered it with the
+    /// exact planner); later states are ranked and steered here. A planner is built per call and dropped after it: its beam
     /// caches grow by about a megabyte per call and are of no use once the state moved on.
     pub fn rank(&mut self, state: &SessionState) -> Vec<RankedOption> {
         if let Some(m) = &self.model
@@ -115,7 +117,18 @@ impl<'a> Ranker<'a> {
                 r.rank(&SessionSoFar::from(state))
                     .map_err(|e| e.to_string())
             }) {
-                Ok(ranked) => return ranked.into_iter().map(Into::into).collect(),
+                Ok(ranked) => {
+                    let ranked = ranked.into_iter().map(Into::into).collect();
+                    return match &self.plan.goal {
+                        Some(g) => protocol::steer(
+                            ranked,
+                            &self.plan.catalogue,
+                            &g.target_groups,
+                            g.steering,
+                        ),
+                        None => ranked,
+                    };
+                }
                 Err(e) => eprintln!(
                     "robot-agent: warning: model ranking failed ({e}); using the plan's order"
                 ),
@@ -194,6 +207,33 @@ mod tests {
                 .score
         };
         assert!((score(&after) - score(&first)).abs() > 1e-6, "{after:?}");
+    }
+
+    #[test]
+    fn the_local_re_ranking_follows_the_goals_steering() {
+        // A patient who avoids back exercises, on a day the advice is for the back.
+        let mut p = with_model(&[("act.group.back", -3.0), ("act.group.neck", 1.0)]);
+        let one = SessionState {
+            activities: vec![StateActivity {
+                option: "hips.standing".into(),
+                duration_s: 60.0,
+            }],
+        };
+        let best_back = |r: &[RankedOption]| {
+            r.iter()
+                .position(|o| o.option.starts_with("back."))
+                .unwrap()
+        };
+        let steered = Ranker::new(&p).rank(&one);
+        assert!(best_back(&steered) < 3, "{steered:?}");
+        assert!(
+            steered[best_back(&steered)].reasons[0].contains("moved up from"),
+            "{steered:?}"
+        );
+        p.goal.as_mut().unwrap().steering = protocol::Steering::Preference;
+        let model = Ranker::new(&p).rank(&one);
+        assert!(best_back(&model) >= 3, "{model:?}");
+        assert!(model.windows(2).all(|w| w[0].score >= w[1].score));
     }
 
     #[test]

@@ -151,6 +151,7 @@ pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<De
                 start_date: time::OffsetDateTime::now_utc().date() - time::Duration::days(7),
                 end_date: None,
                 priority: 10 - j as i64,
+                steering: Default::default(),
             };
             let status = if j == 0 {
                 GoalStatus::Active

@@ -251,20 +251,36 @@ async fn a_session_cut_off_by_a_crash_is_uploaded_as_aborted_with_what_was_recor
     assert_eq!(log["activities"].as_array().unwrap().len(), recorded);
 }
 
+/// The option lines of one menu ("  2. Wrists stretch, standing"): (number, text).
+fn menu_lines(menu: &str) -> Vec<(usize, String)> {
+    menu.lines()
+        .map_while(|l| {
+            let (n, text) = l.trim_start().split_once(". ")?;
+            Some((n.parse().ok()?, text.to_string()))
+        })
+        .collect()
+}
+
 #[tokio::test]
-async fn a_person_at_the_terminal_completes_a_session_and_the_log_matches_their_choices() {
+async fn a_person_at_the_terminal_reads_a_short_plain_menu_and_the_log_matches_their_choices() {
     let tmp = tempfile::tempdir().unwrap();
     let server = Server::start(tmp.path()).await;
     let robot = Robot::new(&server, 0, tmp.path());
     prime_plan(&server, &robot).await;
+    let cached: Value =
+        serde_json::from_slice(&std::fs::read(robot.data.join("plan.json")).unwrap()).unwrap();
+    let catalogue = cached["plan"]["catalogue"].as_array().unwrap().clone();
+    let ranking = cached["plan"]["ranking"].as_array().unwrap().clone();
+    assert!(ranking.len() > 4, "more options than the short menu shows");
 
     let mut child = robot
         .cmd(&["run", "--interactive", "--sessions", "1"])
         .stdin(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Start, read the advice, pick the 3rd option, finish it, pick the 1st, finish it, done.
-    let script = "\n\n3\n\n1\n\n0\n";
+    // Start, read the advice, pick the 2nd option and finish it; then "Something else…", the 3rd
+    // of the rest, finish it; done.
+    let script = "\n\n2\n\n5\n3\n\n0\n";
     let mut stdin = child.stdin.take().unwrap();
     stdin.write_all(script.as_bytes()).await.unwrap();
     drop(stdin);
@@ -275,11 +291,12 @@ async fn a_person_at_the_terminal_completes_a_session_and_the_log_matches_their_
     let screen = String::from_utf8_lossy(&out.stdout);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{err}\n{screen}");
-
     for expected in [
         "Advice: ",
         "Choose an exercise",
         "0. I am done for today",
+        "Something else…",
+        "Other exercises:",
         "Press Enter when you have finished",
     ] {
         assert!(
@@ -291,23 +308,75 @@ async fn a_person_at_the_terminal_completes_a_session_and_the_log_matches_their_
         screen.matches("Robot: ").count() >= 2,
         "greeting and farewell:\n{screen}"
     );
-    // What the person picked, read off the menus they were shown.
+
+    // What the patient reads: titles in words, no ids, scores or model reasons.
+    for staff_only in [
+        "[",
+        "advised today",
+        "prefers",
+        "likes",
+        "dislikes",
+        "just did",
+        "score",
+    ] {
+        assert!(
+            !screen.contains(staff_only),
+            "{staff_only:?} on the patient's screen:\n{screen}"
+        );
+    }
+    for c in &catalogue {
+        let id = c["id"].as_str().unwrap();
+        assert!(
+            !screen.contains(id),
+            "option id {id} on the patient's screen:\n{screen}"
+        );
+    }
+    let title_of = |id: &str| -> String {
+        let c = catalogue.iter().find(|c| c["id"] == id).unwrap();
+        c["title"].as_str().unwrap().to_string()
+    };
+    let id_of = |text: &str| -> String {
+        let c = catalogue
+            .iter()
+            .find(|c| text.starts_with(c["title"].as_str().unwrap()))
+            .unwrap_or_else(|| panic!("{text:?} is no option's title"));
+        c["id"].as_str().unwrap().to_string()
+    };
     let menus: Vec<&str> = screen.split("Choose an exercise").skip(1).collect();
     assert_eq!(menus.len(), 3, "{screen}");
-    let pick = |menu: &str, n: usize| -> String {
-        let line = menu
-            .lines()
-            .find(|l| l.trim_start().starts_with(&format!("{n}. ")))
-            .unwrap();
-        line.split('[')
-            .nth(1)
-            .unwrap()
-            .split(']')
-            .next()
-            .unwrap()
-            .to_string()
-    };
-    let chosen = vec![pick(menus[0], 3), pick(menus[1], 1)];
+    // The first menu: the first four of the plan's ranking, then "Something else…".
+    let first = menu_lines(menus[0].split_once('\n').unwrap().1);
+    let shown: Vec<String> = first.iter().map(|(_, t)| t.clone()).collect();
+    let top4: Vec<String> = ranking[..4]
+        .iter()
+        .map(|r| title_of(r["option"].as_str().unwrap()))
+        .collect();
+    assert_eq!(shown[..4], top4[..], "{screen}");
+    assert_eq!(shown[4], "Something else…");
+    assert_eq!(
+        first.len(),
+        6,
+        "four options, something else, done: {first:?}"
+    );
+    for (_, text) in &first[..4] {
+        assert!(
+            ["standing", "seated", "lying"]
+                .iter()
+                .any(|w| text.contains(w)),
+            "posture in words: {text}"
+        );
+        assert!(
+            !text.chars().any(|c| c.is_ascii_digit()),
+            "no numbers: {text}"
+        );
+    }
+    let picked_first = id_of(&first[1].1);
+    // The second menu's "Something else…" list: the rest of the ranking after that activity.
+    let rest = menus[1].split("Other exercises:").nth(1).expect("the rest");
+    let rest = menu_lines(rest.split_once('\n').unwrap().1);
+    assert!(rest.len() >= 10, "the rest of the options: {rest:?}");
+    assert_eq!(rest.last().unwrap().1, "Back to the first choices");
+    let picked_second = id_of(&rest[2].1);
 
     let ids = reported_sessions(&err);
     assert_eq!(ids.len(), 1, "{err}");
@@ -319,7 +388,7 @@ async fn a_person_at_the_terminal_completes_a_session_and_the_log_matches_their_
         .iter()
         .map(|a| a["option"].as_str().unwrap().to_string())
         .collect();
-    assert_eq!(done, chosen);
+    assert_eq!(done, vec![picked_first, picked_second]);
     assert_eq!(log["end_reason"], "patient_stopped");
 }
 

@@ -13,3 +13,4 @@ mod restart;
 mod robots;
 mod sessions;
 mod staff;
+mod steering;

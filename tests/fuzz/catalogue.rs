@@ -153,15 +153,19 @@ fn no_sequence_of_catalogue_changes_breaks_the_engine_or_the_plan() {
                         duration_s: 60.0,
                     }],
                 };
-                let ranked = server::plan::rank::rank(
-                    &entries,
-                    &offered,
-                    &["back".to_string()],
-                    600.0,
-                    None,
-                    1.0,
-                    &state,
-                );
+                let goal = protocol::PlanGoal {
+                    goal_id: uuid::Uuid::nil(),
+                    goal_version: 1,
+                    advice_set: "pelvic_tilt".into(),
+                    target_groups: vec!["back".into()],
+                    advice_text: String::new(),
+                    session_length_s: 600.0,
+                    break_time_s: 300.0,
+                    sessions_per_day: 1,
+                    sessions_done_today: 0,
+                    steering: protocol::Steering::AdvisedFirst,
+                };
+                let ranked = server::plan::rank::rank(&entries, &offered, &goal, None, &state);
                 prop_assert!(ranked.is_ok(), "{:?}", ranked.err());
                 let ranked = ranked.unwrap();
                 prop_assert_eq!(ranked.len(), offered.len());

@@ -51,6 +51,7 @@ fn settings() -> impl Strategy<Value = GoalSettings> {
                     start_date: start,
                     end_date: end,
                     priority,
+                    steering: Default::default(),
                 }
             },
         )

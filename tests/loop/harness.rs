@@ -1,37 +1,12 @@
 //! Helpers shared by the loop tests: simulated sessions and waiting for jobs.
-use std::time::Duration;
-
-use orirl::catalogue::Catalogue;
-use orirl::features::Group;
-use orirl::simulator::{SimulatedPatient, Traits};
-use orirl::task::Task;
 use robota_e2e::TestApp;
 use serde_json::Value;
 use sqlx::SqlitePool;
-use time::OffsetDateTime;
 
 /// `n` sessions of a simulated patient with `preset` traits under the fixture goal
 /// (`pelvic_tilt`, targets back, 600 s), twice a day over the last days.
 pub fn simulated_logs(preset: &str, goal_id: &str, n: usize, seed: u64) -> Vec<Value> {
-    let traits = Traits::preset(preset).expect("preset");
-    let mut patient =
-        SimulatedPatient::new(traits, Catalogue::prehab_rsi(), seed).expect("patient");
-    let task = Task::new("pelvic_tilt", vec![Group::Back], 600.0);
-    let goal = goal_id.parse().expect("goal uuid");
-    let start = OffsetDateTime::now_utc() - time::Duration::days(n as i64 / 2 + 1);
-    (0..n)
-        .map(|i| {
-            let at = start + time::Duration::hours(12 * i as i64);
-            serde_json::to_value(protocol::engine::session_log(
-                &patient.run_session(&task),
-                goal,
-                1,
-                0,
-                at,
-            ))
-            .expect("json")
-        })
-        .collect()
+    robota_e2e::simulate::simulated_logs(preset, goal_id, "pelvic_tilt", &["back"], n, seed)
 }
 
 /// Upload logs with a robot token, asserting each is stored.
@@ -43,30 +18,7 @@ pub async fn upload_all(app: &TestApp, robot_token: &str, logs: &[Value]) {
     }
 }
 
-/// Wait until the patient has no queued or running job; returns the jobs' final states.
-pub async fn wait_for_jobs(
-    pool: &SqlitePool,
-    patient_id: &str,
-) -> Vec<(String, String, Option<String>)> {
-    for _ in 0..1200 {
-        let open: i64 = sqlx::query_scalar(
-            "SELECT COUNT(*) FROM inference_jobs WHERE patient_id = ? AND state IN ('queued', 'running')",
-        )
-        .bind(patient_id)
-        .fetch_one(pool)
-        .await
-        .unwrap();
-        if open == 0 {
-            return sqlx::query_as("SELECT id, state, error FROM inference_jobs WHERE patient_id = ? ORDER BY created_at")
-                .bind(patient_id)
-                .fetch_all(pool)
-                .await
-                .unwrap();
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    panic!("inference jobs did not finish within 120 s");
-}
+pub use robota_e2e::simulate::wait_for_jobs;
 
 /// Model versions of a patient.
 pub async fn model_count(pool: &SqlitePool, patient_id: &str) -> i64 {

@@ -2,9 +2,11 @@
 //! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), the error shape
 //! every API error has ([`assert_error`]), the real `server` binary as a child process for
 //! restart and crash tests ([`process`]), the real `robot-agent` against it ([`agent`]), and
-//! the pages through a cookie session ([`web`]).
+//! the pages through a cookie session ([`web`]), and a simulated patient's session logs
+//! ([`simulate`]).
 pub mod agent;
 pub mod process;
+pub mod simulate;
 pub mod web;
 
 use std::path::PathBuf;
@@ -175,6 +177,7 @@ async fn seed(pool: &SqlitePool) -> Fixtures {
                 start_date: time::macros::date!(2026 - 01 - 01),
                 end_date: None,
                 priority: 0,
+                steering: Default::default(),
             },
             GoalStatus::Active,
             linked[0].user_id.parse().expect("user id"),

@@ -2,7 +2,7 @@
 use serde::Serialize;
 use sqlx::SqliteConnection;
 
-use crate::domain::{GoalId, GoalSettings, GoalStatus, PatientId, Timestamp, UserId};
+use crate::domain::{GoalId, GoalSettings, GoalStatus, PatientId, Steering, Timestamp, UserId};
 
 /// One version of a goal.
 #[derive(Debug, Clone, sqlx::FromRow, Serialize, utoipa::ToSchema)]
@@ -16,6 +16,8 @@ pub struct GoalVersion {
     pub start_date: String,
     pub end_date: Option<String>,
     pub priority: i64,
+    /// How the advice weighs in the robot's rankings.
+    pub steering: Steering,
     pub status: GoalStatus,
     pub created_by: UserId,
     pub created_at: Timestamp,
@@ -40,11 +42,11 @@ pub struct Goal {
 
 const GOAL_COLUMNS: &str = "g.id, g.patient_id, g.advice_set, g.status AS goal_status, \
      g.current_version, g.created_at AS goal_created_at, g.updated_at AS goal_updated_at, v.goal_id, v.version, v.advice_text, v.sessions_per_day, \
-     v.session_length_s, v.break_time_s, v.start_date, v.end_date, v.priority, v.status, \
+     v.session_length_s, v.break_time_s, v.start_date, v.end_date, v.priority, v.steering, v.status, \
      v.created_by, v.created_at";
 
 const VERSION_COLUMNS: &str = "goal_id, version, advice_text, sessions_per_day, session_length_s, \
-     break_time_s, start_date, end_date, priority, status, created_by, created_at";
+     break_time_s, start_date, end_date, priority, steering, status, created_by, created_at";
 
 async fn insert_version(
     conn: &mut SqliteConnection,
@@ -57,8 +59,8 @@ async fn insert_version(
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO goal_versions (goal_id, version, advice_text, sessions_per_day, \
-         session_length_s, break_time_s, start_date, end_date, priority, status, created_by, \
-         created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         session_length_s, break_time_s, start_date, end_date, priority, steering, status, \
+         created_by, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
     )
     .bind(goal_id)
     .bind(version)
@@ -69,6 +71,7 @@ async fn insert_version(
     .bind(s.start_date.to_string())
     .bind(s.end_date.map(|d| d.to_string()))
     .bind(s.priority)
+    .bind(s.steering)
     .bind(status)
     .bind(created_by)
     .bind(at)
@@ -214,6 +217,7 @@ impl GoalVersion {
                 .map(|d| time::Date::parse(d, fmt))
                 .transpose()?,
             priority: self.priority,
+            steering: self.steering,
         })
     }
 }
@@ -233,8 +237,8 @@ pub async fn versions_for_patient(
 ) -> sqlx::Result<Vec<PatientGoalVersion>> {
     sqlx::query_as(
         "SELECT g.advice_set, v.goal_id, v.version, v.advice_text, v.sessions_per_day, \
-         v.session_length_s, v.break_time_s, v.start_date, v.end_date, v.priority, v.status, \
-         v.created_by, v.created_at FROM goal_versions v JOIN goals g ON g.id = v.goal_id \
+         v.session_length_s, v.break_time_s, v.start_date, v.end_date, v.priority, v.steering, \
+         v.status, v.created_by, v.created_at FROM goal_versions v JOIN goals g ON g.id = v.goal_id \
          WHERE g.patient_id = ? ORDER BY g.created_at, g.id, v.version",
     )
     .bind(patient_id)

@@ -50,6 +50,62 @@ impl GoalStatus {
     }
 }
 
+/// How a goal's advice weighs in the robot's rankings (SPEC §5); the rule itself is
+/// [`protocol::steer`], shared with the agent. Stored with each goal version.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, sqlx::Type, utoipa::ToSchema,
+)]
+#[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
+pub enum Steering {
+    /// The best option of each target group among the first three (the default).
+    #[default]
+    AdvisedFirst,
+    /// The model's order alone.
+    Preference,
+}
+
+impl Steering {
+    /// Parses the API's name; the error names the accepted ones.
+    pub fn parse(s: &str) -> Result<Steering, String> {
+        protocol::Steering::parse(s).map(Steering::from)
+    }
+
+    /// The API's name.
+    pub fn as_str(self) -> &'static str {
+        protocol::Steering::from(self).as_str()
+    }
+
+    /// What it means, for the goal page.
+    pub fn describe(self) -> &'static str {
+        protocol::Steering::from(self).describe()
+    }
+}
+
+impl std::fmt::Display for Steering {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl From<Steering> for protocol::Steering {
+    fn from(s: Steering) -> protocol::Steering {
+        match s {
+            Steering::AdvisedFirst => protocol::Steering::AdvisedFirst,
+            Steering::Preference => protocol::Steering::Preference,
+        }
+    }
+}
+
+impl From<protocol::Steering> for Steering {
+    fn from(s: protocol::Steering) -> Steering {
+        match s {
+            protocol::Steering::AdvisedFirst => Steering::AdvisedFirst,
+            protocol::Steering::Preference => Steering::Preference,
+        }
+    }
+}
+
 /// The editable part of a goal version, already checked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GoalSettings {
@@ -60,6 +116,7 @@ pub struct GoalSettings {
     pub start_date: Date,
     pub end_date: Option<Date>,
     pub priority: i64,
+    pub steering: Steering,
 }
 
 /// The first day a goal may start or end on.
@@ -139,7 +196,21 @@ mod tests {
             start_date: date!(2026 - 01 - 01),
             end_date: None,
             priority: 0,
+            steering: Steering::AdvisedFirst,
         }
+    }
+
+    #[test]
+    fn steering_names_are_the_wire_names() {
+        for s in protocol::Steering::ALL {
+            assert_eq!(Steering::from(s).as_str(), s.as_str());
+            assert_eq!(Steering::parse(s.as_str()), Ok(Steering::from(s)));
+        }
+        assert!(
+            Steering::parse("model")
+                .unwrap_err()
+                .contains("advised_first")
+        );
     }
 
     #[test]

@@ -8,7 +8,7 @@ pub mod text;
 pub mod timestamp;
 
 pub use audit::{Action, ActorKind, Entity};
-pub use goal::{GoalSettings, GoalStatus};
+pub use goal::{GoalSettings, GoalStatus, Steering};
 pub use ids::{
     AdviceSetKey, CatalogueName, GoalId, JobId, OptionId, PatientId, RobotId, SessionId, TokenId,
     UserId, Username, group_names,

@@ -59,6 +59,8 @@ pub struct GoalForm {
     end_date: String,
     #[serde(default)]
     priority: String,
+    #[serde(default)]
+    steering: String,
 }
 
 impl GoalForm {
@@ -73,6 +75,7 @@ impl GoalForm {
             start_date: v.start_date.clone(),
             end_date: v.end_date.clone().unwrap_or_default(),
             priority: v.priority.to_string(),
+            steering: v.steering.as_str().into(),
         }
     }
 }
@@ -200,6 +203,7 @@ async fn create_goal(
             end_date: non_empty(&form.end_date),
             priority: n.priority,
             status: None,
+            steering: non_empty(&form.steering),
         };
         match service::create(&state.db, &user.user, patient_id, req).await {
             Ok(goal) => {
@@ -269,6 +273,7 @@ async fn update_goal(
             clear_end_date: end_date.is_none(),
             end_date,
             priority: n.priority,
+            steering: non_empty(&form.steering),
         };
         match service::update(&state.db, &user.user, patient_id, goal_id, req).await {
             Ok(_) => {
@@ -309,7 +314,7 @@ pub struct DiffRow {
 /// Field-by-field comparison of two versions, in the order the form shows them.
 pub fn diff(a: &GoalVersion, b: &GoalVersion) -> Vec<DiffRow> {
     let opt = |d: &Option<String>| d.clone().unwrap_or_else(|| "none".into());
-    let rows: [(&'static str, String, String); 8] = [
+    let rows: [(&'static str, String, String); 9] = [
         ("Status", a.status.to_string(), b.status.to_string()),
         ("Advice text", a.advice_text.clone(), b.advice_text.clone()),
         (
@@ -330,6 +335,11 @@ pub fn diff(a: &GoalVersion, b: &GoalVersion) -> Vec<DiffRow> {
         ("Start date", a.start_date.clone(), b.start_date.clone()),
         ("End date", opt(&a.end_date), opt(&b.end_date)),
         ("Priority", a.priority.to_string(), b.priority.to_string()),
+        (
+            "Steering",
+            a.steering.describe().into(),
+            b.steering.describe().into(),
+        ),
     ];
     rows.into_iter()
         .map(|(field, from, to)| DiffRow {

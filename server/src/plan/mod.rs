@@ -169,27 +169,16 @@ async fn compute(
             },
             0,
         )?);
-        let k = model.as_ref().map_or(1.0, |m| m.k_of(&g.advice_set));
-        let theta = model.as_ref().map(|m| m.theta.clone());
-        ranking = rank::rank(
-            &entries,
-            &offered,
-            &set.target_groups,
-            s.session_length_s,
-            theta.as_deref(),
-            k,
-            &SessionState::default(),
-        )?;
         if let (Some(m), Some(row)) = (&model, &model_row) {
             plan_model = Some(PlanModel {
                 model_version: row.summary.version,
                 estimator: m.estimator.as_str().to_string(),
                 feature_names: m.feature_names.clone(),
                 theta: m.theta.clone(),
-                k,
+                k: m.k_of(&g.advice_set),
             });
         }
-        goal = Some(PlanGoal {
+        let plan_goal = PlanGoal {
             goal_id: g.id.0,
             goal_version: g.current_version,
             advice_set: g.advice_set.clone(),
@@ -199,7 +188,16 @@ async fn compute(
             break_time_s: s.break_time_s,
             sessions_per_day: s.sessions_per_day,
             sessions_done_today: choice.done_today,
-        });
+            steering: s.steering.into(),
+        };
+        ranking = rank::rank(
+            &entries,
+            &offered,
+            &plan_goal,
+            plan_model.as_ref(),
+            &SessionState::default(),
+        )?;
+        goal = Some(plan_goal);
     }
     Ok(Plan {
         plan_version: 0,

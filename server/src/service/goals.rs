@@ -9,7 +9,7 @@ use crate::auth::access::PatientAction;
 use crate::db;
 use crate::db::goals::{Goal, GoalVersion};
 use crate::db::users::User;
-use crate::domain::{Action, Entity, GoalId, GoalSettings, GoalStatus, PatientId};
+use crate::domain::{Action, Entity, GoalId, GoalSettings, GoalStatus, PatientId, Steering};
 use crate::error::{ApiError, Result};
 
 /// A new goal.
@@ -41,6 +41,10 @@ pub struct CreateGoal {
     /// Default `active`.
     #[serde(default)]
     pub status: Option<GoalStatus>,
+    /// How the advice weighs in the robot's rankings; default `advised_first`.
+    #[serde(default)]
+    #[schema(value_type = Option<Steering>)]
+    pub steering: Option<String>,
 }
 
 /// Changes to a goal (a new version); absent fields keep their value.
@@ -64,6 +68,17 @@ pub struct UpdateGoal {
     pub clear_end_date: bool,
     #[serde(default)]
     pub priority: Option<i64>,
+    /// `advised_first` or `preference`.
+    #[serde(default)]
+    #[schema(value_type = Option<Steering>)]
+    pub steering: Option<String>,
+}
+
+/// The steering asked for, or `default` when none was (422 naming `steering` if unknown).
+fn steering(asked: Option<&str>, default: Steering) -> Result<Steering> {
+    asked.map_or(Ok(default), |s| {
+        Steering::parse(s.trim()).map_err(|m| ApiError::invalid("steering", m))
+    })
 }
 
 fn parse_date(field: &str, s: &str) -> Result<Date> {
@@ -176,6 +191,7 @@ pub async fn create(
             .map(|d| parse_date("end_date", d))
             .transpose()?,
         priority: req.priority.unwrap_or(0),
+        steering: steering(req.steering.as_deref(), Steering::default())?,
     })?;
     let status = req.status.unwrap_or(GoalStatus::Active);
     let id = db::goals::insert(&mut tx, patient, &set.key, &settings, status, caller.id).await?;
@@ -215,6 +231,7 @@ pub async fn update(
             (None, false) => old.end_date,
         },
         priority: req.priority.unwrap_or(old.priority),
+        steering: steering(req.steering.as_deref(), old.steering)?,
     })?;
     db::goals::add_version(&mut tx, id, &settings, goal.status, caller.id).await?;
     guard

@@ -142,15 +142,7 @@ pub async fn rank(
             "unknown option",
         ));
     }
-    let ranking = plan::rank::rank(
-        &entries,
-        &p.catalogue,
-        &goal.target_groups,
-        goal.session_length_s,
-        p.model.as_ref().map(|m| m.theta.as_slice()),
-        p.model.as_ref().map_or(1.0, |m| m.k),
-        &req.state,
-    )?;
+    let ranking = plan::rank::rank(&entries, &p.catalogue, goal, p.model.as_ref(), &req.state)?;
     Ok(RankResponse {
         plan_version: p.plan_version,
         ranking,
