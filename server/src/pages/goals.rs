@@ -336,7 +336,7 @@ pub fn diff(a: &GoalVersion, b: &GoalVersion) -> Vec<DiffRow> {
         ("End date", opt(&a.end_date), opt(&b.end_date)),
         ("Priority", a.priority.to_string(), b.priority.to_string()),
         (
-            "Steering",
+            "Robot's menu",
             a.steering.describe().into(),
             b.steering.describe().into(),
         ),
