@@ -107,8 +107,9 @@ impl<'a> Ranker<'a> {
     /// Every option for `state`, best first.
     ///
     /// The start state's ranking is the plan's own (the server ranked and steered it with the
-    /// exact planner); later states are ranked and steered here. A planner is built per call and dropped after it: its beam
-    /// caches grow by about a megabyte per call and are of no use once the state moved on.
+    /// exact planner); later states are ranked and steered here. A planner is built per call and
+    /// dropped after it: its beam caches grow by about a megabyte per call and are of no use once
+    /// the state moved on.
     pub fn rank(&mut self, state: &SessionState) -> Vec<RankedOption> {
         if let Some(m) = &self.model
             && (!state.activities.is_empty() || self.plan.ranking.is_empty())
