@@ -303,26 +303,7 @@ async fn upgrading_retires_an_option_of_an_unknown_group_stored_before_the_fix()
     // A database as the server left it before migration 0013, holding the option that broke
     // every plan and job.
     let dir = tempfile::tempdir().unwrap();
-    let old = dir.path().join("migrations");
-    std::fs::create_dir(&old).unwrap();
-    let all = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../migrations");
-    for f in std::fs::read_dir(&all).unwrap() {
-        let f = f.unwrap();
-        if f.file_name().to_string_lossy().as_ref() < "0013" {
-            std::fs::copy(f.path(), old.join(f.file_name())).unwrap();
-        }
-    }
-    let db = dir.path().join("robota.db");
-    let options = sqlx::sqlite::SqliteConnectOptions::new()
-        .filename(&db)
-        .create_if_missing(true);
-    let pool = sqlx::SqlitePool::connect_with(options).await.unwrap();
-    sqlx::migrate::Migrator::new(old.as_path())
-        .await
-        .unwrap()
-        .run(&pool)
-        .await
-        .unwrap();
+    let (db, pool) = robota_e2e::database_before(dir.path(), "0013").await;
     sqlx::query(
         "INSERT INTO catalogue_options (catalogue, id, body_group, variant, title, instructions, \
          builtin, created_at) VALUES ('prehab-rsi', 'elbows.standing', 'elbows', 'standing', \
@@ -331,9 +312,7 @@ async fn upgrading_retires_an_option_of_an_unknown_group_stored_before_the_fix()
     .execute(&pool)
     .await
     .unwrap();
-    pool.close().await;
-
-    let pool = server::db::connect(&db).await.unwrap();
+    let pool = robota_e2e::upgraded(&db, pool).await;
     let mut conn = pool.acquire().await.unwrap();
     let offered = server::db::catalogue::list_offered(&mut conn, "prehab-rsi")
         .await

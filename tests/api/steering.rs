@@ -345,3 +345,51 @@ async fn the_goal_form_sets_the_steering_and_the_goal_page_shows_it() {
         .unwrap();
     assert!(edit.contains(r#"<option value="preference" selected>"#));
 }
+
+#[tokio::test]
+async fn goals_stored_before_steering_existed_get_advised_first() {
+    // A database as the server left it before migration 0014, with a goal of two versions.
+    let dir = tempfile::tempdir().unwrap();
+    let (db, pool) = robota_e2e::database_before(dir.path(), "0014").await;
+    let (user, patient, goal) = (
+        uuid::Uuid::new_v4(),
+        uuid::Uuid::new_v4(),
+        uuid::Uuid::new_v4(),
+    );
+    let at = "2026-06-01T00:00:00.000000000Z";
+    let version = |v: u8| {
+        format!(
+            "INSERT INTO goal_versions (goal_id, version, advice_text, sessions_per_day, \
+             session_length_s, break_time_s, start_date, end_date, priority, status, created_by, \
+             created_at) VALUES ('{goal}', {v}, 'Stretch', 1, 600, 300, '2026-06-01', NULL, 0, \
+             'active', '{user}', '{at}');"
+        )
+    };
+    let script = format!(
+        "INSERT INTO users (id, username, display_name, role, password_hash, created_at) \
+         VALUES ('{user}', 'old-therapist', 'Old', 'therapist', 'x', '{at}'); \
+         INSERT INTO patients (id, display_name, created_at, updated_at) \
+         VALUES ('{patient}', 'Old', '{at}', '{at}'); \
+         INSERT INTO goals (id, patient_id, advice_set, current_version, status, created_at, \
+         updated_at) VALUES ('{goal}', '{patient}', 'wrist_tension', 2, 'active', '{at}', '{at}'); \
+         {} {}",
+        version(1),
+        version(2)
+    );
+    sqlx::raw_sql(sqlx::AssertSqlSafe(script))
+        .execute(&pool)
+        .await
+        .unwrap();
+    let pool = robota_e2e::upgraded(&db, pool).await;
+    let mut conn = pool.acquire().await.unwrap();
+    let id = goal.to_string().parse().unwrap();
+    let versions = server::db::goals::list_versions(&mut conn, id)
+        .await
+        .unwrap();
+    assert_eq!(versions.len(), 2);
+    assert!(
+        versions
+            .iter()
+            .all(|v| v.steering == server::domain::Steering::AdvisedFirst)
+    );
+}

@@ -286,6 +286,42 @@ impl TestApp {
     }
 }
 
+/// A database file in `dir` migrated as a server before migration `before` (e.g. `"0014"`)
+/// left it, for upgrade tests: fill it with old rows, close it, then open it with
+/// `server::db::connect`, which runs the rest.
+pub async fn database_before(dir: &std::path::Path, before: &str) -> (PathBuf, SqlitePool) {
+    let old = dir.join("migrations");
+    std::fs::create_dir(&old).expect("migrations dir");
+    let all = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../migrations");
+    for f in std::fs::read_dir(&all).expect("migrations") {
+        let f = f.expect("migration");
+        if f.file_name().to_string_lossy().as_ref() < before {
+            std::fs::copy(f.path(), old.join(f.file_name())).expect("copy migration");
+        }
+    }
+    let db = dir.join("robota.db");
+    let options = sqlx::sqlite::SqliteConnectOptions::new()
+        .filename(&db)
+        .create_if_missing(true);
+    let pool = SqlitePool::connect_with(options)
+        .await
+        .expect("old database");
+    sqlx::migrate::Migrator::new(old.as_path())
+        .await
+        .expect("old migrations")
+        .run(&pool)
+        .await
+        .expect("migrate");
+    (db, pool)
+}
+
+/// The database of [`database_before`] after its old rows are in: closed, then opened as the
+/// server opens it (running the remaining migrations).
+pub async fn upgraded(db: &std::path::Path, old: SqlitePool) -> SqlitePool {
+    old.close().await;
+    server::db::connect(db).await.expect("upgrade")
+}
+
 /// Rows in a table of any database.
 pub async fn count_rows(pool: &SqlitePool, table: &str) -> i64 {
     assert!(table.chars().all(|c| c.is_ascii_lowercase() || c == '_'));
