@@ -347,9 +347,24 @@ async fn a_person_at_the_terminal_reads_a_short_plain_menu_and_the_log_matches_t
     // The first menu: the first four of the plan's ranking, then "Something else…".
     let first = menu_lines(menus[0].split_once('\n').unwrap().1);
     let shown: Vec<String> = first.iter().map(|(_, t)| t.clone()).collect();
+    let advised: Vec<&str> = cached["plan"]["goal"]["target_groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g.as_str().unwrap())
+        .collect();
     let top4: Vec<String> = ranking[..4]
         .iter()
-        .map(|r| title_of(r["option"].as_str().unwrap()))
+        .map(|r| {
+            let id = r["option"].as_str().unwrap();
+            let group = id.split('.').next().unwrap();
+            let note = if advised.contains(&group) {
+                " — today's advice"
+            } else {
+                ""
+            };
+            format!("{}{note}", title_of(id))
+        })
         .collect();
     assert_eq!(shown[..4], top4[..], "{screen}");
     assert_eq!(shown[4], "Something else…");

@@ -1,8 +1,9 @@
 //! A person at a terminal: the thesis study's touch screen (Fig. 5.1) as text.
 //!
 //! The greeting and advice are shown, then a short menu: the first few options of the ranking
-//! ([`DEFAULT_MENU_SIZE`], configurable) in plain words — the exercise's title and whether it is
-//! done standing or seated — and "Something else…", which lists the rest the same way. No ids,
+//! ([`DEFAULT_MENU_SIZE`], configurable) in plain words — the exercise's title, whether it is
+//! done standing or seated, and "today's advice" on the exercises the therapist advised — and
+//! "Something else…", which lists the rest the same way. No ids,
 //! scores or model reasons: those are for staff pages, not for the patient. The person types a
 //! number (or `0`/`q` to finish), does the exercise, and presses Enter when done. The streams
 //! are injected so tests drive a session through them. End of input counts as "stop" at a menu
@@ -106,17 +107,26 @@ impl<R: BufRead, W: Write> Terminal<R, W> {
     }
 
     /// Shows `items` numbered from 1 and `zero` as 0; returns the item picked, `None` for 0 (or
-    /// end of input). An option id typed instead of a number picks that option (for staff
-    /// trying the robot out; it is not shown).
+    /// end of input). Exercises of the `advised` groups say they are today's advice. An option
+    /// id typed instead of a number picks that option (for staff trying the robot out; it is
+    /// not shown).
     fn pick<'a>(
         &mut self,
         items: &[Item<'a>],
         zero: &str,
         all: &[&'a CatalogueEntry],
+        advised: &[String],
     ) -> io::Result<Option<Item<'a>>> {
         for (i, item) in items.iter().enumerate() {
             match item {
-                Item::Option(c) => writeln!(self.output, "  {:>2}. {}", i + 1, plain_title(c))?,
+                Item::Option(c) => {
+                    let note = if advised.contains(&c.group) {
+                        " — today's advice"
+                    } else {
+                        ""
+                    };
+                    writeln!(self.output, "  {:>2}. {}{note}", i + 1, plain_title(c))?
+                }
                 Item::SomethingElse => writeln!(self.output, "  {:>2}. Something else…", i + 1)?,
             }
         }
@@ -185,14 +195,15 @@ impl<R: BufRead, W: Write> Patient for Terminal<R, W> {
             if !rest.is_empty() {
                 items.push(Item::SomethingElse);
             }
-            match self.pick(&items, "I am done for today", &all)? {
+            let advised = &offer.goal.target_groups;
+            match self.pick(&items, "I am done for today", &all, advised)? {
                 None => return Ok(Choice::Stop),
                 Some(Item::Option(c)) => return Ok(Choice::Activity(c.id.clone())),
                 Some(Item::SomethingElse) => {
                     writeln!(self.output, "\nOther exercises:")?;
                     let items: Vec<Item> = rest.iter().copied().map(Item::Option).collect();
                     if let Some(Item::Option(c)) =
-                        self.pick(&items, "Back to the first choices", &all)?
+                        self.pick(&items, "Back to the first choices", &all, advised)?
                     {
                         return Ok(Choice::Activity(c.id.clone()));
                     }
@@ -285,7 +296,11 @@ mod tests {
         assert_eq!(text.matches("Choose an exercise").count(), 2, "{text}");
         let rest = text.split("Other exercises:").nth(1).unwrap();
         let rest = rest.split("Choose an exercise").next().unwrap();
-        assert!(rest.contains("   1. traps (standing)"), "{rest}");
+        assert!(rest.contains("   1. traps (standing)\n"), "{rest}");
+        assert!(
+            rest.contains("   5. back (standing) — today's advice\n"),
+            "the advised exercises say so: {rest}"
+        );
         assert!(rest.contains("   0. Back to the first choices"), "{rest}");
         assert!(!rest.contains("Something else"), "{rest}");
     }
