@@ -18,3 +18,4 @@ mod robots;
 mod session_pages;
 mod sessions;
 mod staff;
+mod steering;

@@ -6,6 +6,7 @@
 mod forms;
 mod pages;
 mod reports;
+mod steering;
 mod webdriver;
 
 use std::path::{Path, PathBuf};

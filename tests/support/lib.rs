@@ -2,9 +2,11 @@
 //! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), the error shape
 //! every API error has ([`assert_error`]), the real `server` binary as a child process for
 //! restart and crash tests ([`process`]), the real `robot-agent` against it ([`agent`]), and
-//! the pages through a cookie session ([`web`]).
+//! the pages through a cookie session ([`web`]), and a simulated patient's session logs
+//! ([`simulate`]).
 pub mod agent;
 pub mod process;
+pub mod simulate;
 pub mod web;
 
 use std::path::PathBuf;
@@ -175,6 +177,7 @@ async fn seed(pool: &SqlitePool) -> Fixtures {
                 start_date: time::macros::date!(2026 - 01 - 01),
                 end_date: None,
                 priority: 0,
+                steering: Default::default(),
             },
             GoalStatus::Active,
             linked[0].user_id.parse().expect("user id"),
@@ -281,6 +284,42 @@ impl TestApp {
     pub async fn count(&self, table: &str) -> i64 {
         count_rows(&self.pool, table).await
     }
+}
+
+/// A database file in `dir` migrated as a server before migration `before` (e.g. `"0014"`)
+/// left it, for upgrade tests: fill it with old rows, close it, then open it with
+/// `server::db::connect`, which runs the rest.
+pub async fn database_before(dir: &std::path::Path, before: &str) -> (PathBuf, SqlitePool) {
+    let old = dir.join("migrations");
+    std::fs::create_dir(&old).expect("migrations dir");
+    let all = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../migrations");
+    for f in std::fs::read_dir(&all).expect("migrations") {
+        let f = f.expect("migration");
+        if f.file_name().to_string_lossy().as_ref() < before {
+            std::fs::copy(f.path(), old.join(f.file_name())).expect("copy migration");
+        }
+    }
+    let db = dir.join("robota.db");
+    let options = sqlx::sqlite::SqliteConnectOptions::new()
+        .filename(&db)
+        .create_if_missing(true);
+    let pool = SqlitePool::connect_with(options)
+        .await
+        .expect("old database");
+    sqlx::migrate::Migrator::new(old.as_path())
+        .await
+        .expect("old migrations")
+        .run(&pool)
+        .await
+        .expect("migrate");
+    (db, pool)
+}
+
+/// The database of [`database_before`] after its old rows are in: closed, then opened as the
+/// server opens it (running the remaining migrations).
+pub async fn upgraded(db: &std::path::Path, old: SqlitePool) -> SqlitePool {
+    old.close().await;
+    server::db::connect(db).await.expect("upgrade")
 }
 
 /// Rows in a table of any database.

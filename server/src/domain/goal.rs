@@ -50,6 +50,62 @@ impl GoalStatus {
     }
 }
 
+/// How a goal's advice weighs in the robot's rankings (SPEC §5); the rule itself is
+/// [`protocol::steer`], shared with the agent. Stored with each goal version.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, sqlx::Type, utoipa::ToSchema,
+)]
+#[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
+pub enum Steering {
+    /// The best option of each target group among the first three (the default).
+    #[default]
+    AdvisedFirst,
+    /// The model's order alone.
+    Preference,
+}
+
+impl Steering {
+    /// Parses the API's name; the error names the accepted ones.
+    pub fn parse(s: &str) -> Result<Steering, String> {
+        protocol::Steering::parse(s).map(Steering::from)
+    }
+
+    /// The API's name.
+    pub fn as_str(self) -> &'static str {
+        protocol::Steering::from(self).as_str()
+    }
+
+    /// What it means, for the goal page.
+    pub fn describe(self) -> &'static str {
+        protocol::Steering::from(self).describe()
+    }
+}
+
+impl std::fmt::Display for Steering {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl From<Steering> for protocol::Steering {
+    fn from(s: Steering) -> protocol::Steering {
+        match s {
+            Steering::AdvisedFirst => protocol::Steering::AdvisedFirst,
+            Steering::Preference => protocol::Steering::Preference,
+        }
+    }
+}
+
+impl From<protocol::Steering> for Steering {
+    fn from(s: protocol::Steering) -> Steering {
+        match s {
+            protocol::Steering::AdvisedFirst => Steering::AdvisedFirst,
+            protocol::Steering::Preference => Steering::Preference,
+        }
+    }
+}
+
 /// The editable part of a goal version, already checked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GoalSettings {
@@ -60,6 +116,7 @@ pub struct GoalSettings {
     pub start_date: Date,
     pub end_date: Option<Date>,
     pub priority: i64,
+    pub steering: Steering,
 }
 
 /// The first day a goal may start or end on.
@@ -89,6 +146,8 @@ pub struct GoalDraft {
     /// `None`: no end date (or one that could not be read, reported already).
     pub end_date: Option<Date>,
     pub priority: Option<i64>,
+    /// Never missing: a request without one keeps the current (or the default) steering.
+    pub steering: Steering,
 }
 
 impl From<GoalSettings> for GoalDraft {
@@ -101,6 +160,7 @@ impl From<GoalSettings> for GoalDraft {
             start_date: Some(s.start_date),
             end_date: s.end_date,
             priority: Some(s.priority),
+            steering: s.steering,
         }
     }
 }
@@ -140,6 +200,7 @@ impl GoalDraft {
                 start_date: Some(start_date),
                 end_date,
                 priority: Some(priority),
+                steering,
             } if problems.is_empty() => Ok(GoalSettings {
                 advice_text,
                 sessions_per_day,
@@ -148,6 +209,7 @@ impl GoalDraft {
                 start_date,
                 end_date,
                 priority,
+                steering,
             }),
             _ => Err(problems),
         }
@@ -226,7 +288,21 @@ mod tests {
             start_date: date!(2026 - 01 - 01),
             end_date: None,
             priority: 0,
+            steering: Steering::AdvisedFirst,
         }
+    }
+
+    #[test]
+    fn steering_names_are_the_wire_names() {
+        for s in protocol::Steering::ALL {
+            assert_eq!(Steering::from(s).as_str(), s.as_str());
+            assert_eq!(Steering::parse(s.as_str()), Ok(Steering::from(s)));
+        }
+        assert!(
+            Steering::parse("model")
+                .unwrap_err()
+                .contains("advised_first")
+        );
     }
 
     #[test]

@@ -68,6 +68,8 @@ pub struct GoalForm {
     /// The "add a second active goal with this advice set" box.
     #[serde(default)]
     confirm_duplicate: Option<String>,
+    #[serde(default)]
+    steering: String,
 }
 
 impl GoalForm {
@@ -82,6 +84,7 @@ impl GoalForm {
             start_date: v.start_date.clone(),
             end_date: v.end_date.clone().unwrap_or_default(),
             priority: v.priority.to_string(),
+            steering: v.steering.as_str().into(),
             ..GoalForm::default()
         }
     }
@@ -364,6 +367,7 @@ async fn create_goal(
         end_date: non_empty(&form.end_date),
         priority: n.priority,
         status: None,
+        steering: non_empty(&form.steering),
         confirm_duplicate: form.confirm_duplicate.is_some(),
         submission_key: form.key(),
     };
@@ -407,6 +411,7 @@ async fn update_goal(
         clear_end_date: end_date.is_none(),
         end_date,
         priority: n.priority,
+        steering: non_empty(&form.steering),
         submission_key: form.key(),
     };
     let e = match service::update(
@@ -448,7 +453,7 @@ pub struct DiffRow {
 /// Field-by-field comparison of two versions, in the order the form shows them.
 pub fn diff(a: &GoalVersion, b: &GoalVersion) -> Vec<DiffRow> {
     let opt = |d: &Option<String>| d.clone().unwrap_or_else(|| "none".into());
-    let rows: [(&'static str, String, String); 8] = [
+    let rows: [(&'static str, String, String); 9] = [
         ("Status", a.status.to_string(), b.status.to_string()),
         ("Advice text", a.advice_text.clone(), b.advice_text.clone()),
         (
@@ -469,6 +474,11 @@ pub fn diff(a: &GoalVersion, b: &GoalVersion) -> Vec<DiffRow> {
         ("Start date", a.start_date.clone(), b.start_date.clone()),
         ("End date", opt(&a.end_date), opt(&b.end_date)),
         ("Priority", a.priority.to_string(), b.priority.to_string()),
+        (
+            "Robot's menu",
+            a.steering.describe().into(),
+            b.steering.describe().into(),
+        ),
     ];
     rows.into_iter()
         .map(|(field, from, to)| DiffRow {

@@ -16,7 +16,7 @@ use crate::db;
 use crate::db::goals::{Goal, GoalVersion};
 use crate::db::users::User;
 use crate::domain::{
-    Action, Entity, GoalDraft, GoalId, GoalSettings, GoalStatus, PatientId, SubmissionKey,
+    Action, Entity, GoalDraft, GoalId, GoalSettings, GoalStatus, PatientId, Steering, SubmissionKey,
 };
 use crate::error::{ApiError, Result};
 
@@ -49,6 +49,10 @@ pub struct CreateGoal {
     /// Default `active`.
     #[serde(default)]
     pub status: Option<GoalStatus>,
+    /// How the advice weighs in the robot's rankings; default `advised_first`.
+    #[serde(default)]
+    #[schema(value_type = Option<Steering>)]
+    pub steering: Option<String>,
     /// Add an active goal although another active goal of the patient uses the same advice set
     /// (without it: 409 naming `advice_set` and that goal).
     #[serde(default)]
@@ -80,6 +84,10 @@ pub struct UpdateGoal {
     pub clear_end_date: bool,
     #[serde(default)]
     pub priority: Option<i64>,
+    /// `advised_first` or `preference`.
+    #[serde(default)]
+    #[schema(value_type = Option<Steering>)]
+    pub steering: Option<String>,
     /// A one-time key: a second request with the same key changes nothing and answers with the
     /// goal as it is.
     #[serde(default)]
@@ -212,6 +220,7 @@ struct Fields {
     end_date: Option<String>,
     clear_end_date: bool,
     priority: Option<i64>,
+    steering: Option<String>,
 }
 
 /// `value`, or with [`Absent::Default`] `base` in its place.
@@ -240,6 +249,15 @@ fn resolve(
     };
     let start_date = date("start_date", f.start_date);
     let end_date = date("end_date", f.end_date);
+    // Left out, the steering stays (or is the default); an unknown one is a problem.
+    let steering = match f.steering.as_deref().map(|s| Steering::parse(s.trim())) {
+        Some(Ok(s)) => s,
+        Some(Err(message)) => {
+            problems.push(("steering".to_string(), message));
+            base.steering
+        }
+        None => base.steering,
+    };
     let draft = GoalDraft {
         // Left out, the advice text is the advice set's (or the current) one, as the form says.
         advice_text: Some(f.advice_text.unwrap_or(base.advice_text)),
@@ -253,6 +271,7 @@ fn resolve(
             (None, false) => base.end_date,
         },
         priority: fill(f.priority, base.priority, absent),
+        steering,
     };
     match draft.check() {
         Ok(settings) if problems.is_empty() => Ok(settings),
@@ -451,6 +470,7 @@ pub async fn create(
         start_date: time::OffsetDateTime::now_utc().date(),
         end_date: None,
         priority: 0,
+        steering: Steering::default(),
     };
     let fields = Fields {
         advice_text: req.advice_text,
@@ -461,6 +481,7 @@ pub async fn create(
         end_date: req.end_date,
         clear_end_date: false,
         priority: req.priority,
+        steering: req.steering,
     };
     let (settings, mut problems) = match resolve(fields, base, absent) {
         Ok(s) => (Some(s), vec![]),
@@ -524,6 +545,7 @@ pub async fn update(
         end_date: req.end_date,
         clear_end_date: req.clear_end_date,
         priority: req.priority,
+        steering: req.steering,
     };
     let settings = resolve(fields, old.clone(), absent).map_err(|problems| GoalError::Refused {
         problems,
