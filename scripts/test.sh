@@ -8,11 +8,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # The browser test (tests/browser) drives Debian's Chromium through chromedriver; the process
-# tests stop servers with SIGTERM through `kill` (procps, missing from minimal images).
+# tests stop servers with SIGTERM through `kill` (procps, missing from minimal images); the
+# interop test (tests/interop) makes Python virtual environments (python3-venv).
 missing=()
 command -v chromium >/dev/null || missing+=(chromium)
 command -v chromedriver >/dev/null || missing+=(chromium-driver)
 type -P kill >/dev/null || missing+=(procps)
+command -v python3 >/dev/null || missing+=(python3)
+python3 -c 'import ensurepip, venv' 2>/dev/null || missing+=(python3-venv)
 if [ "${#missing[@]}" -gt 0 ]; then
   echo "scripts/test.sh: installing ${missing[*]} (apt-get)" >&2
   sudo=()

@@ -7,6 +7,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod btcpp;
 #[cfg(feature = "engine")]
 pub mod engine;
 pub mod error;

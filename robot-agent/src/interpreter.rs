@@ -70,6 +70,7 @@ pub fn run_session(
             aborted = true; // cannot happen in a validated graph
             break;
         };
+        recorder.node(&node.id);
         let step = match &node.kind {
             NodeKind::Greet { text } => {
                 event(&mut log, recorder, EventKind::Greet, clock);

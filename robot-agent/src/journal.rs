@@ -48,6 +48,10 @@ pub trait Recorder {
     fn activity(&mut self, a: &ActivityRecord) -> io::Result<()>;
     /// A robot event.
     fn event(&mut self, e: &SessionEvent) -> io::Result<()>;
+    /// The interpreter is at graph node `id` (the end node included). Not journaled: a
+    /// recorder that wants the visiting order (the BehaviorTree.CPP export's test compares it
+    /// with the exported tree's) overrides this.
+    fn node(&mut self, _id: &str) {}
 }
 
 /// The on-disk journal of one session.

@@ -88,6 +88,21 @@ const PATIENTS: [(&str, &str, &[&str]); 4] = [
     ),
 ];
 
+/// The settings of a demo patient's `j`-th goal (the first has the highest priority) with the
+/// advice set's text: twice a day, 600 s with a break prompt at 300 s, started a week ago.
+pub fn goal_settings(advice_text: String, j: usize) -> GoalSettings {
+    GoalSettings {
+        advice_text,
+        sessions_per_day: 2,
+        session_length_s: 600.0,
+        break_time_s: 300.0,
+        // The simulated history (demo_history) starts a week ago.
+        start_date: time::OffsetDateTime::now_utc().date() - time::Duration::days(7),
+        end_date: None,
+        priority: 10 - j as i64,
+    }
+}
+
 /// Seeds demo data into a database without users; `None` when it already has some.
 pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<DemoCredentials>> {
     let mut tx = db::begin_write(pool).await?;
@@ -142,16 +157,7 @@ pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<De
             let set = db::advice_sets::get(&mut tx, key)
                 .await?
                 .with_context(|| format!("advice set {key} is seeded by the migrations"))?;
-            let settings = GoalSettings {
-                advice_text: set.advice_text,
-                sessions_per_day: 2,
-                session_length_s: 600.0,
-                break_time_s: 300.0,
-                // The simulated history (demo_history) starts a week ago.
-                start_date: time::OffsetDateTime::now_utc().date() - time::Duration::days(7),
-                end_date: None,
-                priority: 10 - j as i64,
-            };
+            let settings = goal_settings(set.advice_text, j);
             let status = if j == 0 {
                 GoalStatus::Active
             } else {

@@ -12,6 +12,7 @@ pub mod demo;
 pub mod demo_history;
 pub mod domain;
 pub mod error;
+pub mod export;
 pub mod extract;
 pub mod inference;
 pub mod ops;

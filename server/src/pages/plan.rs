@@ -1,9 +1,13 @@
 //! `/patients/{id}/plan`: what the robots run now — today's goal, the compiled execution graph
 //! drawn as a diagram, the top of the option ranking and which plan version each robot has.
-//! The same service call as `GET /api/v1/patients/{id}/plan`.
+//! The same service call as `GET /api/v1/patients/{id}/plan`; `/patients/{id}/plan/behavior-tree.xml`
+//! downloads the graph as a BehaviorTree.CPP v4 tree (what `GET /api/v1/robot/plan` answers a
+//! robot asking for `application/xml`).
 use askama::Template;
 use axum::Router;
 use axum::extract::State;
+use axum::http::{HeaderValue, header};
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 
 use super::layout::{Nav, PagePath, open};
@@ -12,12 +16,18 @@ use crate::auth::web::PageUser;
 use crate::charts::graph::{graph_diagram, guard_words, node_title};
 use crate::db::patients::Patient;
 use crate::domain::PatientId;
+use crate::export::btcpp;
 use crate::service::patients;
 use crate::service::plan::{self as service, PatientPlan};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/patients/{patient_id}/plan", get(show_plan))
+    Router::new()
+        .route("/patients/{patient_id}/plan", get(show_plan))
+        .route(
+            "/patients/{patient_id}/plan/behavior-tree.xml",
+            get(download_behavior_tree),
+        )
 }
 
 /// An edge in words, for the table beside the diagram (screen readers, print).
@@ -110,4 +120,34 @@ async fn show_plan(
         edges,
         top,
     }))
+}
+
+/// The graph served now as a BehaviorTree.CPP v4 XML file (an attachment named by patient and
+/// plan version), read through the same audited service call as the page.
+async fn download_behavior_tree(
+    State(state): State<AppState>,
+    user: PageUser,
+    PagePath(patient_id): PagePath<PatientId>,
+) -> Result<Response, PageError> {
+    let (mut conn, guard) = open(&state, &user, patient_id).await?;
+    let plan = service::for_staff(&mut conn, &guard).await?;
+    let xml = btcpp::plan_tree(&plan.plan)?;
+    let file = format!(
+        "attachment; filename=\"robota-plan-{}-v{}.xml\"",
+        patient_id, plan.plan.plan_version
+    );
+    Ok((
+        [
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static(btcpp::MEDIA_TYPE),
+            ),
+            (
+                header::CONTENT_DISPOSITION,
+                HeaderValue::from_str(&file).map_err(anyhow::Error::from)?,
+            ),
+        ],
+        xml,
+    )
+        .into_response())
 }

@@ -6,6 +6,7 @@ use protocol::{Plan, RankRequest, RankResponse};
 
 use crate::auth::RobotAuth;
 use crate::error::Result;
+use crate::export::btcpp;
 use crate::extract::ApiJson;
 use crate::service::plan::{self as service, Poll};
 use crate::state::AppState;
@@ -25,15 +26,41 @@ fn matches(headers: &HeaderMap, etag: &str) -> bool {
         .any(|t| t == "*" || opaque(t) == ours)
 }
 
-/// The robot's plan. Answers 304 with the same ETag when the robot already has it.
+/// The robot's plan. Answers 304 with the same ETag when the robot already has it. With
+/// `Accept: application/xml`, the plan's execution graph as a BehaviorTree.CPP v4 tree (its own
+/// ETag; 409 without an active goal).
 #[utoipa::path(get, path = "/api/v1/robot/plan", tag = "robot",
-    responses((status = 200, description = "protocol::Plan, with a strong ETag"), (status = 304), (status = 401)))]
+    responses((status = 200, description = "protocol::Plan, with a strong ETag; with `Accept: application/xml`, the execution graph as a BehaviorTree.CPP v4 XML tree"), (status = 304), (status = 401), (status = 409, description = "XML asked for, but no active goal today")))]
 pub async fn get_plan(
     State(state): State<AppState>,
     RobotAuth(robot): RobotAuth,
     headers: HeaderMap,
 ) -> Result<Response> {
     let mut conn = state.db.acquire().await?;
+    if btcpp::wants_xml(&headers) {
+        // Content negotiation: the same poll, the graph as a BehaviorTree.CPP tree.
+        let poll = service::poll(&mut conn, &robot, |e| matches(&headers, &btcpp::etag(e))).await?;
+        let etag = |e: &str| HeaderValue::from_str(&btcpp::etag(e)).map_err(anyhow::Error::from);
+        let vary = (header::VARY, HeaderValue::from_static("accept"));
+        return Ok(match poll {
+            Poll::NotModified { etag: e } => {
+                (StatusCode::NOT_MODIFIED, [(header::ETAG, etag(&e)?), vary]).into_response()
+            }
+            Poll::Plan(published) => (
+                [
+                    (header::ETAG, etag(&published.etag)?),
+                    (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
+                    (
+                        header::CONTENT_TYPE,
+                        HeaderValue::from_static(btcpp::MEDIA_TYPE),
+                    ),
+                    vary,
+                ],
+                btcpp::plan_tree(&published.plan)?,
+            )
+                .into_response(),
+        });
+    }
     let poll = service::poll(&mut conn, &robot, |etag| matches(&headers, etag)).await?;
     let etag = |e: &str| HeaderValue::from_str(e).map_err(anyhow::Error::from);
     Ok(match poll {
