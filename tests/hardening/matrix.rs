@@ -387,6 +387,14 @@ fn rules() -> Vec<Rule> {
             none,
             false,
         ),
+        // The FHIR export: the patient's therapists only (a caregiver reads, never exports).
+        r(
+            "GET",
+            "/api/v1/patients/{patient_id}/fhir",
+            CLINICAL_EDIT,
+            none,
+            false,
+        ),
         r(
             "GET",
             "/api/v1/patients/{patient_id}/reports/preferences",

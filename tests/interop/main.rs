@@ -1,6 +1,8 @@
-//! Interoperability (issue 17): the BehaviorTree.CPP export ticked with the real
-//! BehaviorTree.CPP (`behaviortreepy`), installed by the test into its own virtual environment.
+//! Interoperability (issue 17): the FHIR R4 export checked with the `fhir.resources` package
+//! (R4B models) and the BehaviorTree.CPP export ticked with the real BehaviorTree.CPP
+//! (`behaviortreepy`), each installed by the test into its own virtual environment.
 mod btcpp;
+mod fhir;
 mod python;
 
 use robota_e2e::TestApp;

@@ -1,38 +1,11 @@
 //! Helpers shared by the loop tests: simulated sessions and waiting for jobs.
 use std::time::Duration;
 
-use orirl::catalogue::Catalogue;
-use orirl::features::Group;
-use orirl::simulator::{SimulatedPatient, Traits};
-use orirl::task::Task;
 use robota_e2e::TestApp;
 use serde_json::Value;
 use sqlx::SqlitePool;
-use time::OffsetDateTime;
 
-/// `n` sessions of a simulated patient with `preset` traits under the fixture goal
-/// (`pelvic_tilt`, targets back, 600 s), twice a day over the last days.
-pub fn simulated_logs(preset: &str, goal_id: &str, n: usize, seed: u64) -> Vec<Value> {
-    let traits = Traits::preset(preset).expect("preset");
-    let mut patient =
-        SimulatedPatient::new(traits, Catalogue::prehab_rsi(), seed).expect("patient");
-    let task = Task::new("pelvic_tilt", vec![Group::Back], 600.0);
-    let goal = goal_id.parse().expect("goal uuid");
-    let start = OffsetDateTime::now_utc() - time::Duration::days(n as i64 / 2 + 1);
-    (0..n)
-        .map(|i| {
-            let at = start + time::Duration::hours(12 * i as i64);
-            serde_json::to_value(protocol::engine::session_log(
-                &patient.run_session(&task),
-                goal,
-                1,
-                0,
-                at,
-            ))
-            .expect("json")
-        })
-        .collect()
-}
+pub use robota_e2e::sessions::simulated_logs;
 
 /// Upload logs with a robot token, asserting each is stored.
 pub async fn upload_all(app: &TestApp, robot_token: &str, logs: &[Value]) {

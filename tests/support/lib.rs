@@ -5,6 +5,7 @@
 //! the pages through a cookie session ([`web`]).
 pub mod agent;
 pub mod process;
+pub mod sessions;
 pub mod web;
 
 use std::path::PathBuf;

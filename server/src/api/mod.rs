@@ -4,6 +4,7 @@ pub mod advice_sets;
 pub mod audit;
 pub mod auth;
 pub mod catalogue;
+pub mod fhir;
 pub mod goals;
 pub mod inference;
 pub mod openapi;
@@ -73,6 +74,7 @@ pub fn router() -> Router<AppState> {
         .merge(reports::router())
         .merge(adherence::router())
         .merge(audit::router())
+        .merge(fhir::router())
         .nest("/robot", robot::router())
 }
 

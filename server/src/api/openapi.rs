@@ -68,6 +68,7 @@ use crate::state::AppState;
         inference::get_current_model,
         inference::get_model,
         plans::get_patient_plan,
+        fhir::get_patient_fhir,
         reports::get_preferences,
         reports::get_motivation,
         reports::get_capability,

@@ -29,6 +29,8 @@ pub enum PatientAction {
     ManageRobots,
     /// Fetch the plan and upload sessions: robots only, never staff.
     RunSessions,
+    /// Export the whole clinical record (FHIR): the patient's therapists only.
+    ExportRecord,
 }
 
 /// Whether a role may do an action to a patient it is allowed to see.
@@ -41,7 +43,7 @@ pub fn role_allows(role: Role, action: PatientAction) -> bool {
         ),
         Role::Therapist => matches!(
             action,
-            ReadRecord | EditRecord | ReadClinical | EditGoals | ReadRobots
+            ReadRecord | EditRecord | ReadClinical | EditGoals | ReadRobots | ExportRecord
         ),
         Role::Caregiver => matches!(action, ReadRecord | ReadClinical | ReadRobots),
     }
@@ -67,6 +69,13 @@ mod tests {
     fn caregivers_cannot_edit_goals_but_can_read_them() {
         assert!(role_allows(Role::Caregiver, PatientAction::ReadClinical));
         assert!(!role_allows(Role::Caregiver, PatientAction::EditGoals));
+    }
+
+    #[test]
+    fn only_therapists_export_the_record() {
+        assert!(role_allows(Role::Therapist, PatientAction::ExportRecord));
+        assert!(!role_allows(Role::Caregiver, PatientAction::ExportRecord));
+        assert!(!role_allows(Role::Admin, PatientAction::ExportRecord));
     }
 
     #[test]

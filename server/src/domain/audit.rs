@@ -51,6 +51,8 @@ pub enum Action {
     SeedDemo,
     /// A user replaced their password (a one-time one at first sign-in, or their own).
     ChangePassword,
+    /// A record left the product in a standard form (`entity_id` names the format).
+    Export,
 }
 
 /// What was read or changed.

@@ -43,6 +43,20 @@ pub struct PreferenceReport {
     pub note: String,
 }
 
+/// The report of a model's θ (the engine's result names its features).
+pub fn model_preference_report(
+    result: &orirl::inference::InferenceResult,
+    strongest: usize,
+) -> PreferenceReport {
+    let theta: Vec<(String, f64)> = result
+        .feature_names
+        .iter()
+        .cloned()
+        .zip(result.theta.iter().copied())
+        .collect();
+    preference_report(&theta, strongest)
+}
+
 /// Build the report from θ given by feature name (unknown names are ignored, missing ones are 0).
 pub fn preference_report(theta: &[(String, f64)], strongest: usize) -> PreferenceReport {
     // θ in SPEC order; the first entry of a name counts.

@@ -20,11 +20,13 @@
 //! | [`adherence`] | planned and done sessions per day, by the goal versions in force |
 //! | [`users`] | staff accounts and personal tokens |
 //! | [`catalogue`] | catalogue options and advice sets |
+//! | [`export`] | the clinical record as a FHIR R4 Bundle |
 //! | [`audit`] | writing and listing the audit log |
 //! | [`guard`] | who may touch which patient's data |
 pub mod adherence;
 pub mod audit;
 pub mod catalogue;
+pub mod export;
 pub mod goals;
 pub mod guard;
 pub mod models;

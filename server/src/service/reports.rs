@@ -15,7 +15,7 @@ use crate::inference::engine::{CATALOGUE, stored_result};
 use crate::reports::capability::{
     ActivityFacts, CapabilityReport, SessionFacts, capability_report,
 };
-use crate::reports::preference::{PreferenceReport, preference_report};
+use crate::reports::preference::{PreferenceReport, model_preference_report};
 
 /// How many likes and dislikes the preference report names.
 const STRONGEST: usize = 4;
@@ -55,17 +55,10 @@ pub async fn preferences(
             report: None,
         });
     };
-    let result = stored_result(&row);
-    let theta: Vec<(String, f64)> = result
-        .feature_names
-        .iter()
-        .cloned()
-        .zip(result.theta.iter().copied())
-        .collect();
     Ok(PreferencesView {
         model_version: Some(row.summary.version),
         estimator: Some(row.summary.estimator.clone()),
-        report: Some(preference_report(&theta, STRONGEST)),
+        report: Some(model_preference_report(stored_result(&row), STRONGEST)),
     })
 }
 
