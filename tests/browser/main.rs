@@ -3,6 +3,7 @@
 //! `tests/screenshots/` (gitignored) for a human to look at.
 //!
 //! Needs Debian's `chromium` and `chromium-driver`; without them the test fails and says so.
+mod interop;
 mod webdriver;
 
 use std::path::{Path, PathBuf};
