@@ -146,6 +146,7 @@ async fn every_demo_graph_ticks_through_behaviortree_cpp_as_the_interpreter_walk
                 .unwrap()
                 .starts_with("application/json")
         );
+        assert_eq!(json.headers()["vary"], "accept");
         let plan: Plan = json.json().await.expect("plan");
         assert_eq!(plan.goal.as_ref().unwrap().advice_set, set);
 
@@ -159,6 +160,7 @@ async fn every_demo_graph_ticks_through_behaviortree_cpp_as_the_interpreter_walk
             .expect("xml plan");
         assert_eq!(xml.status(), 200);
         assert_eq!(xml.headers()["content-type"], "application/xml");
+        assert_eq!(xml.headers()["vary"], "accept");
         let etag = xml.headers()["etag"].to_str().unwrap().to_string();
         let tree = xml.text().await.expect("xml");
         assert!(tree.contains(r#"BTCPP_format="4""#), "{tree}");

@@ -71,6 +71,8 @@ pub async fn get_plan(
             [
                 (header::ETAG, etag(&published.etag)?),
                 (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
+                // Negotiated: the XML tree is another representation of this URL.
+                (header::VARY, HeaderValue::from_static("accept")),
             ],
             ApiJson::<Plan>(published.plan),
         )
