@@ -14,8 +14,12 @@
 //! - a node's guarded edges, tried in order, become nested `IfThenElse` nodes whose conditions
 //!   are the guards as `ScriptCondition`s (BehaviorTree.CPP's own script evaluates them);
 //! - a loop (one entry node, one exit target, as the compiler makes them) becomes a `Repeat`
-//!   decorator bounded by the loop's activity cap, inside a `ForceSuccess`: an iteration ends
-//!   with SUCCESS to go round again and with FAILURE to leave the loop.
+//!   decorator bounded by the loop's activity cap plus one (the iteration that finds the cap
+//!   reached still runs its first node), inside a `ForceSuccess`: an iteration ends with
+//!   SUCCESS to go round again and with FAILURE to leave the loop. The bound counts iterations:
+//!   it agrees with the graph as long as every iteration that goes round performs an activity,
+//!   which fails only where a graph performs after the patient stopped (then the agent spins
+//!   to its step cap and aborts, and the tree leaves the loop); the compiler makes no such graph.
 //!
 //! A graph outside that shape (a loop with two entries or two exits, a loop inside a loop) is
 //! refused with [`BtError::Unsupported`] rather than translated approximately.
@@ -436,15 +440,36 @@ impl<'g> Translator<'g> {
                 "the loop through {names} holds another loop"
             )));
         }
-        // The count bound of the loop's own edges caps its iterations: an iteration that goes
-        // round again has performed one more activity.
+        // A count bound caps the iterations when every way round crosses an edge that has one:
+        // an iteration that goes round again has performed an activity, so iteration i crosses
+        // its counted edge with at least i - 1 done; one more iteration may start and find the
+        // cap reached. Otherwise the loop is bounded by time alone, and so is the tree's.
+        let counted = |a: usize, b: usize, g: &Guard| {
+            members.contains(&a) && members.contains(&b) && count_bound(g).is_some()
+        };
+        let mut seen = HashSet::new();
+        let mut stack = vec![header];
+        let mut uncounted_cycle = false;
+        while let Some(a) = stack.pop() {
+            for &(b, g) in &self.out[a] {
+                if !members.contains(&b) || counted(a, b, g) {
+                    continue;
+                }
+                if b == header {
+                    uncounted_cycle = true;
+                } else if seen.insert(b) {
+                    stack.push(b);
+                }
+            }
+        }
         let cycles = members
             .iter()
-            .flat_map(|&a| self.out[a].iter())
-            .filter(|(b, _)| members.contains(b))
-            .filter_map(|(_, g)| count_bound(g))
+            .flat_map(|&a| self.out[a].iter().map(move |&(b, g)| (a, b, g)))
+            .filter(|&(a, b, g)| counted(a, b, g))
+            .filter_map(|(_, _, g)| count_bound(g))
             .max()
-            .unwrap_or(UNBOUNDED_LOOP_CYCLES);
+            .filter(|_| !uncounted_cycle)
+            .map_or(UNBOUNDED_LOOP_CYCLES, |c| c.saturating_add(1));
         Ok(Loop {
             header,
             members,
@@ -663,7 +688,7 @@ mod tests {
         let order = [
             r#"<Greet name="greet"/>"#,
             r#"<PresentAdvice name="advice"/>"#,
-            r#"<Repeat num_cycles="200">"#,
+            r#"<Repeat num_cycles="201">"#,
             r#"<ChooseActivity name="choose"/>"#,
             r#"<ScriptCondition code="patient_stopped"/>"#,
             r#"<PerformActivity name="perform"/>"#,

@@ -5,7 +5,12 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::io;
 
-use protocol::{ActivityRecord, CatalogueEntry, EndReason, Plan, SessionEvent, SessionLog};
+use protocol::{
+    ActivityRecord, CatalogueEntry, Edge, EndReason, ExecutionGraph, Guard, Node, NodeKind, Plan,
+    SessionEvent, SessionLog,
+};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use robot_agent::clock::Clock;
 use robot_agent::interpreter::run_session;
 use robot_agent::journal::{Recorder, SessionHeader};
@@ -46,7 +51,8 @@ fn scripted_patients() -> BTreeMap<&'static str, Vec<f64>> {
 }
 
 /// A scripted patient for the interpreter: picks the top-ranked option while it has seconds
-/// left, performing each for its seconds.
+/// left, performing each for its seconds (0 s once out of script: a graph may perform without
+/// asking first).
 struct Script(VecDeque<f64>);
 
 impl Patient for Script {
@@ -63,7 +69,7 @@ impl Patient for Script {
         })
     }
     fn perform(&mut self, _: &CatalogueEntry, _: &Clock) -> io::Result<f64> {
-        Ok(self.0.pop_front().expect("performs only after a pick"))
+        Ok(self.0.pop_front().unwrap_or(0.0))
     }
     fn break_prompt(&mut self, _: &str) -> io::Result<()> {
         Ok(())
@@ -111,26 +117,46 @@ fn interpret(plan: &Plan, seconds: &[f64]) -> (Vec<String>, SessionLog) {
     (trace.0, log)
 }
 
+/// Ticks each `(tree, patients)` case with BehaviorTree.CPP; per case, per patient, the
+/// status and the node ids visited.
+fn tick_all(
+    python: &std::path::Path,
+    cases: &[(String, &BTreeMap<&'static str, Vec<f64>>)],
+) -> Vec<BTreeMap<String, (String, Vec<String>)>> {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let json: Vec<Value> = cases
+        .iter()
+        .map(|(tree, patients)| json!({ "tree": tree, "patients": patients }))
+        .collect();
+    let path = dir.path().join("cases.json");
+    std::fs::write(&path, Value::from(json).to_string()).expect("write cases");
+    let out = python::script(python, "run_btcpp.py", &[&path]);
+    out.as_array()
+        .expect("one result per case")
+        .iter()
+        .map(|case| {
+            case.as_object()
+                .expect("results by patient")
+                .iter()
+                .map(|(name, r)| {
+                    let visited = serde_json::from_value(r["visited"].clone()).expect("ids");
+                    (
+                        name.clone(),
+                        (r["status"].as_str().unwrap_or("").to_string(), visited),
+                    )
+                })
+                .collect()
+        })
+        .collect()
+}
+
 #[tokio::test]
 async fn every_demo_graph_ticks_through_behaviortree_cpp_as_the_interpreter_walks_it() {
     let app = spawn_app().await;
     let python = python::venv("btcpp", "behaviortreepy==0.1.4");
-    let dir = tempfile::tempdir().expect("temp dir");
     let patients = scripted_patients();
-    let script: Value = patients
-        .iter()
-        .map(|(name, secs)| {
-            let picks: Vec<Value> = secs
-                .iter()
-                .map(|s| json!({ "pick": true, "seconds": s }))
-                .collect();
-            (name.to_string(), Value::from(picks))
-        })
-        .collect::<serde_json::Map<_, _>>()
-        .into();
-    let script_path = dir.path().join("patients.json");
-    std::fs::write(&script_path, script.to_string()).expect("write patients");
-
+    let mut plans = vec![];
+    let mut cases = vec![];
     for set in ADVICE_SETS {
         let (_, _, token) = demo_like_patient(
             &app,
@@ -165,19 +191,40 @@ async fn every_demo_graph_ticks_through_behaviortree_cpp_as_the_interpreter_walk
         let tree = xml.text().await.expect("xml");
         assert!(tree.contains(r#"BTCPP_format="4""#), "{tree}");
         assert!(tree.contains("<TreeNodesModel>"), "{tree}");
-        assert!(tree.contains(r#"<Repeat num_cycles="200">"#), "{tree}");
-        let tree_path = dir.path().join(format!("{set}.xml"));
-        std::fs::write(&tree_path, &tree).expect("write tree");
+        assert!(tree.contains(r#"<Repeat num_cycles="201">"#), "{tree}");
 
-        let ticked = python::script(&python, "run_btcpp.py", &[&tree_path, &script_path]);
+        // The XML representation keeps the poll's ETag behaviour, with a tag of its own.
+        let again = app
+            .client
+            .get(app.url("/api/v1/robot/plan"))
+            .bearer_auth(&token)
+            .header("accept", "application/xml")
+            .header("if-none-match", &etag)
+            .send()
+            .await
+            .expect("conditional xml plan");
+        assert_eq!(again.status(), 304);
+        let json_again = app
+            .client
+            .get(app.url("/api/v1/robot/plan"))
+            .bearer_auth(&token)
+            .header("if-none-match", &etag)
+            .send()
+            .await
+            .expect("conditional json plan");
+        assert_eq!(json_again.status(), 200, "the XML tag is not the JSON one");
+        plans.push(plan);
+        cases.push((tree, &patients));
+    }
+
+    let ticked = tick_all(&python, &cases);
+    for ((set, plan), results) in ADVICE_SETS.iter().zip(&plans).zip(&ticked) {
         for (name, seconds) in &patients {
-            let (expected, log) = interpret(&plan, seconds);
-            let got = &ticked[name];
-            assert_eq!(got["status"], "SUCCESS", "{set}, {name}: {got}");
-            let visited: Vec<String> =
-                serde_json::from_value(got["visited"].clone()).expect("visited ids");
+            let (expected, log) = interpret(plan, seconds);
+            let (status, visited) = &results[*name];
+            assert_eq!(status, "SUCCESS", "{set}, {name}");
             assert_eq!(
-                visited, expected,
+                visited, &expected,
                 "{set}, {name}: BehaviorTree.CPP vs interpreter"
             );
             // The walks are the sessions they claim to be.
@@ -202,28 +249,156 @@ async fn every_demo_graph_ticks_through_behaviortree_cpp_as_the_interpreter_walk
                 _ => {}
             }
         }
-
-        // The XML representation keeps the poll's ETag behaviour, with a tag of its own.
-        let again = app
-            .client
-            .get(app.url("/api/v1/robot/plan"))
-            .bearer_auth(&token)
-            .header("accept", "application/xml")
-            .header("if-none-match", &etag)
-            .send()
-            .await
-            .expect("conditional xml plan");
-        assert_eq!(again.status(), 304);
-        let json_again = app
-            .client
-            .get(app.url("/api/v1/robot/plan"))
-            .bearer_auth(&token)
-            .header("if-none-match", &etag)
-            .send()
-            .await
-            .expect("conditional json plan");
-        assert_eq!(json_again.status(), 200, "the XML tag is not the JSON one");
     }
+}
+
+/// A random graph over a few nodes: random kinds (one end), random guarded edges, each
+/// non-end node closed by an `always` edge (so validation often passes).
+fn random_graph(rng: &mut ChaCha8Rng) -> ExecutionGraph {
+    let n = rng.random_range(3..8usize);
+    let kinds = [
+        NodeKind::Greet { text: "hi".into() },
+        NodeKind::PresentAdvice { text: "a".into() },
+        NodeKind::ChooseActivity,
+        NodeKind::PerformActivity,
+        NodeKind::PerformActivity,
+        NodeKind::BreakPrompt { text: "b".into() },
+        NodeKind::Farewell { text: "f".into() },
+    ];
+    let mut nodes: Vec<Node> = (0..n)
+        .map(|i| Node {
+            id: format!("n{i}"),
+            kind: kinds[rng.random_range(0..kinds.len())].clone(),
+        })
+        .collect();
+    nodes.push(Node {
+        id: "end".into(),
+        kind: NodeKind::End,
+    });
+    let id = |i: usize| {
+        if i == n {
+            "end".to_string()
+        } else {
+            format!("n{i}")
+        }
+    };
+    let leaf = |rng: &mut ChaCha8Rng| match rng.random_range(0..6) {
+        0 => Guard::ElapsedAtLeast {
+            seconds: [100.0, 300.0][rng.random_range(0..2)],
+        },
+        1 => Guard::ElapsedBelow {
+            seconds: [200.0, 600.0][rng.random_range(0..2)],
+        },
+        2 => Guard::ActivitiesBelow {
+            count: rng.random_range(1..6),
+        },
+        3 => Guard::BreakTaken,
+        4 => Guard::BreakNotTaken,
+        _ => Guard::PatientStopped,
+    };
+    let mut edges = vec![];
+    for from in 0..n {
+        for _ in 0..rng.random_range(0..3) {
+            let guard = if rng.random_bool(0.3) {
+                Guard::All {
+                    guards: vec![leaf(rng), leaf(rng)],
+                }
+            } else {
+                leaf(rng)
+            };
+            edges.push(Edge {
+                from: id(from),
+                to: id(rng.random_range(0..=n)),
+                guard,
+            });
+        }
+        edges.push(Edge {
+            from: id(from),
+            to: id(rng.random_range(0..=n)),
+            guard: Guard::Always,
+        });
+    }
+    ExecutionGraph {
+        version: 1,
+        start: "n0".into(),
+        nodes,
+        edges,
+    }
+}
+
+#[tokio::test]
+async fn random_graphs_with_a_tree_form_tick_through_behaviortree_cpp_as_the_interpreter_walks_them()
+ {
+    let app = spawn_app().await;
+    let python = python::venv("btcpp", "behaviortreepy==0.1.4");
+    // A real plan (goal, catalogue, ranking) to run each random graph under.
+    let base: Plan = app
+        .get("/api/v1/robot/plan", &app.a.robot.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    let patients = scripted_patients();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (mut graphs, mut refused, mut tried) = (vec![], 0, 0);
+    while graphs.len() < 150 && tried < 200_000 {
+        tried += 1;
+        let g = random_graph(&mut rng);
+        if g.validate().is_err() {
+            continue;
+        }
+        match protocol::btcpp::to_behavior_tree(&g) {
+            Ok(xml) => graphs.push((g, xml)),
+            Err(_) => refused += 1,
+        }
+    }
+    assert_eq!(
+        graphs.len(),
+        150,
+        "valid graphs with a tree form among {tried}"
+    );
+    let loops = graphs
+        .iter()
+        .filter(|(_, xml)| xml.contains("<Repeat"))
+        .count();
+    assert!(loops >= 30, "only {loops} of the graphs loop");
+    eprintln!(
+        "random graphs: 150 translated ({loops} with loops), {refused} refused, {tried} generated"
+    );
+    let cases: Vec<(String, &BTreeMap<&'static str, Vec<f64>>)> = graphs
+        .iter()
+        .map(|(_, xml)| (xml.clone(), &patients))
+        .collect();
+    let ticked = tick_all(&python, &cases);
+    let (mut compared, mut capped) = (0, 0);
+    for ((g, xml), results) in graphs.iter().zip(&ticked) {
+        let mut plan = base.clone();
+        plan.graph = Some(g.clone());
+        for (name, seconds) in &patients {
+            let (expected, log) = interpret(&plan, seconds);
+            let (status, visited) = &results[*name];
+            assert_eq!(status, "SUCCESS", "{name}\n{xml}");
+            // A graph may perform after the patient stopped, doing nothing: a loop through it
+            // spins until the agent's step cap ends the session as aborted, where the tree's
+            // Repeat bound ends the loop instead. The compiler never makes such a graph.
+            if log.end_reason == EndReason::Aborted {
+                capped += 1;
+                continue;
+            }
+            compared += 1;
+            assert_eq!(
+                visited, &expected,
+                "{name}: BehaviorTree.CPP vs interpreter\n{g:?}\n{xml}"
+            );
+        }
+    }
+    eprintln!(
+        "random graphs: {compared} sessions compared, {capped} ended by the agent's step cap"
+    );
+    assert!(
+        compared >= 8 * capped,
+        "{compared} compared, {capped} capped"
+    );
 }
 
 #[tokio::test]

@@ -1,13 +1,14 @@
-"""Tick an exported BehaviorTree.CPP v4 tree with the real BehaviorTree.CPP (behaviortreepy).
+"""Tick exported BehaviorTree.CPP v4 trees with the real BehaviorTree.CPP (behaviortreepy).
 
-Usage: run_btcpp.py TREE.xml PATIENTS.json
+Usage: run_btcpp.py CASES.json
 
-PATIENTS.json is {"patient name": [{"pick": true, "seconds": 95.0}, ...], ...}: a scripted
-patient per name, whose choices are taken in turn (a missing or `pick: false` entry stops).
-For each patient the tree is loaded afresh, its custom nodes registered as simple actions
-driven by the script (they write the session variables the tree's ScriptConditions read), and
-ticked until it ends. Prints {"patient name": {"status": "SUCCESS", "visited": [ids]}, ...}, the
-graph node ids (the actions' `name`s) in the order the tree ticked them.
+CASES.json is a list of {"tree": "<xml>", "patients": {"name": [seconds, ...], ...}}: a tree
+and scripted patients, each the seconds of the activities it does in turn (it picks while it
+has some left, then stops). For each case and patient the tree is loaded afresh, its custom
+nodes registered as simple actions driven by the script (they write the session variables the
+tree's ScriptConditions read, as the agent's interpreter keeps them), and ticked until it ends.
+Prints a list, per case, of {"name": {"status": "SUCCESS", "visited": [ids]}}: the graph node
+ids (the actions' `name`s) in the order the tree ticked them.
 """
 import json
 import sys
@@ -27,7 +28,9 @@ CUSTOM_ACTIONS = [
 
 def run(xml, script):
     visited = []
-    picks = list(script)
+    seconds = list(script)
+    # Whether the last choice picked an option not yet performed (the interpreter's `chosen`).
+    chosen = [False]
     factory = bt.BehaviorTreeFactory()
 
     def action(kind):
@@ -35,14 +38,19 @@ def run(xml, script):
             visited.append(node.name())
             bb = node.config().blackboard
             if kind == "ChooseActivity":
-                pick = bool(picks) and picks[0]["pick"]
+                pick = bool(seconds)
                 bb.set_bool("patient_stopped", not pick)
+                chosen[0] = pick
                 if pick:
                     bb.set_string("option", "scripted")
             elif kind == "PerformActivity":
-                seconds = picks.pop(0)["seconds"]
-                bb.set_double("elapsed_s", bb.get_double("elapsed_s") + seconds)
-                bb.set_int("activities_done", bb.get_int("activities_done") + 1)
+                # As the interpreter: the option chosen, else (unless the patient stopped) the
+                # robot's best one; a patient out of script performs it for 0 s.
+                if chosen[0] or not bb.get_bool("patient_stopped"):
+                    chosen[0] = False
+                    s = seconds.pop(0) if seconds else 0.0
+                    bb.set_double("elapsed_s", bb.get_double("elapsed_s") + s)
+                    bb.set_int("activities_done", bb.get_int("activities_done") + 1)
             elif kind == "BreakPrompt":
                 bb.set_bool("break_taken", True)
             return bt.NodeStatus.SUCCESS
@@ -57,13 +65,14 @@ def run(xml, script):
     return {"status": str(status).split(".")[-1], "visited": visited}
 
 
-def main(tree_path, patients_path):
-    with open(tree_path, encoding="utf-8") as f:
-        xml = f.read()
-    with open(patients_path, encoding="utf-8") as f:
-        patients = json.load(f)
-    print(json.dumps({name: run(xml, script) for name, script in patients.items()}))
+def main(cases_path):
+    with open(cases_path, encoding="utf-8") as f:
+        cases = json.load(f)
+    print(json.dumps([
+        {name: run(case["tree"], script) for name, script in case["patients"].items()}
+        for case in cases
+    ]))
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1])
