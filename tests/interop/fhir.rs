@@ -68,6 +68,15 @@ async fn the_fhir_export_validates_as_r4_and_round_trips_a_sessions_numbers() {
         assert_eq!(r.status(), 201, "{}", r.text().await.unwrap());
     }
     wait_for_model(&app, &patient_id).await;
+    // An edit makes version 2 of the paused goal: the version in force is exported.
+    let edit = app
+        .patch(
+            &format!("/api/v1/patients/{patient_id}/goals/{}", goals[1]),
+            &app.therapist.token,
+            &serde_json::json!({ "advice_text": "Stretch your wrists after typing." }),
+        )
+        .await;
+    assert_eq!(edit.status(), 200, "{}", edit.text().await.unwrap());
 
     let r = app
         .get(
@@ -103,6 +112,15 @@ async fn the_fhir_export_validates_as_r4_and_round_trips_a_sessions_numbers() {
     };
     assert_eq!(status_of("pelvic_tilt"), Some("active".into()));
     assert_eq!(status_of("wrist_tension"), Some("on-hold".into()));
+    let wrists = goal_resources
+        .iter()
+        .find(|g| g["id"] == goals[1].as_str())
+        .expect("the edited goal");
+    assert_eq!(wrists["meta"]["versionId"], "2");
+    assert_eq!(
+        wrists["description"]["text"],
+        "Stretch your wrists after typing."
+    );
     let target = &goal_resources[0]["target"][0];
     assert_eq!(
         code(&target["measure"], "loinc.org"),
