@@ -4,6 +4,7 @@
 //!
 //! Needs Debian's `chromium` and `chromium-driver`; without them the test fails and says so.
 mod forms;
+mod interop;
 mod pages;
 mod reports;
 mod steering;

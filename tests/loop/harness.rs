@@ -3,11 +3,7 @@ use robota_e2e::TestApp;
 use serde_json::Value;
 use sqlx::SqlitePool;
 
-/// `n` sessions of a simulated patient with `preset` traits under the fixture goal
-/// (`pelvic_tilt`, targets back, 600 s), twice a day over the last days.
-pub fn simulated_logs(preset: &str, goal_id: &str, n: usize, seed: u64) -> Vec<Value> {
-    robota_e2e::simulate::simulated_logs(preset, goal_id, "pelvic_tilt", &["back"], n, seed)
-}
+pub use robota_e2e::simulate::fixture_logs as simulated_logs;
 
 /// Upload logs with a robot token, asserting each is stored.
 pub async fn upload_all(app: &TestApp, robot_token: &str, logs: &[Value]) {

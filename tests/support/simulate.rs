@@ -45,6 +45,11 @@ pub fn simulated_logs(
         .collect()
 }
 
+/// [`simulated_logs`] under the test fixture's goal (`pelvic_tilt`, targets back).
+pub fn fixture_logs(preset: &str, goal_id: &str, n: usize, seed: u64) -> Vec<Value> {
+    simulated_logs(preset, goal_id, "pelvic_tilt", &["back"], n, seed)
+}
+
 /// Waits until the patient has no queued or running inference job (at most 120 s); returns the
 /// jobs' (id, state, error), oldest first.
 pub async fn wait_for_jobs(

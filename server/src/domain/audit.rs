@@ -53,7 +53,8 @@ pub enum Action {
     ChangePassword,
     /// An admin gave a user a new one-time password.
     ResetPassword,
-    /// Downloaded several at once (the sessions CSV).
+    /// Downloaded several at once (the sessions CSV) or a record in a standard form (FHIR;
+    /// `entity_id` names the format).
     Export,
 }
 

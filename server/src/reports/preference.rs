@@ -196,6 +196,20 @@ impl Key {
     }
 }
 
+/// The report of a model's θ (the engine's result names its features).
+pub fn model_preference_report(
+    result: &orirl::inference::InferenceResult,
+    strongest: usize,
+) -> PreferenceReport {
+    let theta: Vec<(String, f64)> = result
+        .feature_names
+        .iter()
+        .cloned()
+        .zip(result.theta.iter().copied())
+        .collect();
+    preference_report(&theta, result.alpha, strongest)
+}
+
 /// Build the report from θ given by feature name (unknown names are ignored, missing ones are
 /// 0) and the model's choice sharpness α (the fitted α of the Boltzmann choice model).
 pub fn preference_report(
