@@ -48,7 +48,7 @@ async fn a_job_queued_while_a_worker_waits_for_the_write_lock_starts_after_it_wa
     assert!(started <= done, "finished {done} before started {started}");
 
     // The page: local times with the zone, the outcome in words; the poll carries the same.
-    let client = signed_in(&app.base, "caregiver", &app.caregiver.password).await;
+    let client = signed_in(&app.base, "therapist", &app.therapist.password).await;
     let html = client
         .get(app.url(&format!("/jobs/{}", job.id)))
         .send()

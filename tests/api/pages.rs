@@ -48,6 +48,29 @@ async fn login_sets_a_strict_http_only_session_cookie_and_shows_patients() {
     assert!(!html.contains("pelvic_tilt"), "{html}");
 }
 
+/// The robot plan (scores and model reasons) and the model's quality are the therapist's; a
+/// caregiver of the same patient reads the care report, in words.
+#[tokio::test]
+async fn caregivers_read_the_care_report_not_the_models_workings() {
+    let app = spawn_app().await;
+    let plan = app.url(&format!("/patients/{}/plan", app.a.patient_id));
+    let report = app.url(&format!("/patients/{}/report", app.a.patient_id));
+    let (caregiver, _) = sign_in(&app, "caregiver", &app.caregiver.password).await;
+    assert_eq!(caregiver.get(&plan).send().await.unwrap().status(), 403);
+    assert_eq!(caregiver.get(&report).send().await.unwrap().status(), 200);
+    let patient = caregiver
+        .get(app.url(&format!("/patients/{}", app.a.patient_id)))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(!patient.contains("/plan\""), "no plan link for a caregiver");
+    let (therapist, _) = sign_in(&app, "therapist", &app.therapist.password).await;
+    assert_eq!(therapist.get(&plan).send().await.unwrap().status(), 200);
+}
+
 #[tokio::test]
 async fn another_patients_page_is_an_html_404() {
     let app = spawn_app().await;

@@ -217,8 +217,8 @@ async fn clinic_dashboard_works_end_to_end_in_headless_chromium() {
     );
     let changed = b.text_of("table.diff tr.changed").await;
     assert!(changed.contains("Session length"), "{changed}");
-    assert_eq!(b.text_of("table.diff tr.changed del").await, "600 s");
-    assert_eq!(b.text_of("table.diff tr.changed ins").await, "900 s");
+    assert_eq!(b.text_of("table.diff tr.changed del").await, "10 min");
+    assert_eq!(b.text_of("table.diff tr.changed ins").await, "15 min");
     b.screenshot(&shot("03-goal-versions-diff")).await;
 
     // A form without its CSRF token is refused.

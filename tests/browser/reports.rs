@@ -27,10 +27,6 @@ const JARGON: &[(&str, &str)] = &[
     ("k value", r"\bk = "),
 ];
 
-/// Pages another part of issue 12 words for caregivers (the goal page belongs to the goal
-/// forms); listed so the crawl says what it left out instead of silently skipping it.
-const NOT_YET_CHECKED: &[&str] = &["/goals/"];
-
 /// Every text a reader can meet on the page: the visible text with `<details>` opened, tooltips,
 /// accessible names and the charts' own titles and labels.
 const PAGE_TEXT: &str = r#"
@@ -102,10 +98,6 @@ async fn crawl(b: &Browser, server: &Server) -> (Vec<String>, Vec<String>) {
     let (mut problems, mut read) = (vec![], vec![]);
     while let Some(path) = queue.pop_front() {
         if !seen.insert(path.clone()) || seen.len() > 40 {
-            continue;
-        }
-        if NOT_YET_CHECKED.iter().any(|p| path.contains(p)) {
-            println!("not checked here (owned by the goal pages): {path}");
             continue;
         }
         open(b, server, &path).await;

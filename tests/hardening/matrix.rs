@@ -80,6 +80,9 @@ const ANYONE: &str = "200 200 200 200 200 200 200 200 200";
 const CLINICAL_READ: &str = "401 403 200 404 200 404 403 403 403";
 // Clinical changes: linked therapist only.
 const CLINICAL_EDIT: &str = "401 403 200 404 403 404 403 403 403";
+// The model's workings (plan scores, jobs, models, quality): linked therapist only; a linked
+// caregiver reads the care report instead.
+const DIAGNOSTIC_READ: &str = CLINICAL_EDIT;
 // Patient record reads (not clinical): admin and linked staff.
 const RECORD_READ: &str = "401 200 200 404 200 404 403 403 403";
 // Robot protocol: robot tokens only; staff tokens 403; a revoked robot 401.
@@ -362,36 +365,36 @@ fn rules() -> Vec<Rule> {
         r(
             "GET",
             "/api/v1/patients/{patient_id}/jobs",
-            CLINICAL_READ,
+            DIAGNOSTIC_READ,
             none,
             false,
         ),
-        r("GET", "/api/v1/jobs/{job_id}", CLINICAL_READ, none, false),
+        r("GET", "/api/v1/jobs/{job_id}", DIAGNOSTIC_READ, none, false),
         r(
             "GET",
             "/api/v1/patients/{patient_id}/models",
-            CLINICAL_READ,
+            DIAGNOSTIC_READ,
             none,
             false,
         ),
         r(
             "GET",
             "/api/v1/patients/{patient_id}/models/current",
-            CLINICAL_READ,
+            DIAGNOSTIC_READ,
             none,
             false,
         ),
         r(
             "GET",
             "/api/v1/patients/{patient_id}/models/{version}",
-            CLINICAL_READ,
+            DIAGNOSTIC_READ,
             none,
             false,
         ),
         r(
             "GET",
             "/api/v1/patients/{patient_id}/plan",
-            CLINICAL_READ,
+            DIAGNOSTIC_READ,
             none,
             false,
         ),
@@ -427,7 +430,7 @@ fn rules() -> Vec<Rule> {
         r(
             "GET",
             "/api/v1/patients/{patient_id}/reports/quality",
-            CLINICAL_READ,
+            DIAGNOSTIC_READ,
             none,
             false,
         ),

@@ -50,7 +50,7 @@ async fn uploads_queue_one_coalesced_job_that_stores_a_current_model() {
     let current: Value = app
         .get(
             &format!("/api/v1/patients/{}/models/current", app.a.patient_id),
-            &app.caregiver.token,
+            &app.therapist.token,
         )
         .await
         .json()

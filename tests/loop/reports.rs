@@ -80,8 +80,13 @@ async fn reports_describe_a_back_lover_and_are_only_for_linked_staff() {
         count("wrists")
     );
 
-    let quality: Value = app
+    // The model's quality is the therapist's: a caregiver reads the care reports above.
+    let refused = app
         .get(&format!("{base}/quality"), &app.caregiver.token)
+        .await;
+    assert_eq!(refused.status(), 403);
+    let quality: Value = app
+        .get(&format!("{base}/quality"), &app.therapist.token)
         .await
         .json()
         .await

@@ -31,6 +31,10 @@ pub enum PatientAction {
     RunSessions,
     /// Export the whole clinical record (FHIR): the patient's therapists only.
     ExportRecord,
+    /// Read the model's workings: the robot plan with its scores and reasons, inference jobs,
+    /// model versions and their quality. Therapists only: caregivers read the care report,
+    /// which says the same in words.
+    ReadDiagnostics,
 }
 
 /// Whether a role may do an action to a patient it is allowed to see.
@@ -43,7 +47,13 @@ pub fn role_allows(role: Role, action: PatientAction) -> bool {
         ),
         Role::Therapist => matches!(
             action,
-            ReadRecord | EditRecord | ReadClinical | EditGoals | ReadRobots | ExportRecord
+            ReadRecord
+                | EditRecord
+                | ReadClinical
+                | EditGoals
+                | ReadRobots
+                | ExportRecord
+                | ReadDiagnostics
         ),
         Role::Caregiver => matches!(action, ReadRecord | ReadClinical | ReadRobots),
     }
@@ -75,6 +85,12 @@ mod tests {
     fn only_therapists_export_the_record() {
         assert!(role_allows(Role::Therapist, PatientAction::ExportRecord));
         assert!(!role_allows(Role::Caregiver, PatientAction::ExportRecord));
+        assert!(!role_allows(
+            Role::Caregiver,
+            PatientAction::ReadDiagnostics
+        ));
+        assert!(role_allows(Role::Therapist, PatientAction::ReadDiagnostics));
+        assert!(!role_allows(Role::Admin, PatientAction::ReadDiagnostics));
         assert!(!role_allows(Role::Admin, PatientAction::ExportRecord));
     }
 

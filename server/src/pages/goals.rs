@@ -13,6 +13,7 @@ use axum::{Form, Router};
 use serde::Deserialize;
 
 use super::layout::{Errors, Nav, PagePath, open, require_csrf};
+use super::words::{self, AdviceTitles};
 use super::{HtmlTemplate, PageError};
 use crate::auth::access::PatientAction;
 use crate::auth::web::PageUser;
@@ -463,13 +464,13 @@ pub fn diff(a: &GoalVersion, b: &GoalVersion) -> Vec<DiffRow> {
         ),
         (
             "Session length",
-            format!("{} s", a.session_length_s),
-            format!("{} s", b.session_length_s),
+            words::minutes(a.session_length_s),
+            words::minutes(b.session_length_s),
         ),
         (
             "Break prompt at",
-            format!("{} s", a.break_time_s),
-            format!("{} s", b.break_time_s),
+            words::minutes(a.break_time_s),
+            words::minutes(b.break_time_s),
         ),
         ("Start date", a.start_date.clone(), b.start_date.clone()),
         ("End date", opt(&a.end_date), opt(&b.end_date)),
@@ -505,6 +506,8 @@ struct GoalPage {
     nav: Nav,
     patient: Patient,
     goal: Goal,
+    /// The advice set's title ("Pelvic tilt"), not its key.
+    advice_title: String,
     versions: Vec<VersionView>,
     can_edit: bool,
     statuses: Vec<&'static str>,
@@ -512,6 +515,12 @@ struct GoalPage {
     to: i64,
     diff: Vec<DiffRow>,
     notice: Option<&'static str>,
+}
+
+impl GoalPage {
+    fn mins(&self, seconds: &f64) -> String {
+        words::minutes(*seconds)
+    }
 }
 
 async fn show_goal(
@@ -524,6 +533,8 @@ async fn show_goal(
     let patient = patients::get(&mut conn, &guard).await?;
     let goal = service::get(&mut conn, &guard, goal_id).await?;
     let versions = service::versions(&mut conn, &guard, goal_id).await?;
+    let advice_title =
+        AdviceTitles::new(catalogue::advice_sets(&mut conn).await?).title(&goal.advice_set);
     drop(conn);
     let last = goal.current_version;
     let to = q.to.filter(|v| (1..=last).contains(v)).unwrap_or(last);
@@ -559,9 +570,10 @@ async fn show_goal(
         _ => None,
     };
     Ok(HtmlTemplate(GoalPage {
-        title: format!("{} · {}", goal.advice_set, patient.display_name),
+        title: format!("{advice_title} · {}", patient.display_name),
         nav: Nav::from(&user),
         can_edit: guard.may(PatientAction::EditGoals),
+        advice_title,
         patient,
         goal,
         versions,

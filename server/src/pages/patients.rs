@@ -20,7 +20,7 @@ use crate::db::goals::Goal;
 use crate::db::jobs::Job;
 use crate::db::patients::Patient;
 use crate::db::sessions::SessionSummary;
-use crate::domain::{PatientId, Role, Timestamp};
+use crate::domain::{PatientId, Timestamp};
 use crate::service::models::ModelSummary;
 use crate::service::patients::{self as service, CreatePatient, UpdatePatient};
 use crate::service::{PatientGuard, adherence, catalogue, goals, models, plan, robots, sessions};
@@ -407,14 +407,23 @@ async fn show_patient(
     let (mut conn, guard) = open(&state, &user, patient_id).await?;
     let patient = service::get(&mut conn, &guard).await?;
     let clinical = guard.may(PatientAction::ReadClinical);
-    let diagnostics = clinical && user.user.role() == Role::Therapist;
+    let diagnostics = guard.may(PatientAction::ReadDiagnostics);
     let now = time::OffsetDateTime::now_utc();
     let (goals, sessions, jobs, models, days) = if clinical {
         (
             goals::list(&mut conn, &guard).await?,
             sessions::list(&mut conn, &guard, Some(SESSIONS_SHOWN)).await?,
-            models::jobs(&mut conn, &guard, JOBS_SHOWN).await?,
-            models::list(&mut conn, &guard).await?,
+            // The model's jobs and versions are diagnostics: caregivers read the care report.
+            if diagnostics {
+                models::jobs(&mut conn, &guard, JOBS_SHOWN).await?
+            } else {
+                vec![]
+            },
+            if diagnostics {
+                models::list(&mut conn, &guard).await?
+            } else {
+                vec![]
+            },
             Some(adherence::days(&mut conn, &guard, overview::TIMELINE_DAYS, now).await?),
         )
     } else {

@@ -111,7 +111,7 @@ pub async fn job_and_guard(
     guard
         .read(
             conn,
-            PatientAction::ReadClinical,
+            PatientAction::ReadDiagnostics,
             Action::Read,
             Entity::InferenceJob,
             Some(id.to_string()),
@@ -129,7 +129,7 @@ pub async fn jobs(
     guard
         .read(
             conn,
-            PatientAction::ReadClinical,
+            PatientAction::ReadDiagnostics,
             Action::List,
             Entity::InferenceJob,
             None,
@@ -143,7 +143,7 @@ pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<V
     guard
         .read(
             conn,
-            PatientAction::ReadClinical,
+            PatientAction::ReadDiagnostics,
             Action::List,
             Entity::Model,
             None,
@@ -156,7 +156,7 @@ pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<V
 
 /// The model rankings and reports use now; 404 before the first.
 pub async fn current(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<ModelView> {
-    guard.allow(PatientAction::ReadClinical)?;
+    guard.allow(PatientAction::ReadDiagnostics)?;
     let row = db::models::current(conn, guard.patient_id())
         .await?
         .ok_or(ApiError::NotFound)?;
@@ -178,7 +178,7 @@ pub async fn get(
     guard: &PatientGuard,
     version: i64,
 ) -> Result<ModelView> {
-    guard.allow(PatientAction::ReadClinical)?;
+    guard.allow(PatientAction::ReadDiagnostics)?;
     let row = db::models::get(conn, guard.patient_id(), version)
         .await?
         .ok_or(ApiError::NotFound)?;

@@ -41,7 +41,7 @@ pub async fn for_staff(conn: &mut SqliteConnection, guard: &PatientGuard) -> Res
     guard
         .read(
             conn,
-            PatientAction::ReadClinical,
+            PatientAction::ReadDiagnostics,
             Action::Read,
             Entity::Plan,
             None,

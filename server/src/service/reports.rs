@@ -20,12 +20,18 @@ use crate::reports::preference::{PreferenceReport, model_preference_report};
 /// How many likes and dislikes the preference report names.
 const STRONGEST: usize = 4;
 
-/// The role rule and the audit row of reading one report.
+/// The role rule and the audit row of reading one report: the care reports are clinical reads,
+/// the model's quality a diagnostic one (therapists).
 async fn open(conn: &mut SqliteConnection, guard: &PatientGuard, report: &str) -> Result<()> {
+    let action = if report == "quality" {
+        PatientAction::ReadDiagnostics
+    } else {
+        PatientAction::ReadClinical
+    };
     guard
         .read(
             conn,
-            PatientAction::ReadClinical,
+            action,
             Action::Read,
             Entity::Report,
             Some(report.to_string()),
