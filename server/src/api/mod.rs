@@ -7,6 +7,7 @@ pub mod catalogue;
 pub mod fhir;
 pub mod goals;
 pub mod inference;
+pub mod negotiate;
 pub mod openapi;
 pub mod patients;
 pub mod plans;

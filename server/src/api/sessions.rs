@@ -33,32 +33,6 @@ pub struct ListQuery {
     pub limit: Option<i64>,
 }
 
-/// Whether an `Accept` header prefers `text/csv` to JSON: the higher `q` wins, and on a tie the
-/// type listed first. Without `text/csv` in it the answer is JSON, the default.
-pub fn prefers_csv(headers: &HeaderMap) -> bool {
-    let mut best: Option<(f64, bool)> = None;
-    for value in headers.get_all(header::ACCEPT) {
-        let Ok(value) = value.to_str() else { continue };
-        for range in value.split(',') {
-            let mut parts = range.split(';');
-            let kind = parts.next().unwrap_or_default().trim().to_ascii_lowercase();
-            let csv = match kind.as_str() {
-                "text/csv" => true,
-                "application/json" => false,
-                _ => continue,
-            };
-            let q = parts
-                .filter_map(|p| p.trim().strip_prefix("q=").and_then(|q| q.parse().ok()))
-                .next()
-                .unwrap_or(1.0);
-            if q > 0.0 && best.is_none_or(|(bq, _)| q > bq) {
-                best = Some((q, csv));
-            }
-        }
-    }
-    best.is_some_and(|(_, csv)| csv)
-}
-
 /// A CSV body as a download named `filename`, never cached (it is health data).
 pub fn csv_attachment(filename: &str, body: String) -> Response {
     let disposition = HeaderValue::from_str(&format!("attachment; filename=\"{filename}\""))
@@ -91,7 +65,7 @@ pub async fn list_sessions(
     headers: HeaderMap,
     Query(q): Query<ListQuery>,
 ) -> Result<Response> {
-    if prefers_csv(&headers) {
+    if super::negotiate::prefers(&headers, &["text/csv"]) {
         let body = service::export_csv(&mut p.conn, &p.guard).await?;
         return Ok(csv_attachment(&export_filename(p.guard.patient_id()), body));
     }
@@ -105,26 +79,4 @@ pub async fn get_session(
     ApiPath(path): ApiPath<(PatientId, SessionId)>,
 ) -> Result<ApiJson<SessionView>> {
     Ok(ApiJson(service::get(&mut p.conn, &p.guard, path.1).await?))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn accept(v: &str) -> HeaderMap {
-        let mut h = HeaderMap::new();
-        h.insert(header::ACCEPT, HeaderValue::from_str(v).unwrap());
-        h
-    }
-
-    #[test]
-    fn csv_only_when_the_client_prefers_it() {
-        assert!(!prefers_csv(&HeaderMap::new()), "JSON is the default");
-        assert!(prefers_csv(&accept("text/csv")));
-        assert!(prefers_csv(&accept("text/csv, application/json")));
-        assert!(!prefers_csv(&accept("application/json, text/csv")));
-        assert!(!prefers_csv(&accept("text/csv;q=0.5, application/json")));
-        assert!(!prefers_csv(&accept("text/csv;q=0")));
-        assert!(!prefers_csv(&accept("*/*")));
-    }
 }

@@ -37,7 +37,7 @@ pub async fn get_plan(
     headers: HeaderMap,
 ) -> Result<Response> {
     let mut conn = state.db.acquire().await?;
-    if btcpp::wants_xml(&headers) {
+    if crate::api::negotiate::prefers(&headers, &[btcpp::MEDIA_TYPE, "text/xml"]) {
         // Content negotiation: the same poll, the graph as a BehaviorTree.CPP tree.
         let poll = service::poll(&mut conn, &robot, |e| matches(&headers, &btcpp::etag(e))).await?;
         let etag = |e: &str| HeaderValue::from_str(&btcpp::etag(e)).map_err(anyhow::Error::from);
