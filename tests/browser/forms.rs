@@ -143,15 +143,27 @@ async fn a_job_page_shows_the_outcome_without_a_reload_and_times_in_order() {
         b.text_of("[data-field=started_local]").await,
         b.text_of("[data-field=finished_local]").await,
     );
-    // One zone, one format: text order is time order.
+    // Local times in one zone ("15 Dec 2026, 05:34:21 CET"), in order.
+    let (q, s, f) = (local(&queued), local(&started), local(&finished));
+    assert!(q <= s && s <= f, "{queued} / {started} / {finished}");
+    let zone = queued.rsplit(' ').next().unwrap_or_default();
     assert!(
-        queued <= started && started <= finished,
-        "{queued} / {started} / {finished}"
-    );
-    assert!(
-        queued.as_bytes().get(10) == Some(&b' ') && !queued.ends_with('Z'),
-        "local, not RFC 3339: {queued}"
+        !zone.is_empty() && zone.chars().all(|c| c.is_ascii_uppercase()),
+        "the patient's zone is named (CET, CEST…): {queued}"
     );
     b.screenshot(&shot("23-job-finished")).await;
     b.quit().await;
+}
+
+/// A job page time, "15 Dec 2026, 05:34:21 CET", as a time in its zone (the zone is the same
+/// for all of a page's times, so they compare as they are).
+fn local(shown: &str) -> time::PrimitiveDateTime {
+    let (at, _zone) = shown.rsplit_once(' ').expect("a time and its zone");
+    time::PrimitiveDateTime::parse(
+        at,
+        time::macros::format_description!(
+            "[day padding:none] [month repr:short] [year], [hour]:[minute]:[second]"
+        ),
+    )
+    .unwrap_or_else(|e| panic!("not a local time: {shown}: {e}"))
 }
