@@ -68,7 +68,14 @@ async fn caregivers_read_the_care_report_not_the_models_workings() {
         .unwrap();
     assert!(!patient.contains("/plan\""), "no plan link for a caregiver");
     let (therapist, _) = sign_in(&app, "therapist", &app.therapist.password).await;
-    assert_eq!(therapist.get(&plan).send().await.unwrap().status(), 200);
+    let r = therapist.get(&plan).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+    // Today's goal by its advice set's title and in minutes, not `pelvic_tilt` and seconds.
+    let html = r.text().await.unwrap();
+    assert!(
+        html.contains("Today: <strong>Pelvic tilt</strong>") && html.contains("10 min per session"),
+        "{html}"
+    );
 }
 
 #[tokio::test]

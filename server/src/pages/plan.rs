@@ -11,14 +11,15 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 
 use super::layout::{Nav, PagePath, open};
+use super::words::{self, AdviceTitles};
 use super::{HtmlTemplate, PageError};
 use crate::auth::web::PageUser;
 use crate::charts::graph::{graph_diagram, guard_words, node_title};
 use crate::db::patients::Patient;
 use crate::domain::PatientId;
 use crate::export::btcpp;
-use crate::service::patients;
 use crate::service::plan::{self as service, PatientPlan};
+use crate::service::{catalogue, patients};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
@@ -62,6 +63,14 @@ struct PlanPage {
     nodes: Vec<NodeRow>,
     edges: Vec<EdgeRow>,
     top: Vec<RankRow>,
+    /// Today's advice set by its title ("Pelvic tilt"), not its key.
+    advice_title: String,
+}
+
+impl PlanPage {
+    fn mins(&self, seconds: &f64) -> String {
+        words::minutes(*seconds)
+    }
 }
 
 async fn show_plan(
@@ -72,6 +81,10 @@ async fn show_plan(
     let (mut conn, guard) = open(&state, &user, patient_id).await?;
     let patient = patients::get(&mut conn, &guard).await?;
     let plan = service::for_staff(&mut conn, &guard).await?;
+    let advice_title = match &plan.plan.goal {
+        Some(g) => AdviceTitles::new(catalogue::advice_sets(&mut conn).await?).title(&g.advice_set),
+        None => String::new(),
+    };
     let (diagram, nodes, edges) = match &plan.plan.graph {
         Some(g) => (
             graph_diagram(g),
@@ -119,6 +132,7 @@ async fn show_plan(
         nodes,
         edges,
         top,
+        advice_title,
     }))
 }
 
