@@ -12,6 +12,9 @@ use time::{Date, Duration, OffsetDateTime};
 pub struct SessionFacts {
     /// When the session started.
     pub started_at: OffsetDateTime,
+    /// The patient's calendar day it started on, in their zone: what puts it in a week (a
+    /// session at 00:30 on a Monday in Amsterdam is that Monday's, not Sunday's in UTC).
+    pub local_date: Date,
     /// Groups the session's advice set targeted.
     pub target_groups: Vec<String>,
     /// The activities performed.
@@ -34,7 +37,7 @@ pub struct ActivityFacts {
 pub struct CapabilityReport {
     /// Sessions the report is computed from.
     pub sessions: usize,
-    /// Monday of each week covered, oldest first (ISO dates).
+    /// Monday of each week covered, oldest first (ISO dates; weeks of the patient's own days).
     pub weeks: Vec<String>,
     /// One entry per group, in catalogue order.
     pub groups: Vec<GroupCapability>,
@@ -80,8 +83,7 @@ const MIN_ACTIVITIES_FOR_SHIFT_FLAG: usize = 5;
 /// Consecutive weekly falls in mean duration worth a flag.
 const FALLING_WEEKS: usize = 3;
 
-fn monday_of(t: OffsetDateTime) -> Date {
-    let d = t.date();
+fn monday_of(d: Date) -> Date {
     d - Duration::days(i64::from(d.weekday().number_days_from_monday()))
 }
 
@@ -102,7 +104,7 @@ pub fn capability_report(groups: &[String], sessions: &[SessionFacts]) -> Capabi
     sessions.sort_by_key(|s| s.started_at);
     let weeks: Vec<Date> = match (sessions.first(), sessions.last()) {
         (Some(first), Some(last)) => {
-            let (mut w, end) = (monday_of(first.started_at), monday_of(last.started_at));
+            let (mut w, end) = (monday_of(first.local_date), monday_of(last.local_date));
             let mut weeks = vec![];
             while w <= end {
                 weeks.push(w);
@@ -125,7 +127,7 @@ pub fn capability_report(groups: &[String], sessions: &[SessionFacts]) -> Capabi
             let acts: Vec<ActivityFacts> = sessions.iter().flat_map(of_group).collect();
             let mut weekly: Vec<Vec<f64>> = vec![vec![]; weeks.len()];
             for s in &sessions {
-                let w = week_index[&monday_of(s.started_at)];
+                let w = week_index[&monday_of(s.local_date)];
                 weekly[w].extend(of_group(s).iter().map(|a| a.duration_s));
             }
             let weekly_mean: Vec<Option<f64>> = weekly.iter().map(|d| mean(d.iter().copied())).collect();
@@ -209,11 +211,27 @@ mod tests {
         }
     }
     fn session(day: i64, targets: &[&str], activities: Vec<ActivityFacts>) -> SessionFacts {
+        let started_at = datetime!(2026-11-02 09:00 UTC) + Duration::days(day);
         SessionFacts {
-            started_at: datetime!(2026-11-02 09:00 UTC) + Duration::days(day),
+            started_at,
+            local_date: started_at.date(),
             target_groups: targets.iter().map(|s| s.to_string()).collect(),
             activities,
         }
+    }
+
+    #[test]
+    fn a_session_falls_in_the_week_of_the_patients_own_day() {
+        // 23:30 UTC on Sunday 8 Nov is 00:30 on Monday 9 Nov in Amsterdam: that Monday's week.
+        let started_at = datetime!(2026-11-08 23:30 UTC);
+        let s = vec![SessionFacts {
+            started_at,
+            local_date: time::macros::date!(2026 - 11 - 09),
+            target_groups: vec![],
+            activities: vec![act("back", true, 60.0)],
+        }];
+        let r = capability_report(&groups(), &s);
+        assert_eq!(r.weeks, vec!["2026-11-09".to_string()]);
     }
 
     #[test]

@@ -137,12 +137,14 @@ pub async fn capability(
     guard: &PatientGuard,
 ) -> Result<CapabilityReport> {
     open(conn, guard, "capability").await?;
-    Ok(capability_of(conn, guard.patient_id()).await?)
+    let timezone = guard.patient()?.timezone.clone();
+    Ok(capability_of(conn, guard.patient_id(), &timezone).await?)
 }
 
 async fn capability_of(
     conn: &mut SqliteConnection,
     patient_id: PatientId,
+    timezone: &str,
 ) -> anyhow::Result<CapabilityReport> {
     let options = db::catalogue::list_options(conn, CATALOGUE).await?;
     let mut groups: Vec<String> = vec![];
@@ -163,6 +165,7 @@ async fn capability_of(
         }
         facts.push(SessionFacts {
             started_at: s.log.started_at,
+            local_date: crate::plan::local_date(timezone, s.log.started_at)?,
             target_groups: targets[&s.advice_set].clone(),
             activities: s
                 .log
