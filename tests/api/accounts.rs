@@ -221,3 +221,70 @@ async fn signing_in_with_a_one_time_password_leads_to_the_password_form_first() 
     let r = browser.get(app.url("/patients")).send().await.unwrap();
     assert_eq!(r.status(), 200);
 }
+
+/// What a page answers a signed-in client: 200, or 303 to /login once its session ended.
+async fn patients_page(app: &TestApp, client: &reqwest::Client) -> (u16, String) {
+    let r = client.get(app.url("/patients")).send().await.unwrap();
+    let status = r.status().as_u16();
+    let to = r
+        .headers()
+        .get("location")
+        .and_then(|l| l.to_str().ok())
+        .unwrap_or_default()
+        .to_string();
+    (status, to)
+}
+
+/// A changed password signs its user out everywhere else: whoever had the old password (a
+/// forgotten browser at the clinic, a thief) loses the session it opened.
+#[tokio::test]
+async fn changing_a_password_ends_the_users_other_sessions() {
+    let app = spawn_app().await;
+    let t = &app.therapist;
+    let here = robota_e2e::web::signed_in(&app.base, "therapist", &t.password).await;
+    let elsewhere = robota_e2e::web::signed_in(&app.base, "therapist", &t.password).await;
+    let html = here
+        .get(app.url("/password"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let new = "tulips by the canal";
+    let r = here
+        .post(app.url("/password"))
+        .form(&[
+            ("csrf", hidden_csrf(&html).as_str()),
+            ("current", t.password.as_str()),
+            ("new", new),
+            ("confirm", new),
+        ])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 303, "{}", r.text().await.unwrap());
+    assert_eq!(
+        patients_page(&app, &here).await.0,
+        200,
+        "this session stays"
+    );
+    assert_eq!(
+        patients_page(&app, &elsewhere).await,
+        (303, "/login".to_string()),
+        "the other session ended"
+    );
+
+    // Through the API (token auth): every browser session of the user ends.
+    let browser = robota_e2e::web::signed_in(&app.base, "therapist", new).await;
+    let r = app
+        .post(
+            "/api/v1/me/password",
+            &t.token,
+            &json!({ "current": new, "new": "herons over the polder" }),
+        )
+        .await;
+    assert!(r.status().is_success(), "{}", r.status());
+    assert_eq!(patients_page(&app, &browser).await.0, 303);
+    assert_eq!(patients_page(&app, &here).await.0, 303);
+}

@@ -100,7 +100,7 @@ pub async fn change_password(
     StaffAccount(user): StaffAccount,
     ApiJson(req): ApiJson<ChangePassword>,
 ) -> Result<StatusCode> {
-    users::change_password(&state.db, &user, &req.current, &req.new).await?;
+    users::change_password(&state.db, &user, &req.current, &req.new, None).await?;
     Ok(StatusCode::NO_CONTENT)
 }
 

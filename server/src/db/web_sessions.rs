@@ -59,6 +59,21 @@ pub async fn delete(conn: &mut SqliteConnection, token_hash: &str) -> sqlx::Resu
     Ok(())
 }
 
+/// Ends every browser session of the user but the one holding the CSRF token `keep` (each
+/// session has its own): a password change signs out everywhere else.
+pub async fn delete_others_of_user(
+    conn: &mut SqliteConnection,
+    user_id: UserId,
+    keep: &str,
+) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM web_sessions WHERE user_id = ? AND csrf_token <> ?")
+        .bind(user_id)
+        .bind(keep)
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
 /// Ends every browser session of the user (when they are disabled).
 pub async fn delete_for_user(conn: &mut SqliteConnection, user_id: UserId) -> sqlx::Result<()> {
     sqlx::query("DELETE FROM web_sessions WHERE user_id = ?")

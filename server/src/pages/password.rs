@@ -57,8 +57,14 @@ async fn submit_password(
     let mut errors = Errors::default();
     if form.new != form.confirm {
         errors.add("confirm", "The two new passwords differ.");
-    } else if let Err(e) =
-        users::change_password(&state.db, &user.0.user, &form.current, &form.new).await
+    } else if let Err(e) = users::change_password(
+        &state.db,
+        &user.0.user,
+        &form.current,
+        &form.new,
+        Some(&user.0.csrf),
+    )
+    .await
     {
         let (field, message) = field_error(e)?;
         errors.add(&field, &message);

@@ -168,12 +168,16 @@ pub fn check_new_password(username: &str, new: &str) -> std::result::Result<(), 
 
 /// Replaces the password of `user`, whose `old` password the caller has verified; `field`
 /// names the new password in the request. Clears the one-time flag and writes the audit row.
+/// Replaces the password and ends the user's other browser sessions: whoever knew the old
+/// password is signed out everywhere but `keep` (the CSRF token of the session making the
+/// change; `None` from the API, which runs on tokens, ends them all).
 async fn replace_password(
     pool: &SqlitePool,
     user: &User,
     old: &str,
     new: &str,
     field: &str,
+    keep: Option<&str>,
 ) -> Result<()> {
     check_new_password(&user.username, new).map_err(|m| ApiError::invalid(field, m))?;
     if new == old {
@@ -182,6 +186,10 @@ async fn replace_password(
     let hash = password::hash(new.to_string()).await?;
     let mut tx = db::begin_write(pool).await?;
     db::users::set_password_hash(&mut tx, user.id, &hash).await?;
+    match keep {
+        Some(csrf) => db::web_sessions::delete_others_of_user(&mut tx, user.id, csrf).await?,
+        None => db::web_sessions::delete_for_user(&mut tx, user.id).await?,
+    }
     audit::record(
         &mut tx,
         Actor::User(user.id),
@@ -203,16 +211,19 @@ pub async fn set_password_at_sign_in(
     old: &str,
     new: &str,
 ) -> Result<()> {
-    replace_password(pool, user, old, new, "new_password").await
+    replace_password(pool, user, old, new, "new_password", None).await
 }
 
 /// Changes the caller's own password (any staff, also one still holding a one-time
 /// password): 422 naming `current` when it is wrong, `new` when the new one breaks the rules.
+/// The caller's other browser sessions end; `keep` names the one making the change by its
+/// CSRF token (`None` from the API).
 pub async fn change_password(
     pool: &SqlitePool,
     caller: &User,
     current: &str,
     new: &str,
+    keep: Option<&str>,
 ) -> Result<()> {
     if !password::verify(current.to_string(), caller.password_hash.clone()).await? {
         return Err(ApiError::invalid(
@@ -220,7 +231,7 @@ pub async fn change_password(
             "the current password is wrong",
         ));
     }
-    replace_password(pool, caller, current, new, "new").await
+    replace_password(pool, caller, current, new, "new", keep).await
 }
 
 /// Every staff user (admins).
