@@ -288,3 +288,40 @@ async fn changing_a_password_ends_the_users_other_sessions() {
     assert_eq!(patients_page(&app, &browser).await.0, 303);
     assert_eq!(patients_page(&app, &here).await.0, 303);
 }
+
+/// A wrong current password is a guess: a stolen session cannot try passwords at
+/// `/me/password` faster than at the sign-in (the same limits, 5 per address and user).
+#[tokio::test]
+async fn guessing_the_current_password_is_limited_like_signing_in() {
+    let app = spawn_app().await;
+    let t = &app.therapist;
+    for i in 0..5 {
+        let r = app
+            .post(
+                "/api/v1/me/password",
+                &t.token,
+                &json!({ "current": format!("guess number {i}"), "new": "tulips by the canal" }),
+            )
+            .await;
+        assert_error(r, 422, "current").await;
+    }
+    let r = app
+        .post(
+            "/api/v1/me/password",
+            &t.token,
+            &json!({ "current": t.password, "new": "tulips by the canal" }),
+        )
+        .await;
+    assert_eq!(
+        r.status(),
+        429,
+        "the limit holds even for the right password"
+    );
+    // The sign-in shares the count.
+    let r = login(
+        &app,
+        json!({ "username": "therapist", "password": t.password }),
+    )
+    .await;
+    assert_eq!(r.status(), 429);
+}

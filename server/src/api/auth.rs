@@ -92,15 +92,27 @@ pub struct ChangePassword {
     pub new: String,
 }
 
-/// Changes the caller's own password (also while it is a one-time one).
+/// Changes the caller's own password (also while it is a one-time one). A wrong current
+/// password counts towards the sign-in limits (429 beyond them).
 #[utoipa::path(post, path = "/api/v1/me/password", tag = "auth", request_body = ChangePassword,
-    responses((status = 204), (status = 401), (status = 422)))]
+    responses((status = 204), (status = 401), (status = 422), (status = 429)))]
 pub async fn change_password(
     State(state): State<AppState>,
+    ConnectInfo(addr): ConnectInfo<SocketAddr>,
     StaffAccount(user): StaffAccount,
     ApiJson(req): ApiJson<ChangePassword>,
 ) -> Result<StatusCode> {
-    users::change_password(&state.db, &user, &req.current, &req.new, None).await?;
+    let client = addr.ip().to_string();
+    users::change_password(
+        &state.db,
+        &state.login_limiter,
+        &client,
+        &user,
+        &req.current,
+        &req.new,
+        None,
+    )
+    .await?;
     Ok(StatusCode::NO_CONTENT)
 }
 

@@ -1,7 +1,9 @@
 //! `/password`: a user sets their own password. A user who signed in with a one-time password
 //! is sent here before any other page (see [`crate::auth::web::PageUser`]).
+use std::net::SocketAddr;
+
 use askama::Template;
-use axum::extract::State;
+use axum::extract::{ConnectInfo, State};
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::routing::get;
 use axum::{Form, Router};
@@ -50,6 +52,7 @@ struct PasswordForm {
 
 async fn submit_password(
     State(state): State<AppState>,
+    ConnectInfo(addr): ConnectInfo<SocketAddr>,
     user: AccountUser,
     Form(form): Form<PasswordForm>,
 ) -> Result<Response, PageError> {
@@ -59,6 +62,8 @@ async fn submit_password(
         errors.add("confirm", "The two new passwords differ.");
     } else if let Err(e) = users::change_password(
         &state.db,
+        &state.login_limiter,
+        &addr.ip().to_string(),
         &user.0.user,
         &form.current,
         &form.new,

@@ -5,6 +5,7 @@ use sqlx::{Connection, SqliteConnection, SqlitePool};
 
 use super::audit::{self, Actor};
 use crate::auth::access::require_role;
+use crate::auth::rate_limit::LoginLimiter;
 use crate::auth::{password, token};
 use crate::db;
 use crate::db::patients::StaffLink;
@@ -216,21 +217,30 @@ pub async fn set_password_at_sign_in(
 
 /// Changes the caller's own password (any staff, also one still holding a one-time
 /// password): 422 naming `current` when it is wrong, `new` when the new one breaks the rules.
-/// The caller's other browser sessions end; `keep` names the one making the change by its
-/// CSRF token (`None` from the API).
+/// A wrong `current` is a guess at the password: it counts towards the sign-in limits of
+/// `client` and the username (429 beyond them), so a stolen session cannot try passwords here
+/// faster than at the sign-in. The caller's other browser sessions end; `keep` names the one
+/// making the change by its CSRF token (`None` from the API).
 pub async fn change_password(
     pool: &SqlitePool,
+    limiter: &LoginLimiter,
+    client: &str,
     caller: &User,
     current: &str,
     new: &str,
     keep: Option<&str>,
 ) -> Result<()> {
+    let attempt = limiter
+        .begin(client, &caller.username)
+        .map_err(|_| ApiError::TooManyRequests)?;
     if !password::verify(current.to_string(), caller.password_hash.clone()).await? {
+        drop(attempt);
         return Err(ApiError::invalid(
             "current",
             "the current password is wrong",
         ));
     }
+    attempt.succeeded();
     replace_password(pool, caller, current, new, "new", keep).await
 }
 
