@@ -329,3 +329,48 @@ async fn upgrading_retires_an_option_of_an_unknown_group_stored_before_the_fix()
     let engine = server::service::catalogue::engine_catalogue(&entries).unwrap();
     assert_eq!(engine.len(), 16);
 }
+
+/// Catalogue changes serve every patient of the clinic: each is in the audit log with who made
+/// it, once (retiring a retired option again changes nothing and records nothing).
+#[tokio::test]
+async fn catalogue_and_advice_set_changes_are_audited() {
+    let app = spawn_app().await;
+    let r = app.post(OPTIONS, &app.admin.token, &wall_slide()).await;
+    assert_eq!(r.status(), 201);
+    let retire = "/api/v1/catalogues/prehab-rsi/options/back.standing.wall/retire";
+    for _ in 0..2 {
+        let r = app.post(retire, &app.admin.token, &json!({})).await;
+        assert_eq!(r.status(), 200);
+    }
+    let set = json!({
+        "key": "wall_work", "title": "Wall work", "advice_text": "Use the wall today.",
+        "target_groups": ["back"]
+    });
+    let r = app
+        .post("/api/v1/advice-sets", &app.therapist.token, &set)
+        .await;
+    assert_eq!(r.status(), 201, "{}", r.text().await.unwrap());
+    let log: Value = app
+        .get("/api/v1/audit?limit=500", &app.admin.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    let rows = |action: &str, entity: &str| -> Vec<Value> {
+        log.as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["action"] == action && e["entity"] == entity)
+            .cloned()
+            .collect()
+    };
+    let created = rows("create", "catalogue_option");
+    assert_eq!(created.len(), 1, "{log}");
+    assert_eq!(created[0]["entity_id"], "prehab-rsi/back.standing.wall");
+    assert_eq!(created[0]["actor_id"], app.admin.user_id.as_str());
+    assert_eq!(rows("retire", "catalogue_option").len(), 1, "{log}");
+    let sets = rows("create", "advice_set");
+    assert_eq!(sets.len(), 1, "{log}");
+    assert_eq!(sets[0]["entity_id"], "wall_work");
+    assert_eq!(sets[0]["actor_id"], app.therapist.user_id.as_str());
+}

@@ -56,11 +56,13 @@ pub enum Action {
     /// Downloaded several at once (the sessions CSV) or a record in a standard form (FHIR;
     /// `entity_id` names the format).
     Export,
+    /// A catalogue option was retired: kept for history, no longer offered.
+    Retire,
 }
 
 impl Action {
     /// Every action, for filters.
-    pub const ALL: [Action; 17] = [
+    pub const ALL: [Action; 18] = [
         Action::List,
         Action::Read,
         Action::ReadVersions,
@@ -78,6 +80,7 @@ impl Action {
         Action::ChangePassword,
         Action::ResetPassword,
         Action::Export,
+        Action::Retire,
     ];
 
     /// The stored name (`read`, `update_status`, …).
@@ -123,6 +126,10 @@ pub enum Entity {
     Database,
     /// A staff account (`entity_id` is the user's id).
     User,
+    /// An exercise option of a catalogue (`entity_id` is `catalogue/option`).
+    CatalogueOption,
+    /// An advice set (`entity_id` is its key).
+    AdviceSet,
 }
 
 #[cfg(test)]

@@ -12,12 +12,13 @@ use protocol::CatalogueEntry;
 use serde::Deserialize;
 use sqlx::{SqliteConnection, SqlitePool};
 
+use super::audit::{self, Actor};
 use crate::auth::access::require_role;
 use crate::db;
 use crate::db::advice_sets::AdviceSet;
 pub use crate::db::catalogue::StoredOption;
 use crate::db::users::User;
-use crate::domain::{AdviceSetKey, CatalogueName, OptionId, Role, text};
+use crate::domain::{Action, AdviceSetKey, CatalogueName, Entity, OptionId, Role, text};
 use crate::error::{ApiError, Result};
 
 /// The catalogues' names.
@@ -133,6 +134,14 @@ pub async fn create_option(
         });
     }
     db::catalogue::insert_option(&mut tx, catalogue.as_str(), &entry).await?;
+    record(
+        &mut tx,
+        caller,
+        Action::Create,
+        Entity::CatalogueOption,
+        format!("{catalogue}/{}", entry.id),
+    )
+    .await?;
     tx.commit().await?;
     Ok(entry)
 }
@@ -160,6 +169,14 @@ pub async fn retire_option(
             .collect();
         check_retire(&offered, option_id)?;
         db::catalogue::retire(&mut tx, catalogue.as_str(), option_id, db::now()).await?;
+        record(
+            &mut tx,
+            caller,
+            Action::Retire,
+            Entity::CatalogueOption,
+            format!("{catalogue}/{option_id}"),
+        )
+        .await?;
     }
     let retired = db::catalogue::list_stored(&mut tx, catalogue.as_str())
         .await?
@@ -168,6 +185,18 @@ pub async fn retire_option(
         .ok_or(ApiError::NotFound)?;
     tx.commit().await?;
     Ok(retired)
+}
+
+/// The audit row of a catalogue change by `caller`: the catalogue serves every patient, so a
+/// change names no patient.
+async fn record(
+    conn: &mut SqliteConnection,
+    caller: &User,
+    action: Action,
+    entity: Entity,
+    id: String,
+) -> Result<()> {
+    audit::record(conn, Actor::User(caller.id), action, None, entity, Some(id)).await
 }
 
 /// Whether the offered option `id` may be retired: not the catalogue's last offered option, so
@@ -295,6 +324,14 @@ pub async fn create_advice_set(
         builtin: false,
     };
     db::advice_sets::insert(&mut tx, &set, caller.id).await?;
+    record(
+        &mut tx,
+        caller,
+        Action::Create,
+        Entity::AdviceSet,
+        set.key.clone(),
+    )
+    .await?;
     tx.commit().await?;
     Ok(set)
 }
