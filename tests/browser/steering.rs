@@ -54,7 +54,7 @@ async fn the_plan_page_offers_the_advised_wrist_exercise_first_unless_steering_i
     b.click("form[action$='/status'] input[value=active] ~ button")
         .await;
     assert!(
-        h1(&b).await.starts_with("wrist_tension"),
+        h1(&b).await.starts_with("Wrist tension"),
         "{}",
         h1(&b).await
     );
