@@ -162,3 +162,71 @@ async fn archiving_asks_first_and_the_patient_then_reads_as_archived() {
         "archived patients leave the list"
     );
 }
+
+/// Every wrong field of the patient form at once, each beside its field, the values kept as
+/// typed (a date the browser's date input could not show too) and the cursor on the first.
+#[tokio::test]
+async fn the_patient_form_shows_every_error_at_once_and_keeps_what_was_typed() {
+    let app = spawn_app().await;
+    let client = signed_in(&app.base, "therapist", &app.therapist.password).await;
+    let html = client
+        .get(app.url("/patients/new"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let csrf = hidden_csrf(&html);
+    let before: Vec<Value> = app
+        .get("/api/v1/patients", &app.therapist.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    let r = client
+        .post(app.url("/patients"))
+        .form(&[
+            ("csrf", csrf.as_str()),
+            ("display_name", "   "),
+            ("date_of_birth", "1990-02-31"),
+            ("timezone", "Mars/Olympus"),
+            ("notes", "Prefers mornings"),
+        ])
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 422);
+    let html = r.text().await.unwrap();
+    for message in [
+        "display name must be 1-200 characters",
+        "date of birth must be YYYY-MM-DD",
+        "timezone must be an IANA name",
+    ] {
+        assert!(html.contains(message), "{message} in {html}");
+    }
+    assert!(html.contains("marked fields (3)"), "{html}");
+    assert!(
+        html.contains("name=\"date_of_birth\" type=\"text\" value=\"1990-02-31\""),
+        "{html}"
+    );
+    assert!(html.contains("value=\"Mars/Olympus\"") && html.contains("Prefers mornings"));
+    assert_eq!(
+        html.matches(" autofocus").count(),
+        1,
+        "one field has the cursor"
+    );
+    assert!(html.contains("id=\"f-display_name\" name=\"display_name\""));
+    let focused = html
+        .split("<input")
+        .find(|i| i.contains(" autofocus"))
+        .unwrap_or_default();
+    assert!(focused.contains("f-display_name"), "{focused}");
+    let after: Vec<Value> = app
+        .get("/api/v1/patients", &app.therapist.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(before.len(), after.len(), "nothing saved");
+}

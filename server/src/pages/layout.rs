@@ -49,6 +49,16 @@ impl Errors {
         self.0.is_empty()
     }
 
+    /// How many fields are wrong ("correct the marked field" or "fields").
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Whether `field` is the first wrong one: the field the cursor goes to.
+    pub fn is_first(&self, field: &str) -> bool {
+        self.0.first().is_some_and(|(f, _)| f == field)
+    }
+
     pub fn add(&mut self, field: &str, message: &str) {
         self.0.push((field.into(), message.into()));
     }

@@ -18,9 +18,10 @@ use crate::auth::access::PatientAction;
 use crate::auth::web::PageUser;
 use crate::db::goals::Goal;
 use crate::db::jobs::Job;
-use crate::db::patients::Patient;
+use crate::db::patients::{Patient, PatientFields};
 use crate::db::sessions::SessionSummary;
 use crate::domain::{PatientId, Timestamp};
+use crate::error::ApiError;
 use crate::service::models::ModelSummary;
 use crate::service::patients::{self as service, CreatePatient, UpdatePatient};
 use crate::service::{PatientGuard, adherence, catalogue, goals, models, plan, robots, sessions};
@@ -184,6 +185,15 @@ struct PatientFormPage {
 }
 
 impl PatientFormPage {
+    /// A date input cannot show a date it cannot read: a refused one is shown as typed text.
+    fn date_kind(&self) -> &'static str {
+        if self.errors.of("date_of_birth").is_some() {
+            "text"
+        } else {
+            "date"
+        }
+    }
+
     fn action(&self) -> String {
         match &self.patient {
             Some(p) => format!("/patients/{}/edit", p.id),
@@ -220,12 +230,11 @@ async fn create_patient(
         notes: opt(&form.notes),
         timezone: opt(&form.timezone),
     };
+    let fields = req.fields();
     match service::create(&state.db, &user.user, req).await {
         Ok(p) => Ok(Redirect::to(&format!("/patients/{}", p.id)).into_response()),
         Err(e) => {
-            let (field, message) = field_error(e)?;
-            let mut errors = Errors::default();
-            errors.add(&field, &message);
+            let errors = every_problem(e, &fields)?;
             let page = PatientFormPage {
                 title: "New patient".into(),
                 nav: Nav::from(&user),
@@ -236,6 +245,22 @@ async fn create_patient(
             Ok((StatusCode::UNPROCESSABLE_ENTITY, HtmlTemplate(page)).into_response())
         }
     }
+}
+
+/// The errors a refused record form shows: every problem with its fields at once (the service
+/// answers the first); a refusal that is not about the fields passes on.
+fn every_problem(e: ApiError, fields: &PatientFields) -> Result<Errors, PageError> {
+    let (field, message) = field_error(e)?;
+    let mut errors = Errors::default();
+    let all = service::problems(fields);
+    if all.iter().any(|(f, _)| *f == field) {
+        for (f, m) in all {
+            errors.add(f, &m);
+        }
+    } else {
+        errors.add(&field, &message);
+    }
+    Ok(errors)
 }
 
 /// The record of a patient the caller may edit (admins, linked therapists; else 403/404).
@@ -279,12 +304,17 @@ async fn update_patient(
         notes: Some(form.notes.trim().to_string()),
         timezone: Some(form.timezone.trim().to_string()),
     };
+    // The form sends every field, so what it asks for is the whole record.
+    let fields = PatientFields {
+        display_name: form.display_name.clone(),
+        date_of_birth: req.date_of_birth.clone(),
+        notes: form.notes.trim().to_string(),
+        timezone: form.timezone.trim().to_string(),
+    };
     match service::update(&state.db, &user.user, patient_id, req).await {
         Ok(p) => Ok(Redirect::to(&format!("/patients/{}", p.id)).into_response()),
         Err(e) => {
-            let (field, message) = field_error(e)?;
-            let mut errors = Errors::default();
-            errors.add(&field, &message);
+            let errors = every_problem(e, &fields)?;
             let patient = editable(&state, &user, patient_id).await?;
             let page = PatientFormPage {
                 title: format!("Edit · {}", patient.display_name),

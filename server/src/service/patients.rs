@@ -47,41 +47,63 @@ pub struct UpdatePatient {
 /// No patient was born before this day.
 const EARLIEST_BIRTH: time::Date = time::macros::date!(1900 - 01 - 01);
 
-fn check_fields(f: PatientFields) -> Result<PatientFields> {
-    let display_name = f.display_name.trim().to_string();
-    if display_name.is_empty() || display_name.len() > 200 {
-        return Err(ApiError::invalid(
+/// Every problem with a record's fields, at most one per field, in form order: the form shows
+/// them all, the API answers the first.
+pub fn problems(f: &PatientFields) -> Vec<(&'static str, String)> {
+    let mut out = vec![];
+    let name = f.display_name.trim();
+    if name.is_empty() || name.len() > 200 {
+        out.push((
             "display_name",
-            "display name must be 1-200 characters",
+            "display name must be 1-200 characters".into(),
         ));
+    } else if let Err(m) = text::no_nul(name) {
+        out.push(("display_name", m));
     }
     if let Some(dob) = &f.date_of_birth {
         let fmt = time::macros::format_description!("[year]-[month]-[day]");
-        let date = time::Date::parse(dob, fmt)
-            .map_err(|_| ApiError::invalid("date_of_birth", "date of birth must be YYYY-MM-DD"))?;
-        if date > time::OffsetDateTime::now_utc().date() {
-            return Err(ApiError::invalid(
-                "date_of_birth",
-                "date of birth is in the future",
-            ));
+        match time::Date::parse(dob, fmt) {
+            Err(_) => out.push(("date_of_birth", "date of birth must be YYYY-MM-DD".into())),
+            Ok(d) if d > time::OffsetDateTime::now_utc().date() => {
+                out.push(("date_of_birth", "date of birth is in the future".into()));
+            }
+            Ok(d) if d < EARLIEST_BIRTH => {
+                out.push(("date_of_birth", "date of birth is before 1900".into()));
+            }
+            Ok(_) => {}
         }
-        if date < EARLIEST_BIRTH {
-            return Err(ApiError::invalid(
-                "date_of_birth",
-                "date of birth is before 1900",
-            ));
-        }
+    }
+    if let Err(m) = text::timezone(&f.timezone) {
+        out.push(("timezone", m));
     }
     if f.notes.len() > 10_000 {
-        return Err(ApiError::invalid(
-            "notes",
-            "notes are longer than 10000 bytes",
-        ));
+        out.push(("notes", "notes are longer than 10000 bytes".into()));
+    } else if let Err(m) = text::no_nul(&f.notes) {
+        out.push(("notes", m));
     }
-    text::no_nul(&display_name).map_err(|m| ApiError::invalid("display_name", m))?;
-    text::no_nul(&f.notes).map_err(|m| ApiError::invalid("notes", m))?;
-    text::timezone(&f.timezone).map_err(|m| ApiError::invalid("timezone", m))?;
-    Ok(PatientFields { display_name, ..f })
+    out
+}
+
+fn check_fields(f: PatientFields) -> Result<PatientFields> {
+    if let Some((field, message)) = problems(&f).into_iter().next() {
+        return Err(ApiError::invalid(field, message));
+    }
+    Ok(PatientFields {
+        display_name: f.display_name.trim().to_string(),
+        ..f
+    })
+}
+
+impl CreatePatient {
+    /// The new record's fields, with the defaults of what was left out (no notes, UTC).
+    pub fn fields(&self) -> PatientFields {
+        PatientFields {
+            display_name: self.display_name.clone(),
+            date_of_birth: self.date_of_birth.clone(),
+            notes: self.notes.clone().unwrap_or_default(),
+            timezone: self.timezone.clone().unwrap_or_else(|| "UTC".into()),
+        }
+    }
 }
 
 /// The caller's patients (admins: all; others: linked), archived ones only when asked.
@@ -119,12 +141,7 @@ pub async fn create(pool: &SqlitePool, caller: &User, req: CreatePatient) -> Res
             "only admins and therapists add patients",
         ));
     }
-    let fields = check_fields(PatientFields {
-        display_name: req.display_name,
-        date_of_birth: req.date_of_birth,
-        notes: req.notes.unwrap_or_default(),
-        timezone: req.timezone.unwrap_or_else(|| "UTC".into()),
-    })?;
+    let fields = check_fields(req.fields())?;
     let mut tx = db::begin_write(pool).await?;
     let patient = db::patients::insert(&mut tx, &fields).await?;
     if caller.role == Role::Therapist {
