@@ -17,7 +17,8 @@
 //! - [`prediction`]: the session-duration experiment of thesis Fig. 5.3;
 //! - [`ranking`]: options scored by Q* with reasons in words, for the robot; a [`ranking::RankerCache`]
 //!   its owner keeps;
-//! - [`simulator`]: seeded synthetic patients with interpretable traits.
+//! - [`simulator`]: seeded synthetic patients with interpretable traits;
+//! - [`drift`]: has the patient changed recently? (window vs whole history on held-out choices).
 //!
 //! Internal modules: `mnl` (the multinomial-logit objective and Hessian of the likelihood fit),
 //! `newton` and `optimize` (Newton's method, L-BFGS), `qp` (the max-margin QP).
@@ -36,6 +37,7 @@
 
 pub mod catalogue;
 pub mod contrasts;
+pub mod drift;
 pub mod error;
 pub mod features;
 pub mod inference;

@@ -115,7 +115,7 @@ pub(crate) fn choice_qs(
 }
 
 /// NLL of one choice and, optionally, d/dα and d²/dα².
-fn choice_terms(c: &ChoiceQ, alpha: f64) -> (f64, f64, f64) {
+pub(crate) fn choice_terms(c: &ChoiceQ, alpha: f64) -> (f64, f64, f64) {
     let mut max = f64::NEG_INFINITY;
     for (q, m) in c.q.iter().zip(&c.log_mult) {
         max = max.max(alpha * q + m);
