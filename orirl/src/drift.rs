@@ -18,6 +18,8 @@
 //! rankings use while the change stands — and the *before model* on the sessions before τ, and
 //! lists the behavioural contrasts ([`crate::contrasts`]) that moved between the two, with the
 //! observed shares of activities where a share exists (groups, standing).
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::catalogue::Catalogue;
@@ -92,7 +94,7 @@ pub struct RecentModel {
     /// θ in SPEC units.
     pub theta: Vec<f64>,
     /// K by task name (tasks without recent sessions: the whole history's K).
-    pub k: std::collections::BTreeMap<String, f64>,
+    pub k: BTreeMap<String, f64>,
     /// Fitted α.
     pub alpha: f64,
     /// Sessions it learned from (the newest ones).
@@ -135,7 +137,8 @@ pub struct DriftCheck {
 }
 
 impl DriftCheck {
-    fn untested(settings: DriftSettings, reason: String) -> DriftCheck {
+    /// A check that compared nothing, with why.
+    pub fn untested(settings: DriftSettings, reason: String) -> DriftCheck {
         DriftCheck {
             tested: false,
             held_out_sessions: 0,
@@ -155,24 +158,43 @@ impl DriftCheck {
         }
     }
 
-    /// θ and K rankings should use: the recent model's when the change is significant, else
-    /// `whole`'s (the whole-history model).
-    pub fn ranking_theta<'a>(&'a self, whole: &'a InferenceResult) -> (&'a [f64], RankingK<'a>) {
+    /// The model rankings should use: the recent model when the change is significant, else
+    /// `whole` (the whole-history model). The rule, written once.
+    pub fn ranking_model<'a>(&'a self, whole: &'a InferenceResult) -> RankingModel<'a> {
         match self.recent.as_ref().filter(|_| self.significant) {
-            Some(r) => (&r.theta, RankingK(&r.k)),
-            None => (&whole.theta, RankingK(&whole.k)),
+            Some(r) => RankingModel {
+                theta: &r.theta,
+                k: &r.k,
+                alpha: r.alpha,
+                drift_aware: true,
+            },
+            None => RankingModel {
+                theta: &whole.theta,
+                k: &whole.k,
+                alpha: whole.alpha,
+                drift_aware: false,
+            },
         }
     }
 }
 
-/// K by task of the model rankings use.
+/// The θ, K and α rankings use ([`DriftCheck::ranking_model`]).
 #[derive(Debug, Clone, Copy)]
-pub struct RankingK<'a>(&'a std::collections::BTreeMap<String, f64>);
+pub struct RankingModel<'a> {
+    /// θ in SPEC units.
+    pub theta: &'a [f64],
+    /// K by task name.
+    pub k: &'a BTreeMap<String, f64>,
+    /// α.
+    pub alpha: f64,
+    /// Whether it is the recent model (a significant change).
+    pub drift_aware: bool,
+}
 
-impl RankingK<'_> {
+impl RankingModel<'_> {
     /// k of a task (1 when the model has none).
-    pub fn of(&self, task: &str) -> f64 {
-        self.0.get(task).copied().unwrap_or(1.0)
+    pub fn k_of(&self, task: &str) -> f64 {
+        self.k.get(task).copied().unwrap_or(1.0)
     }
 }
 

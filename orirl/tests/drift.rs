@@ -214,16 +214,12 @@ fn after_a_swap_the_drift_aware_model_closes_most_of_the_gap_to_the_new_truth() 
         let whole: InferenceResult =
             infer(&Settings::default(), &cat, &tasks, train, &mut |_| {}).unwrap();
         let d = run(&tasks, train);
-        let (theta, k) = d.ranking_theta(&whole);
+        let m = d.ranking_model(&whole);
+        let (theta, alpha) = (m.theta, m.alpha);
         let k: BTreeMap<String, f64> = tasks
             .iter()
-            .map(|t| (t.name.clone(), k.of(&t.name)))
+            .map(|t| (t.name.clone(), m.k_of(&t.name)))
             .collect();
-        let alpha = d
-            .recent
-            .as_ref()
-            .filter(|_| d.significant)
-            .map_or(whole.alpha, |r| r.alpha);
         let true_k = tasks
             .iter()
             .map(|x| (x.name.clone(), new.k(&x.name)))

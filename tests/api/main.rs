@@ -5,6 +5,7 @@ mod admin_pages;
 mod authz;
 mod bench;
 mod catalogue;
+mod drift;
 mod fields;
 mod goal_pages;
 mod goals;

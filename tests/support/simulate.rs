@@ -21,8 +21,26 @@ pub fn simulated_logs(
     seed: u64,
 ) -> Vec<Value> {
     let traits = Traits::preset(preset).expect("preset");
+    changing_logs(&traits, &traits, n, goal_id, advice_set, groups, n, seed)
+}
+
+/// As [`simulated_logs`], by a patient with traits `before` for the first `change` sessions and
+/// `after` from then on (drift tests).
+#[allow(clippy::too_many_arguments)]
+pub fn changing_logs(
+    before: &Traits,
+    after: &Traits,
+    change: usize,
+    goal_id: &str,
+    advice_set: &str,
+    groups: &[&str],
+    n: usize,
+    seed: u64,
+) -> Vec<Value> {
     let mut patient =
-        SimulatedPatient::new(traits, Catalogue::prehab_rsi(), seed).expect("patient");
+        SimulatedPatient::new(before.clone(), Catalogue::prehab_rsi(), seed).expect("patient");
+    let mut changed = SimulatedPatient::new(after.clone(), Catalogue::prehab_rsi(), seed ^ 0x5eed)
+        .expect("patient");
     let groups = groups
         .iter()
         .map(|g| Group::parse(g).expect("group"))
@@ -33,8 +51,13 @@ pub fn simulated_logs(
     (0..n)
         .map(|i| {
             let at = start + time::Duration::hours(12 * i as i64);
+            let p = if i < change {
+                &mut patient
+            } else {
+                &mut changed
+            };
             serde_json::to_value(protocol::engine::session_log(
-                &patient.run_session(&task),
+                &p.run_session(&task),
                 goal,
                 1,
                 0,

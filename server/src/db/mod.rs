@@ -15,6 +15,7 @@ use time::OffsetDateTime;
 pub mod advice_sets;
 pub mod audit;
 pub mod catalogue;
+pub mod drift;
 pub mod goals;
 pub mod jobs;
 pub mod models;

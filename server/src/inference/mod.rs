@@ -5,6 +5,7 @@
 //! stores its model, its outcome and its `succeeded` state in one transaction, so a stop at any
 //! moment leaves either no trace of the model or the whole of it; a job cut off by a stop is
 //! queued again at start-up and runs once more.
+pub mod drift;
 pub mod engine;
 
 use std::sync::Arc;
@@ -164,15 +165,16 @@ async fn run_job(
         return Ok(JobOutcome::Unchanged);
     }
     let previous = db::models::current(&mut conn, job.patient_id).await?;
+    let starts = db::drift::session_starts(&mut conn, job.patient_id).await?;
     drop(conn);
 
     let handle = tokio::runtime::Handle::current();
     let progress_pool = pool.clone();
     let job_id = job.id;
     let settings = settings.clone();
-    let output = tokio::task::spawn_blocking(move || {
+    let (output, drift) = tokio::task::spawn_blocking(move || {
         let mut last_written = std::time::Instant::now() - Duration::from_secs(1);
-        engine::run(
+        let output = engine::run(
             &input,
             previous.as_ref(),
             newest.as_ref(),
@@ -189,7 +191,10 @@ async fn run_job(
                     });
                 }
             },
-        )
+        )?;
+        // Drift is judged on the same sessions, after the fit (orirl::drift).
+        let drift = drift::run(&input, &starts, &engine::settings(&settings)?);
+        anyhow::Ok((output, drift))
     })
     .await
     .context("inference worker panicked")??;
@@ -208,6 +213,14 @@ async fn run_job(
             shadow: &output.shadow,
             accepted: output.accepted,
         },
+    )
+    .await?;
+    db::drift::insert(
+        &mut tx,
+        job.patient_id,
+        version,
+        &drift.check,
+        drift.since_at,
     )
     .await?;
     let outcome = if output.accepted {

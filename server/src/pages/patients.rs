@@ -401,6 +401,8 @@ struct PatientPage {
     jobs: Vec<Job>,
     models: Vec<ModelSummary>,
     titles: AdviceTitles,
+    /// Whether the patient's choices changed recently (words; numbers for therapists).
+    drift: Option<crate::reports::drift::DriftFlag>,
 }
 
 impl PatientPage {
@@ -459,6 +461,11 @@ async fn show_patient(
     } else {
         (vec![], vec![], vec![], vec![], None)
     };
+    let drift = if clinical {
+        crate::service::drift::current(&mut conn, &guard).await?
+    } else {
+        None
+    };
     let robots = robot_badges(&mut conn, &guard, now).await?;
     let titles = AdviceTitles::new(catalogue::advice_sets(&mut conn).await?);
     drop(conn);
@@ -489,5 +496,6 @@ async fn show_patient(
         jobs,
         models,
         titles,
+        drift,
     }))
 }

@@ -62,6 +62,8 @@ struct ReportPage {
     theta_chart: String,
     nll_chart: String,
     generated_at: String,
+    /// Whether the patient's choices changed recently (words; numbers for therapists).
+    drift: Option<crate::reports::drift::DriftFlag>,
     /// "14 Dec" when the newest week of the charts is not over yet (its counts still grow).
     week_in_progress: Option<String>,
 }
@@ -233,6 +235,7 @@ async fn show_report(
     let prefs = service::preferences(&mut conn, &guard).await?;
     let motivation = service::motivation(&mut conn, &guard).await?;
     let mut capability = service::capability(&mut conn, &guard).await?;
+    let drift = crate::service::drift::current(&mut conn, &guard).await?;
     // The model's diagnostics are for therapists; a caregiver's page does not read them.
     let therapist = user.user.role() == Role::Therapist;
     let quality = if therapist {
@@ -266,6 +269,7 @@ async fn show_report(
         motivation_chart: motivation_chart(&motivation),
         generated_at: Timestamp::now().local_minute(&patient.timezone),
         therapist,
+        drift,
         week_in_progress,
         patient,
         prefs,

@@ -170,12 +170,14 @@ async fn compute(
             0,
         )?);
         if let (Some(m), Some(row)) = (&model, &model_row) {
+            // The version's ranking θ: the recent model's when its drift check found a change.
+            let ranking = crate::inference::drift::ranking_theta(conn, row).await?;
             plan_model = Some(PlanModel {
                 model_version: row.summary.version,
                 estimator: m.estimator.as_str().to_string(),
                 feature_names: m.feature_names.clone(),
-                theta: m.theta.clone(),
-                k: m.k_of(&g.advice_set),
+                k: ranking.k_of(&g.advice_set),
+                theta: ranking.theta,
             });
         }
         let plan_goal = PlanGoal {

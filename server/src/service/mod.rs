@@ -26,6 +26,7 @@
 pub mod adherence;
 pub mod audit;
 pub mod catalogue;
+pub mod drift;
 pub mod export;
 pub mod goals;
 pub mod guard;
