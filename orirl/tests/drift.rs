@@ -55,6 +55,14 @@ fn sessions(
     (tasks, obs)
 }
 
+/// Runs per preset: `default`, or `ORIRL_DRIFT_SEEDS` to measure on more (the README's figures).
+fn seeds(default: u64) -> u64 {
+    std::env::var("ORIRL_DRIFT_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
 fn run(tasks: &[Task], obs: &[Observation]) -> DriftCheck {
     let days: Vec<f64> = (0..obs.len()).map(|i| i as f64).collect();
     check(
@@ -82,14 +90,14 @@ fn a_swap_is_flagged_within_the_stated_number_of_sessions() {
     let change = 20;
     let mut delays = Vec::new();
     for (i, p) in CHANGING.iter().enumerate() {
-        for seed in 0..2u64 {
+        for seed in 0..seeds(3) {
             let t = Traits::preset(p).unwrap();
             let (tasks, obs) = sessions(
                 &t,
                 &swapped(&t),
                 change,
                 change + BOUND,
-                500 + 10 * i as u64 + seed,
+                500 + 1000 * i as u64 + seed,
             );
             let mut delay = None;
             for d in (2..=BOUND).step_by(2) {
@@ -104,8 +112,35 @@ fn a_swap_is_flagged_within_the_stated_number_of_sessions() {
         }
     }
     let found: Vec<usize> = delays.iter().filter_map(|d| d.1).collect();
-    println!("detection delays {found:?} of {} runs", delays.len());
+    let mut hist = std::collections::BTreeMap::new();
+    found.iter().for_each(|d| *hist.entry(*d).or_insert(0) += 1);
+    println!(
+        "detection delay (sessions after the change, checked every 2nd): {hist:?} over {} runs, mean {:.1}, max {:?} (bound {BOUND})",
+        delays.len(),
+        found.iter().sum::<usize>() as f64 / found.len().max(1) as f64,
+        found.iter().max()
+    );
     assert!(delays.iter().all(|d| d.1.is_some()), "{delays:?}");
+}
+
+/// The exact (Clopper–Pearson) one-sided 95 % upper bound on a rate seen `k` times in `n` runs:
+/// the p at which P(X ≤ k) = 0.05.
+fn upper_bound(k: usize, n: usize) -> f64 {
+    let cdf = |p: f64| {
+        let mut term = (1.0 - p).powi(n as i32); // P(X = 0)
+        let mut sum = term;
+        for i in 0..k {
+            term *= (n - i) as f64 / (i + 1) as f64 * p / (1.0 - p);
+            sum += term;
+        }
+        sum
+    };
+    let (mut lo, mut hi) = (k as f64 / n as f64, 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if cdf(mid) > 0.05 { lo = mid } else { hi = mid }
+    }
+    lo
 }
 
 #[test]
@@ -115,11 +150,11 @@ fn a_stable_patient_is_rarely_flagged() {
     let mut runs = 0;
     let mut gains = Vec::new();
     for (i, p) in presets.iter().enumerate() {
-        for seed in 0..10u64 {
+        for seed in 0..seeds(10) {
             let t = Traits::preset(p).unwrap();
-            // Histories of 24 to 33 sessions: the check needs 21.
-            let n = 24 + seed as usize;
-            let (tasks, obs) = sessions(&t, &t, 0, n, 900 + 10 * i as u64 + seed);
+            // Histories of 24 to 47 sessions: the check needs 21.
+            let n = 24 + (seed % 24) as usize;
+            let (tasks, obs) = sessions(&t, &t, 0, n, 90_000 + 1000 * i as u64 + seed);
             let r = run(&tasks, &obs);
             runs += 1;
             flagged += r.significant as usize;
@@ -127,10 +162,9 @@ fn a_stable_patient_is_rarely_flagged() {
         }
     }
     let worst = gains.iter().map(|g| g.1).fold(f64::NEG_INFINITY, f64::max);
-    // With none flagged in n runs, the one-sided 95 % upper bound on the rate is 1 − 0.05^(1/n).
-    let upper = 1.0 - 0.05f64.powf(1.0 / runs as f64);
+    let upper = upper_bound(flagged, runs);
     println!(
-        "stable: {flagged} of {runs} flagged (95 % upper bound when none: {:.1} %); largest z {worst:.2} (threshold {})",
+        "stable: {flagged} of {runs} flagged (one-sided 95 % upper bound {:.1} %); largest z {worst:.2} (threshold {})",
         100.0 * upper,
         DriftSettings::default().z
     );
@@ -213,7 +247,9 @@ fn after_a_swap_the_drift_aware_model_closes_most_of_the_gap_to_the_new_truth() 
         let (train, test) = obs.split_at(40);
         let whole: InferenceResult =
             infer(&Settings::default(), &cat, &tasks, train, &mut |_| {}).unwrap();
+        let started = std::time::Instant::now();
         let d = run(&tasks, train);
+        let check_ms = started.elapsed().as_secs_f64() * 1e3;
         let m = d.ranking_model(&whole);
         let (theta, alpha) = (m.theta, m.alpha);
         let k: BTreeMap<String, f64> = tasks
@@ -231,8 +267,17 @@ fn after_a_swap_the_drift_aware_model_closes_most_of_the_gap_to_the_new_truth() 
         ];
         let (sw, sd) = (signs(&new, &whole.theta), signs(&new, theta));
         println!(
-            "{p:<15} {:>8.3} {:>8.3} {:>8.3}  {}/{} {}/{}  {} ({})",
-            nlls[0], nlls[1], nlls[2], sw.0, sw.1, sd.0, sd.1, d.significant, d.reason
+            "{p:<15} {:>8.3} {:>8.3} {:>8.3}  {}/{} {}/{}  {} ({}; check {check_ms:.0} ms, fit {:.0} ms)",
+            nlls[0],
+            nlls[1],
+            nlls[2],
+            sw.0,
+            sw.1,
+            sd.0,
+            sd.1,
+            d.significant,
+            d.reason,
+            whole.timings.total_ms
         );
         rows.push((p, nlls, sw, sd, d.significant));
     }
@@ -299,4 +344,15 @@ fn the_window_is_three_weeks_of_sessions_within_its_clamp() {
     let alt: Vec<f64> = (0..40).map(|i| 2.0 * f64::from(i)).collect();
     assert_eq!(orirl::drift::window_size(&s, Some(&alt), 35), 10);
     assert_eq!(orirl::drift::window_size(&s, None, 35), 12);
+}
+
+#[test]
+fn the_upper_bound_is_clopper_pearsons() {
+    // None in n: 1 − 0.05^(1/n); 2 in 240: 2.6 % (tables).
+    assert!((upper_bound(0, 60) - (1.0 - 0.05f64.powf(1.0 / 60.0))).abs() < 1e-9);
+    assert!(
+        (upper_bound(2, 240) - 0.0260).abs() < 5e-4,
+        "{}",
+        upper_bound(2, 240)
+    );
 }
