@@ -2,7 +2,8 @@
 //! standing preference flips) after 20 of 40 sessions is flagged with the current model; the
 //! flag reads in plain words on the caregiver's report and with its numbers on the therapist's
 //! patient page; the robot's plan ranks with the model of the sessions since the change; and a
-//! version without a drift check (stored before migration 0017) ranks and reads as before.
+//! version without a drift check (stored before migration 0017) ranks and reads as before. The
+//! API (`/reports/drift`) says what the pages say.
 use orirl::drift::DriftCheck;
 use orirl::simulator::Traits;
 use protocol::Plan;
@@ -136,6 +137,38 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
     assert!(patient.contains("Held-out NLL") && patient.contains("nats per choice"));
     assert!(patient.contains(&format!("Changed from session {}", since + 1)));
 
+    // The API says the same: words for the caregiver, the evidence too for the therapist, and
+    // nothing to staff not linked to the patient.
+    let path = format!("/api/v1/patients/{}/reports/drift", app.a.patient_id);
+    let r = app.get(&path, &app.caregiver.token).await;
+    assert_eq!(r.status(), 200);
+    let v: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(v["drift"]["changed"], true, "{v}");
+    assert!(v["drift"]["evidence"].is_null(), "{v}");
+    assert!(
+        v["drift"]["statements"][0]
+            .as_str()
+            .unwrap()
+            .contains("are now picked")
+    );
+    let v: serde_json::Value = app
+        .get(&path, &app.therapist.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert!(
+        v["drift"]["evidence"]["test"]
+            .as_str()
+            .unwrap()
+            .contains("nats per choice"),
+        "{v}"
+    );
+    assert_eq!(
+        app.get(&path, &app.other_caregiver.token).await.status(),
+        404
+    );
+
     // A version without a check (as stored before drift checks) ranks with its own θ and shows
     // no flag.
     sqlx::query("DELETE FROM model_drift")
@@ -152,6 +185,13 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
     )
     .await;
     assert!(!report.contains("Recent change in choices"));
+    let v: serde_json::Value = app
+        .get(&path, &app.therapist.token)
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert!(v["drift"].is_null(), "{v}");
 }
 
 /// The list item of `html` holding `needle` (the statement as the page shows it).

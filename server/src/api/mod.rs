@@ -4,6 +4,7 @@ pub mod advice_sets;
 pub mod audit;
 pub mod auth;
 pub mod catalogue;
+pub mod drift;
 pub mod fhir;
 pub mod goals;
 pub mod inference;
@@ -73,6 +74,7 @@ pub fn router() -> Router<AppState> {
         .merge(inference::router())
         .merge(plans::router())
         .merge(reports::router())
+        .merge(drift::router())
         .merge(adherence::router())
         .merge(audit::router())
         .merge(fhir::router())

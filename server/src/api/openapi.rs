@@ -74,6 +74,7 @@ use crate::state::AppState;
         reports::get_motivation,
         reports::get_capability,
         reports::get_quality,
+        drift::get_drift,
         adherence::get_adherence,
         openapi_json,
     ),
