@@ -24,6 +24,14 @@ async fn page(app: &TestApp, user: &str, password: &str, path: &str) -> String {
     r.text().await.unwrap()
 }
 
+/// `GET /reports/drift` of patient A as the holder of `token` reads it.
+async fn drift_json(app: &TestApp, token: &str) -> serde_json::Value {
+    let path = format!("/api/v1/patients/{}/reports/drift", app.a.patient_id);
+    let r = app.get(&path, token).await;
+    assert_eq!(r.status(), 200);
+    r.json().await.unwrap()
+}
+
 fn close(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9)
 }
@@ -140,9 +148,7 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
     // The API says the same: words for the caregiver, the evidence too for the therapist, and
     // nothing to staff not linked to the patient.
     let path = format!("/api/v1/patients/{}/reports/drift", app.a.patient_id);
-    let r = app.get(&path, &app.caregiver.token).await;
-    assert_eq!(r.status(), 200);
-    let v: serde_json::Value = r.json().await.unwrap();
+    let v = drift_json(&app, &app.caregiver.token).await;
     assert_eq!(v["drift"]["changed"], true, "{v}");
     assert!(v["drift"]["evidence"].is_null(), "{v}");
     assert!(
@@ -151,12 +157,7 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
             .unwrap()
             .contains("are now picked")
     );
-    let v: serde_json::Value = app
-        .get(&path, &app.therapist.token)
-        .await
-        .json()
-        .await
-        .unwrap();
+    let v = drift_json(&app, &app.therapist.token).await;
     assert!(
         v["drift"]["evidence"]["test"]
             .as_str()
@@ -185,12 +186,7 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
     )
     .await;
     assert!(!report.contains("Recent change in choices"));
-    let v: serde_json::Value = app
-        .get(&path, &app.therapist.token)
-        .await
-        .json()
-        .await
-        .unwrap();
+    let v = drift_json(&app, &app.therapist.token).await;
     assert!(v["drift"].is_null(), "{v}");
 }
 
