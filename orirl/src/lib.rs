@@ -39,6 +39,8 @@ pub mod contrasts;
 pub mod error;
 pub mod features;
 pub mod inference;
+pub mod informative;
+pub mod laplace;
 pub mod likelihood;
 mod mnl;
 mod newton;
@@ -51,5 +53,6 @@ pub mod ranking;
 pub mod simulator;
 pub mod task;
 pub mod trajectory;
+pub mod uncertainty;
 
 pub use error::{Error, Result};

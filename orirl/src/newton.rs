@@ -67,14 +67,19 @@ pub(crate) fn newton(
 /// Solves H·d = g for a symmetric positive definite H (row-major; its lower triangle is read and
 /// overwritten by the Cholesky factor). `None` when H is not positive definite.
 fn cholesky_solve(h: &mut [f64], g: &[f64]) -> Option<Vec<f64>> {
-    let n = g.len();
+    cholesky(h, g.len()).then(|| solve_factored(h, g))
+}
+
+/// Overwrites the lower triangle of the symmetric n × n matrix `h` (row-major) with its Cholesky
+/// factor L (H = L·Lᵀ); false when H is not positive definite.
+pub(crate) fn cholesky(h: &mut [f64], n: usize) -> bool {
     for j in 0..n {
         let mut s = h[j * n + j];
         for k in 0..j {
             s -= h[j * n + k] * h[j * n + k];
         }
         if s.is_nan() || s <= 0.0 {
-            return None;
+            return false;
         }
         let l = s.sqrt();
         h[j * n + j] = l;
@@ -86,20 +91,26 @@ fn cholesky_solve(h: &mut [f64], g: &[f64]) -> Option<Vec<f64>> {
             h[i * n + j] = s / l;
         }
     }
+    true
+}
+
+/// Solves L·Lᵀ·d = g with the factor [`cholesky`] left in the lower triangle of `l`.
+pub(crate) fn solve_factored(l: &[f64], g: &[f64]) -> Vec<f64> {
+    let n = g.len();
     let mut y = g.to_vec();
     for i in 0..n {
         for k in 0..i {
-            y[i] -= h[i * n + k] * y[k];
+            y[i] -= l[i * n + k] * y[k];
         }
-        y[i] /= h[i * n + i];
+        y[i] /= l[i * n + i];
     }
     for i in (0..n).rev() {
         for k in i + 1..n {
-            y[i] -= h[k * n + i] * y[k];
+            y[i] -= l[k * n + i] * y[k];
         }
-        y[i] /= h[i * n + i];
+        y[i] /= l[i * n + i];
     }
-    Some(y)
+    y
 }
 
 #[cfg(test)]

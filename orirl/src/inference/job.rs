@@ -15,7 +15,7 @@ use crate::planner::Planner;
 use crate::task::{Task, omega};
 
 /// Feature-block scales s_b (see the module documentation).
-fn block_scales(mu_hat: &[Option<[f64; N_FEATURES]>], on: bool) -> [f64; N_FEATURES] {
+pub(crate) fn block_scales(mu_hat: &[Option<[f64; N_FEATURES]>], on: bool) -> [f64; N_FEATURES] {
     const BLOCKS: [(usize, usize); 10] = [
         (0, 8),
         (8, 4),

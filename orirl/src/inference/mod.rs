@@ -40,6 +40,7 @@ use crate::error::{Error, Result};
 use crate::features::{FEATURE_NAMES, N_FEATURES, centre};
 use crate::observation::check_observations;
 use crate::task::Task;
+pub(crate) use job::block_scales;
 use job::{Estimate, Job};
 
 /// Runs one inference job. `progress` is called before every iteration.
@@ -137,5 +138,7 @@ fn finish(
         sessions: job.obs.len(),
         choices,
         timings: job.timings,
+        uncertainty: None,
+        next_session: None,
     }
 }

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::settings::Estimator;
 use crate::features::CentredTheta;
 use crate::likelihood::NllReport;
+use crate::uncertainty::{NextSession, Uncertainty};
 
 /// Progress of a running inference, reported once per iteration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -84,6 +85,13 @@ pub struct InferenceResult {
     pub choices: usize,
     /// Timings.
     pub timings: Timings,
+    /// How sure the model is (`orirl::informative::annotate` fills it for stored versions;
+    /// absent from versions stored before it).
+    #[serde(default)]
+    pub uncertainty: Option<Uncertainty>,
+    /// Which advice set's next session is expected to teach the model most (filled likewise).
+    #[serde(default)]
+    pub next_session: Option<NextSession>,
 }
 
 impl InferenceResult {

@@ -1,0 +1,458 @@
+//! How sure a model is ([`crate::uncertainty`]): a Laplace approximation of the posterior over the behavioural parameters
+//! u = [α·θ, α·K] of the Boltzmann choice model P(a|s) ∝ exp(α·Q*(s,a)) at a fitted model.
+//!
+//! Only α·θ and α·K are identified by choices (the likelihood estimator absorbs α into them), so
+//! the approximation is over u. Q*(s,a) = ω·ψ(s,a) with ψ the discounted feature sum of taking a
+//! and continuing optimally; ψ is piecewise constant in ω, so around the fitted model the NLL is
+//! exactly the multinomial logit with ψ fixed and its Hessian is the sum over observed choices of
+//! Cov_p(x) with x_j = (ψ_j, R_i·ψ_j) (it does not depend on which kind was chosen: the same
+//! matrix is the expected Fisher information of a choice, which [`crate::informative`] adds for
+//! simulated sessions). The likelihood fit's ridge λ‖z‖² over its scaled units z = [θ′, K]
+//! (θ′_f = θ_f·s_f) is the Gaussian prior, precision 2λ·s_f² on u_f and 2λ on each k: it is what
+//! keeps directions no choice has revealed (a task without sessions, an elapsed-time bucket never
+//! reached) at the prior's spread instead of infinitely uncertain.
+//!
+//! Identifiable directions: the unrevealable directions of SPEC §3 (a constant moved between the
+//! one-hot blocks `act.group`, `act.dur` and `T`; V = +c, X = −c) are null directions of every ψ;
+//! in the fit's scaled units they are eigenvectors of the precision with the prior's eigenvalue
+//! alone, and the fit sets them to zero. Group appeal, standing, durations and session length are
+//! invariant to them; the repetition contrast is not (it reads `X.*`). So every reported row is
+//! projected onto the complement of the null directions (in scaled units, where the fit's estimate
+//! has no component along them, so the estimate is unchanged): its variance then involves only
+//! directions the choices reveal, not the prior's spread along directions they never can.
+//!
+//! Reported: each contrast of [`crate::contrasts::Contrasts`] (the statements of the preference
+//! report) and each k with its standard deviation, in the units reports use (θ and K, i.e. u/α̂).
+use std::collections::BTreeMap;
+
+use crate::catalogue::Catalogue;
+use crate::error::{Error, Result};
+use crate::features::{ACT_DUR, ACT_GROUP, Group, N_FEATURES, N_TIME_BUCKETS, T, V, X};
+use crate::inference::{Estimator, InferenceResult, Observation, Settings, block_scales};
+use crate::likelihood::{kind_index, kinds};
+use crate::mnl::{MnlChoice, mnl_objective_hessian};
+use crate::newton::{cholesky, newton, solve_factored};
+use crate::observation::check_observations;
+use crate::planner::{ActionFeatures, Planner, dot};
+use crate::task::{Task, omega};
+use crate::uncertainty::{
+    Interval, Method, N_CONTRASTS, Uncertainty, contrast_keys, contrast_rows,
+};
+
+/// Weight of the prior of the uncertainty relative to the fit's ridge (see `orirl/README.md`).
+pub const PRIOR_WEIGHT: f64 = 0.01;
+
+/// Newton steps of the likelihood around the model (ψ fixed at the model's continuations).
+const NEWTON_STEPS: usize = 50;
+
+/// The Laplace posterior at one model, over the fit's scaled units z = [α·θ∘s, α·K].
+#[derive(Debug, Clone)]
+pub struct Posterior {
+    /// The model's z.
+    pub(crate) z_model: Vec<f64>,
+    /// The mode of the likelihood with the weak prior, ψ fixed at the model's continuations.
+    pub(crate) z_mode: Vec<f64>,
+    /// α of the model (u / α is what reports show).
+    pub(crate) alpha: f64,
+    /// The precision at the mode (Hessian of NLL + prior), row-major d × d, d = 54 + tasks.
+    pub(crate) precision: Vec<f64>,
+    /// The tasks in the order of z's k entries.
+    pub(crate) tasks: Vec<Task>,
+    /// Observed choices.
+    pub(crate) choices: usize,
+    /// The fit's feature-block scales s.
+    pub(crate) scale: [f64; N_FEATURES],
+    /// The prior's ridge over z.
+    pub(crate) ridge: f64,
+    /// The model's θ (SPEC units) and k per task, for its planners.
+    pub(crate) theta: Vec<f64>,
+    pub(crate) k: Vec<f64>,
+}
+
+impl Posterior {
+    /// The Laplace posterior at the model (θ, K by task name, α) given the observations it was
+    /// learned from (the same `settings` for the ridge, feature scaling and planner).
+    pub fn laplace(
+        settings: &Settings,
+        catalogue: &Catalogue,
+        tasks: &[Task],
+        observations: &[Observation],
+        theta: &[f64],
+        k: &BTreeMap<String, f64>,
+        alpha: f64,
+    ) -> Result<Posterior> {
+        if theta.len() != N_FEATURES || theta.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid("theta", "must be 54 finite numbers"));
+        }
+        if !alpha.is_finite() || alpha <= 0.0 {
+            return Err(Error::invalid("alpha", "must be positive"));
+        }
+        let obs = check_observations(catalogue, tasks, observations)?;
+        let nt = tasks.len();
+        let kv: Vec<f64> = tasks
+            .iter()
+            .map(|t| k.get(&t.name).copied().unwrap_or(1.0))
+            .collect();
+        let scale = scales(settings, tasks, &obs);
+        let mut planners = ModelPlanners::new(settings, catalogue, tasks, theta, &kv);
+        let (kind_list, _) = kinds(catalogue);
+        let mut data = Vec::new();
+        for &(ti, o) in &obs {
+            for c in o.trajectory.choices() {
+                let af = planners.get(ti)?.action_features(&c.state);
+                let observed = kind_index(catalogue, &kind_list, &c.action);
+                data.push(planners.choice(ti, &af, &scale, observed));
+            }
+        }
+        let z_model: Vec<f64> = theta
+            .iter()
+            .zip(&scale)
+            .map(|(t, s)| alpha * t * s)
+            .chain(kv.iter().map(|v| alpha * v))
+            .collect();
+        let ridge = settings.ridge * PRIOR_WEIGHT;
+        let objective = |z: &[f64], g: &mut [f64], h: Option<&mut [f64]>| {
+            mnl_objective_hessian(&data, nt, ridge, z, g, h)
+        };
+        let (z_mode, _) = newton(objective, z_model.clone(), NEWTON_STEPS, 1e-10);
+        let d = z_mode.len();
+        let (mut g, mut precision) = (vec![0.0; d], vec![0.0; d * d]);
+        mnl_objective_hessian(&data, nt, ridge, &z_mode, &mut g, Some(&mut precision));
+        Ok(Posterior {
+            z_model,
+            z_mode,
+            alpha,
+            precision,
+            tasks: tasks.to_vec(),
+            choices: data.len(),
+            scale,
+            ridge,
+            theta: theta.to_vec(),
+            k: kv,
+        })
+    }
+
+    /// The posterior at a job's reported model (the likelihood estimate, or the max-margin point
+    /// with its fitted α).
+    pub fn of_result(
+        settings: &Settings,
+        catalogue: &Catalogue,
+        tasks: &[Task],
+        observations: &[Observation],
+        result: &InferenceResult,
+    ) -> Result<Posterior> {
+        Posterior::laplace(
+            settings,
+            catalogue,
+            tasks,
+            observations,
+            &result.theta,
+            &result.k,
+            result.alpha,
+        )
+    }
+
+    /// Number of parameters (54 + one k per task).
+    pub fn dim(&self) -> usize {
+        self.z_mode.len()
+    }
+
+    /// A row over θ as a row over z, projected onto the identifiable directions (see the module
+    /// documentation).
+    fn identifiable(&self, row: &[f64; N_FEATURES]) -> Vec<f64> {
+        // u_f = z_f / s_f, so a·u = b·z with b = a/s; the null directions in z are s∘n.
+        let mut b: Vec<f64> = row.iter().zip(&self.scale).map(|(a, s)| a / s).collect();
+        let mut basis: Vec<Vec<f64>> = Vec::new();
+        for n in null_directions() {
+            let mut v: Vec<f64> = n.iter().zip(&self.scale).map(|(n, s)| n * s).collect();
+            for e in &basis {
+                let c = dot(&v, e);
+                v.iter_mut().zip(e).for_each(|(x, y)| *x -= c * y);
+            }
+            let norm = dot(&v, &v).sqrt();
+            v.iter_mut().for_each(|x| *x /= norm);
+            basis.push(v);
+        }
+        for e in &basis {
+            let c = dot(&b, e);
+            b.iter_mut().zip(e).for_each(|(x, y)| *x -= c * y);
+        }
+        b.resize(self.dim(), 0.0);
+        b
+    }
+
+    /// The rows (over z) of the reported contrasts, then of every k.
+    pub fn reported_rows(&self) -> Vec<Vec<f64>> {
+        let d = self.dim();
+        let mut rows: Vec<Vec<f64>> = contrast_rows()
+            .iter()
+            .map(|r| self.identifiable(r))
+            .collect();
+        rows.extend((0..self.tasks.len()).map(|t| unit(d, N_FEATURES + t)));
+        rows
+    }
+
+    /// The row of one task's k (`None`: not a task of this model).
+    pub fn k_row(&self, task: &str) -> Option<Vec<f64>> {
+        let t = self.tasks.iter().position(|x| x.name == task)?;
+        Some(unit(self.dim(), N_FEATURES + t))
+    }
+
+    /// The row of a group's appeal contrast.
+    pub fn appeal_row(&self, g: Group) -> Vec<f64> {
+        self.identifiable(&contrast_rows()[g.index()])
+    }
+
+    /// The covariance (q × q, row-major) of the linear functionals `rows` of z, with the extra
+    /// information `extra` (d × d, e.g. an expected session's) added to the precision. `None`
+    /// when the precision is not positive definite (it always is with a positive ridge).
+    pub fn covariance(&self, rows: &[Vec<f64>], extra: Option<&[f64]>) -> Option<Vec<f64>> {
+        let d = self.dim();
+        let mut h = self.precision.clone();
+        if let Some(e) = extra {
+            h.iter_mut().zip(e).for_each(|(a, b)| *a += b);
+        }
+        if !cholesky(&mut h, d) {
+            return None;
+        }
+        let solved: Vec<Vec<f64>> = rows.iter().map(|r| solve_factored(&h, r)).collect();
+        let q = rows.len();
+        let mut out = vec![0.0; q * q];
+        for i in 0..q {
+            for j in 0..q {
+                out[i * q + j] = dot(&rows[i], &solved[j]);
+            }
+        }
+        Some(out)
+    }
+
+    /// The reported uncertainty: every contrast and k with its standard deviation in θ and K
+    /// units (u/α).
+    pub fn uncertainty(&self, method: Method) -> Result<Uncertainty> {
+        let rows = self.reported_rows();
+        let cov = self.covariance(&rows, None).ok_or_else(|| Error::Solver {
+            status: "Laplace precision not positive definite".into(),
+            iteration: 0,
+        })?;
+        let q = rows.len();
+        let keys = contrast_keys()
+            .into_iter()
+            .chain(self.tasks.iter().map(|t| t.name.clone()));
+        let intervals: Vec<Interval> = keys
+            .enumerate()
+            .map(|(i, key)| Interval {
+                key,
+                estimate: dot(&rows[i], &self.z_model) / self.alpha,
+                centre: dot(&rows[i], &self.z_mode) / self.alpha,
+                sd: cov[i * q + i].max(0.0).sqrt() / self.alpha,
+            })
+            .collect();
+        let (contrasts, k) = intervals.split_at(N_CONTRASTS);
+        Ok(Uncertainty {
+            method,
+            contrasts: contrasts.to_vec(),
+            k: k.to_vec(),
+            choices: self.choices,
+            prior_ridge: self.ridge,
+        })
+    }
+}
+
+/// The model's planner of each task (built when first asked) and the multinomial-logit choice
+/// it makes of a state's action features.
+pub(crate) struct ModelPlanners<'a> {
+    settings: &'a Settings,
+    catalogue: &'a Catalogue,
+    tasks: &'a [Task],
+    theta: &'a [f64],
+    k: &'a [f64],
+    planners: Vec<Option<Planner>>,
+    log_mult: Vec<f64>,
+}
+
+impl<'a> ModelPlanners<'a> {
+    pub(crate) fn new(
+        settings: &'a Settings,
+        catalogue: &'a Catalogue,
+        tasks: &'a [Task],
+        theta: &'a [f64],
+        k: &'a [f64],
+    ) -> ModelPlanners<'a> {
+        let (_, mut log_mult) = kinds(catalogue);
+        log_mult.push(0.0);
+        ModelPlanners {
+            settings,
+            catalogue,
+            tasks,
+            theta,
+            k,
+            planners: (0..tasks.len()).map(|_| None).collect(),
+            log_mult,
+        }
+    }
+
+    /// Task `t`'s planner under ω = θ + k_t·R_t.
+    pub(crate) fn get(&mut self, t: usize) -> Result<&mut Planner> {
+        if self.planners[t].is_none() {
+            let w = omega(self.theta, self.k[t], &self.tasks[t]);
+            self.planners[t] = Some(Planner::new(
+                self.catalogue,
+                self.tasks[t].session_length_s,
+                &w,
+                self.settings.planner,
+            )?);
+        }
+        Ok(self.planners[t].as_mut().expect("built above"))
+    }
+
+    /// The choice among the kinds `af` and stop (last) of task `t`, in scaled units.
+    pub(crate) fn choice(
+        &self,
+        t: usize,
+        af: &[ActionFeatures],
+        scale: &[f64; N_FEATURES],
+        observed: usize,
+    ) -> MnlChoice {
+        let r = self.tasks[t].reward();
+        let mut psi: Vec<[f64; N_FEATURES]> = af
+            .iter()
+            .map(|a| std::array::from_fn(|f| a.psi[f] / scale[f]))
+            .collect();
+        let mut rr: Vec<f64> = af.iter().map(|a| dot(&r, &a.psi)).collect();
+        psi.push([0.0; N_FEATURES]);
+        rr.push(0.0);
+        MnlChoice::new(t, psi, rr, self.log_mult.clone(), observed)
+    }
+}
+
+/// The uncertainty of a job's result (the method follows its estimator).
+pub fn of_result(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    result: &InferenceResult,
+) -> Result<Uncertainty> {
+    Posterior::of_result(settings, catalogue, tasks, observations, result)?
+        .uncertainty(method(result.estimator))
+}
+
+/// The method for a model of `estimator`.
+pub fn method(estimator: Estimator) -> Method {
+    match estimator {
+        Estimator::Likelihood => Method::Laplace,
+        Estimator::MaxMargin => Method::LaplaceAtMaxMargin,
+    }
+}
+
+fn unit(d: usize, i: usize) -> Vec<f64> {
+    let mut v = vec![0.0; d];
+    v[i] = 1.0;
+    v
+}
+
+/// The directions of θ no choice reveals (SPEC §3): a constant moved from `act.group` to
+/// `act.dur`, and to `T`; V = +1, X = −1.
+fn null_directions() -> [[f64; N_FEATURES]; 3] {
+    let mut out = [[0.0; N_FEATURES]; 3];
+    for g in 0..8 {
+        out[0][ACT_GROUP + g] = 1.0;
+        out[1][ACT_GROUP + g] = 1.0;
+        out[2][X + g] = -1.0;
+    }
+    for b in 0..4 {
+        out[0][ACT_DUR + b] = -1.0;
+    }
+    for t in 0..N_TIME_BUCKETS {
+        out[1][T + t] = -1.0;
+    }
+    out[2][V] = 1.0;
+    out[2][V + 1] = 1.0;
+    out
+}
+
+/// The fit's feature-block scales s (θ′ = θ∘s) of these observations.
+pub(crate) fn scales(
+    settings: &Settings,
+    tasks: &[Task],
+    obs: &[(usize, &Observation)],
+) -> [f64; N_FEATURES] {
+    let nt = tasks.len();
+    let mut mu_hat: Vec<Option<[f64; N_FEATURES]>> = vec![None; nt];
+    let mut counts = vec![0usize; nt];
+    for (ti, o) in obs {
+        let acc = mu_hat[*ti].get_or_insert([0.0; N_FEATURES]);
+        acc.iter_mut()
+            .zip(o.trajectory.feature_sum())
+            .for_each(|(a, m)| *a += m);
+        counts[*ti] += 1;
+    }
+    for (m, &c) in mu_hat.iter_mut().zip(&counts) {
+        if let Some(m) = m {
+            m.iter_mut().for_each(|v| *v /= c as f64);
+        }
+    }
+    block_scales(&mu_hat, settings.scale_features)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::DurationBucket;
+
+    #[test]
+    fn the_null_directions_change_no_choice_and_the_reported_rows_ignore_them() {
+        // A null direction changes no φ difference between two actions of one state.
+        let s0 = crate::features::Counts::default().after(
+            Group::Back,
+            crate::features::Variant::Standing,
+            70.0,
+        );
+        for n in null_directions() {
+            let mut q = Vec::new();
+            for g in Group::ALL {
+                for v in crate::features::Variant::ALL {
+                    let mut phi = [0.0; N_FEATURES];
+                    crate::features::add_phi(&s0, g, v, DurationBucket::D2, 150.0, 1.0, &mut phi);
+                    q.push(dot(&n, &phi));
+                }
+            }
+            assert!(q.iter().all(|x| (x - q[0]).abs() < 1e-12), "{q:?}");
+        }
+        let scale: [f64; N_FEATURES] = std::array::from_fn(|i| 1.0 + (i % 7) as f64);
+        let post = Posterior {
+            z_model: vec![0.0; N_FEATURES + 1],
+            z_mode: vec![0.0; N_FEATURES + 1],
+            alpha: 1.0,
+            precision: vec![0.0; (N_FEATURES + 1).pow(2)],
+            tasks: vec![Task::new("t", vec![Group::Back], 600.0)],
+            choices: 0,
+            scale,
+            ridge: 0.0,
+            theta: vec![0.0; N_FEATURES],
+            k: vec![1.0],
+        };
+        let rows = post.reported_rows();
+        for n in null_directions() {
+            let nz: Vec<f64> = n.iter().zip(&scale).map(|(a, s)| a * s).collect();
+            for r in &rows {
+                assert!(dot(&r[..N_FEATURES], &nz).abs() < 1e-9);
+            }
+        }
+        // Contrasts already invariant are unchanged by the projection; repetition is not.
+        let raw = contrast_rows();
+        let rep = contrast_keys()
+            .iter()
+            .position(|k| k == "repetition")
+            .unwrap();
+        for (i, r) in raw.iter().enumerate() {
+            let diff: f64 = r
+                .iter()
+                .zip(&scale)
+                .zip(&rows[i])
+                .map(|((a, s), b)| (a / s - b).abs())
+                .sum();
+            assert_eq!(diff > 1e-9, i == rep, "{}", contrast_keys()[i]);
+        }
+    }
+}
