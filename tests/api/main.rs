@@ -19,3 +19,4 @@ mod session_pages;
 mod sessions;
 mod staff;
 mod steering;
+mod teaching;

@@ -15,6 +15,7 @@ pub mod reports;
 pub mod robot;
 pub mod robots;
 pub mod sessions;
+pub mod teaching;
 pub mod users;
 
 use std::collections::HashMap;
@@ -71,6 +72,7 @@ pub fn router() -> Router<AppState> {
         .merge(robots::router())
         .merge(sessions::router())
         .merge(inference::router())
+        .merge(teaching::router())
         .merge(plans::router())
         .merge(reports::router())
         .merge(adherence::router())

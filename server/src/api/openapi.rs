@@ -68,6 +68,7 @@ use crate::state::AppState;
         inference::list_models,
         inference::get_current_model,
         inference::get_model,
+        teaching::next_advice,
         plans::get_patient_plan,
         fhir::get_patient_fhir,
         reports::get_preferences,

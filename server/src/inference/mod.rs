@@ -6,6 +6,7 @@
 //! moment leaves either no trace of the model or the whole of it; a job cut off by a stop is
 //! queued again at start-up and runs once more.
 pub mod engine;
+pub mod teaching;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -164,6 +165,7 @@ async fn run_job(
         return Ok(JobOutcome::Unchanged);
     }
     let previous = db::models::current(&mut conn, job.patient_id).await?;
+    let untried = teaching::untried_tasks(&mut conn, job.patient_id, &input).await?;
     drop(conn);
 
     let handle = tokio::runtime::Handle::current();
@@ -172,7 +174,7 @@ async fn run_job(
     let settings = settings.clone();
     let output = tokio::task::spawn_blocking(move || {
         let mut last_written = std::time::Instant::now() - Duration::from_secs(1);
-        engine::run(
+        let mut output = engine::run(
             &input,
             previous.as_ref(),
             newest.as_ref(),
@@ -189,7 +191,14 @@ async fn run_job(
                     });
                 }
             },
-        )
+        )?;
+        teaching::annotate(
+            &input,
+            &engine::settings(&settings)?,
+            &untried,
+            &mut output.result,
+        )?;
+        anyhow::Ok(output)
     })
     .await
     .context("inference worker panicked")??;

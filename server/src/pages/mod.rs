@@ -16,6 +16,7 @@ mod plan;
 mod reports;
 mod robots;
 mod sessions;
+mod teaching;
 mod template;
 mod words;
 

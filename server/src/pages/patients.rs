@@ -24,6 +24,7 @@ use crate::domain::{PatientId, Timestamp};
 use crate::error::ApiError;
 use crate::service::models::ModelSummary;
 use crate::service::patients::{self as service, CreatePatient, UpdatePatient};
+use crate::service::teaching::{self, NextAdviceView};
 use crate::service::{PatientGuard, adherence, catalogue, goals, models, plan, robots, sessions};
 use crate::state::AppState;
 
@@ -400,6 +401,9 @@ struct PatientPage {
     robots: Vec<RobotBadge>,
     jobs: Vec<Job>,
     models: Vec<ModelSummary>,
+    /// Which advice set to schedule next (therapists), and its chart.
+    next_advice: Option<NextAdviceView>,
+    next_advice_chart: String,
     titles: AdviceTitles,
 }
 
@@ -459,6 +463,11 @@ async fn show_patient(
     } else {
         (vec![], vec![], vec![], vec![], None)
     };
+    let next_advice = if clinical && diagnostics {
+        Some(teaching::next_advice(&mut conn, &guard).await?)
+    } else {
+        None
+    };
     let robots = robot_badges(&mut conn, &guard, now).await?;
     let titles = AdviceTitles::new(catalogue::advice_sets(&mut conn).await?);
     drop(conn);
@@ -488,6 +497,10 @@ async fn show_patient(
         robots,
         jobs,
         models,
+        next_advice_chart: next_advice
+            .as_ref()
+            .map_or_else(String::new, super::teaching::next_advice_chart),
+        next_advice,
         titles,
     }))
 }

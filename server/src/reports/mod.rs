@@ -1,6 +1,7 @@
 //! Caregiver and therapist reports (SPEC §6): preferences, motivation, capability, model quality.
 pub mod adherence;
 pub mod capability;
+pub mod certainty;
 pub mod preference;
 
 use orirl::features::Group;

@@ -14,6 +14,7 @@ use orirl::contrasts::Contrasts;
 use orirl::features::{DurationBucket, Group, N_FEATURES, feature_index};
 use serde::Serialize;
 
+use super::certainty::{self, Certainty, StatementCertainty};
 use super::group_words;
 
 /// A duration bucket in words.
@@ -47,6 +48,8 @@ pub struct Statement {
     /// `factor` in words, e.g. "about 3× as likely to pick a standing exercise as a seated or
     /// lying one when both are offered".
     pub meaning: String,
+    /// Its interval and how sure it is (`None` for model versions stored without uncertainty).
+    pub certainty: Option<StatementCertainty>,
 }
 
 /// The report.
@@ -56,6 +59,9 @@ pub struct PreferenceReport {
     pub likes: Vec<Statement>,
     /// Strongest negative statements, strongest first.
     pub dislikes: Vec<Statement>,
+    /// Statements strong enough to name whose interval spans "no preference", strongest first
+    /// (empty for model versions stored without uncertainty).
+    pub not_sure_yet: Vec<Statement>,
     /// Every contrast, for charts (same order each time: groups, standing, repetition, durations, length).
     pub all: Vec<Statement>,
     /// The model's choice sharpness α the factors use.
@@ -207,7 +213,11 @@ pub fn model_preference_report(
         .cloned()
         .zip(result.theta.iter().copied())
         .collect();
-    preference_report(&theta, result.alpha, strongest)
+    let mut report = preference_report(&theta, result.alpha, strongest);
+    if let Some(u) = &result.uncertainty {
+        certainty::apply(&mut report, u, strongest);
+    }
+    report
 }
 
 /// Build the report from θ given by feature name (unknown names are ignored, missing ones are
@@ -259,28 +269,49 @@ pub fn preference_report(
                 weight,
                 factor,
                 meaning,
+                certainty: None,
             }
         })
         .collect();
-    let strong = |positive: bool| {
-        let mut s: Vec<Statement> = all
-            .iter()
-            .filter(|s| s.factor >= MIN_FACTOR && (s.weight > 0.0) == positive)
-            .cloned()
-            .collect();
-        s.sort_by(|a, b| b.weight.abs().total_cmp(&a.weight.abs()));
-        s.truncate(strongest);
-        s
-    };
-    PreferenceReport {
-        likes: strong(true),
-        dislikes: strong(false),
-        all: all.clone(),
+    let mut report = PreferenceReport {
+        likes: Vec::new(),
+        dislikes: Vec::new(),
+        not_sure_yet: Vec::new(),
+        all,
         alpha,
         note: "Each statement compares two exercises that differ only in that respect, as the model predicts the \
                patient's choice between them. Groups are compared with the average group and lengths with the \
                average length. The model learns this from the patient's own choices."
             .into(),
+    };
+    report.relist(strongest);
+    report
+}
+
+impl PreferenceReport {
+    /// Fills the likes, dislikes and "not sure yet" lists from `all` (at most `strongest` each,
+    /// strongest first): a statement is named when its choice ratio is worth attention, and
+    /// listed as a like or dislike unless its interval spans "no preference".
+    pub(super) fn relist(&mut self, strongest: usize) {
+        let unsure = |s: &Statement| {
+            s.certainty
+                .as_ref()
+                .is_some_and(|c| c.certainty == Certainty::NotSureYet)
+        };
+        let list = |keep: &dyn Fn(&Statement) -> bool| {
+            let mut s: Vec<Statement> = self
+                .all
+                .iter()
+                .filter(|s| s.factor >= MIN_FACTOR && keep(s))
+                .cloned()
+                .collect();
+            s.sort_by(|a, b| b.weight.abs().total_cmp(&a.weight.abs()));
+            s.truncate(strongest);
+            s
+        };
+        self.likes = list(&|s| s.weight > 0.0 && !unsure(s));
+        self.dislikes = list(&|s| s.weight < 0.0 && !unsure(s));
+        self.not_sure_yet = list(&unsure);
     }
 }
 

@@ -17,6 +17,7 @@
 //! | [`models`] | inference jobs and model versions |
 //! | [`plan`] | the robot's poll and rankings, the staff view of the plan |
 //! | [`reports`] | preference, motivation, capability and quality reports |
+//! | [`teaching`] | which advice set's next session would teach the model most |
 //! | [`adherence`] | planned and done sessions per day, by the goal versions in force |
 //! | [`users`] | staff accounts and personal tokens |
 //! | [`catalogue`] | catalogue options and advice sets |
@@ -35,6 +36,7 @@ pub mod plan;
 pub mod reports;
 pub mod robots;
 pub mod sessions;
+pub mod teaching;
 pub mod users;
 
 pub use guard::PatientGuard;
