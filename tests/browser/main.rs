@@ -8,6 +8,7 @@ mod interop;
 mod pages;
 mod reports;
 mod steering;
+mod teaching;
 mod webdriver;
 
 use std::path::{Path, PathBuf};

@@ -65,6 +65,16 @@ pub struct StatementCertainty {
     pub interval_words: String,
 }
 
+/// A choice ratio of an interval's end: [`times`], and below 1 (the other side may be the
+/// favoured one) down to "less than 0.1×".
+fn ratio(factor: f64) -> String {
+    if factor < 0.1 {
+        "less than 0.1×".into()
+    } else {
+        times(factor)
+    }
+}
+
 /// The certainty of one statement from its contrast's interval and the report's α.
 pub fn statement_certainty(s: &Statement, iv: &Interval, alpha: f64) -> StatementCertainty {
     let (low, high) = iv.bounds(LEVEL);
@@ -86,11 +96,18 @@ pub fn statement_certainty(s: &Statement, iv: &Interval, alpha: f64) -> Statemen
     // Capped as the report's factors are, so that the JSON stays finite.
     let factor = |c: f64| (alpha * c).clamp(-50.0, 50.0).exp();
     let (factor_low, factor_high) = (factor(a), factor(b));
+    // The model's own figure is shrunk towards "no preference" by its fit's ridge; the interval
+    // is about the likelihood's mode (orirl/README.md), so the figure can sit below it.
+    let held_back = if s.factor < factor_low {
+        "; the model's own figure leans towards no preference"
+    } else {
+        ""
+    };
     let interval_words = format!(
-        "{:.0} % interval: {} to {}",
+        "{:.0} % interval: {} to {}{held_back}",
         LEVEL * 100.0,
-        times(factor_low),
-        times(factor_high).trim_start_matches("about ")
+        ratio(factor_low),
+        ratio(factor_high).trim_start_matches("about ")
     );
     StatementCertainty {
         level: LEVEL,
@@ -168,6 +185,24 @@ mod tests {
             "{}",
             d.interval_words
         );
+    }
+
+    #[test]
+    fn an_interval_above_the_models_own_figure_says_so_and_tiny_ratios_read_plainly() {
+        // Weight 0.5 (factor 1.6×), interval centred at 2 ± 0.3: 1.5 … 2.5, above the figure.
+        let c = statement_certainty(&statement(0.5), &interval(2.0, 0.3), 1.0);
+        assert!(
+            c.interval_words
+                .ends_with("the model's own figure leans towards no preference")
+        );
+        let wide = statement_certainty(&statement(0.5), &interval(0.5, 2.0), 1.0);
+        assert!(
+            wide.interval_words
+                .starts_with("90 % interval: less than 0.1× to"),
+            "{}",
+            wide.interval_words
+        );
+        assert!(!wide.interval_words.contains("leans"));
     }
 
     #[test]
