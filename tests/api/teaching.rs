@@ -126,6 +126,30 @@ async fn a_model_version_carries_its_uncertainty_and_the_report_says_how_sure_it
     for s in report["not_sure_yet"].as_array().unwrap() {
         assert_eq!(s["certainty"]["certainty"], "not_sure_yet", "{s}");
     }
+    // Motivation says how sure too, and carries k's interval; an untried advice has neither.
+    let m = json_of(
+        &app,
+        &format!("/api/v1/patients/{p}/reports/motivation"),
+        &app.caregiver.token,
+    )
+    .await;
+    for g in m["goals"].as_array().unwrap() {
+        let summary = g["summary"].as_str().unwrap();
+        if g["advice_set"] == "wrist_tension" {
+            assert_eq!(summary, "not enough sessions under this advice yet");
+            assert!(g["k_interval"].is_null());
+        } else {
+            assert!(
+                summary.ends_with(" — fairly sure") || summary.ends_with(" — not sure yet"),
+                "{g}"
+            );
+            let (lo, hi) = (
+                g["k_interval"][0].as_f64().unwrap(),
+                g["k_interval"][1].as_f64().unwrap(),
+            );
+            assert!(lo < hi, "{g}");
+        }
+    }
 }
 
 #[tokio::test]

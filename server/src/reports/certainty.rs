@@ -121,6 +121,18 @@ pub fn statement_certainty(s: &Statement, iv: &Interval, alpha: f64) -> Statemen
     }
 }
 
+/// "fairly sure" when the whole 90 % interval of a quantity reads in the same `words` as its
+/// centre, "not sure yet" otherwise (motivation: "follows this advice strongly").
+pub fn same_words<W: PartialEq>(iv: &Interval, words: impl Fn(f64) -> W) -> Certainty {
+    let (lo, hi) = iv.bounds(LEVEL);
+    let centre = words(iv.centre);
+    if words(lo) == centre && words(hi) == centre {
+        Certainty::FairlySure
+    } else {
+        Certainty::NotSureYet
+    }
+}
+
 /// Gives every statement of `report` its certainty from `uncertainty` and re-lists them: likes
 /// and dislikes only when sure or fairly sure, the rest (strong enough to name) under "not sure
 /// yet"; at most `strongest` in each list.
@@ -209,6 +221,19 @@ mod tests {
     fn a_statement_of_the_wrong_sign_against_its_interval_is_not_sure() {
         let c = statement_certainty(&statement(0.2), &interval(-1.0, 0.1), 1.0);
         assert_eq!(c.certainty, Certainty::NotSureYet);
+    }
+
+    #[test]
+    fn a_motivation_reads_fairly_sure_only_when_its_interval_keeps_its_words() {
+        let words = |k: f64| if k >= 1.5 { "strongly" } else { "follows" };
+        assert_eq!(
+            same_words(&interval(2.5, 0.3), words),
+            Certainty::FairlySure
+        );
+        assert_eq!(
+            same_words(&interval(1.7, 0.3), words),
+            Certainty::NotSureYet
+        );
     }
 
     #[test]

@@ -15,7 +15,9 @@ use crate::inference::engine::{CATALOGUE, stored_result};
 use crate::reports::capability::{
     ActivityFacts, CapabilityReport, SessionFacts, capability_report,
 };
+use crate::reports::certainty;
 use crate::reports::preference::{PreferenceReport, model_preference_report};
+use orirl::uncertainty::LEVEL;
 
 /// How many likes and dislikes the preference report names.
 const STRONGEST: usize = 4;
@@ -77,8 +79,11 @@ pub struct GoalMotivation {
     pub status: crate::domain::GoalStatus,
     /// Learned motivation k (1 = the prior; `None` when no session under this advice set was seen).
     pub k: Option<f64>,
-    /// In words, without the number (caregivers read it).
+    /// In words, without the number (caregivers read it), with how sure when the model
+    /// version has an uncertainty ("follows this advice strongly — fairly sure").
     pub summary: String,
+    /// k's 90 % interval (`None` without a model, or for a version stored without uncertainty).
+    pub k_interval: Option<[f64; 2]>,
 }
 
 /// Motivation per goal.
@@ -110,19 +115,34 @@ pub async fn motivation(
         Some(r) => stored_result(r).k.clone(),
         None => BTreeMap::new(),
     };
+    let uncertainty = row
+        .as_ref()
+        .and_then(|r| stored_result(r).uncertainty.as_ref());
     let mut goals = vec![];
     for g in db::goals::list_for_patient(conn, patient).await? {
         let title = db::advice_sets::get(conn, &g.advice_set)
             .await?
             .map_or_else(|| g.advice_set.clone(), |a| a.title);
         let kk = k.get(&g.advice_set).copied();
+        let interval = kk
+            .and(uncertainty)
+            .and_then(|u| u.k.iter().find(|i| i.key == g.advice_set));
+        let mut summary = motivation_words(kk);
+        if let Some(iv) = interval {
+            let sure = certainty::same_words(iv, |k| motivation_words(Some(k)));
+            summary = format!("{summary} — {}", sure.words());
+        }
         goals.push(GoalMotivation {
             goal_id: g.id,
             advice_set: g.advice_set,
             advice_set_title: title,
             status: g.status,
             k: kk,
-            summary: motivation_words(kk),
+            summary,
+            k_interval: interval.map(|iv| {
+                let (lo, hi) = iv.bounds(LEVEL);
+                [lo, hi]
+            }),
         });
     }
     Ok(MotivationView {
