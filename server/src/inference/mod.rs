@@ -192,12 +192,8 @@ async fn run_job(
                 }
             },
         )?;
-        teaching::annotate(
-            &input,
-            &engine::settings(&settings)?,
-            &untried,
-            &mut output.result,
-        )?;
+        let engine_settings = engine::settings(&settings)?;
+        teaching::annotate(&input, &engine_settings, &untried, &mut output.result);
         anyhow::Ok(output)
     })
     .await

@@ -47,16 +47,22 @@ pub async fn untried_tasks(
 }
 
 /// Fills `result`'s uncertainty and next-session figures from the job's sessions, judging the
-/// fit's advice sets and `untried` ones.
+/// fit's advice sets and `untried` ones. The model itself does not depend on them: when they
+/// cannot be computed (a precision that is not positive definite) the version is stored without
+/// them, reads as one stored before them did, and the failure is logged (no patient data).
 pub fn annotate(
     input: &EngineInput,
     settings: &Settings,
     untried: &[Task],
     result: &mut InferenceResult,
-) -> anyhow::Result<()> {
+) {
     let tasks: Vec<Task> = input.tasks.iter().chain(untried).cloned().collect();
     let observations: Vec<Observation> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
-    orirl::informative::annotate(settings, &input.catalogue, &tasks, &observations, result)
-        .context("the model's uncertainty")?;
-    Ok(())
+    if let Err(e) =
+        orirl::informative::annotate(settings, &input.catalogue, &tasks, &observations, result)
+    {
+        tracing::warn!(error = %e, "model stored without its uncertainty");
+        result.uncertainty = None;
+        result.next_session = None;
+    }
 }
