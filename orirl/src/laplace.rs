@@ -1,16 +1,22 @@
-//! How sure a model is ([`crate::uncertainty`]): a Laplace approximation of the posterior over the behavioural parameters
-//! u = [α·θ, α·K] of the Boltzmann choice model P(a|s) ∝ exp(α·Q*(s,a)) at a fitted model.
+//! How sure a model is ([`crate::uncertainty`]): a Laplace approximation of the posterior over
+//! the behavioural parameters u = [α·θ, α·K] of the Boltzmann choice model
+//! P(a|s) ∝ exp(α·Q*(s,a)), at a fitted model.
 //!
 //! Only α·θ and α·K are identified by choices (the likelihood estimator absorbs α into them), so
-//! the approximation is over u. Q*(s,a) = ω·ψ(s,a) with ψ the discounted feature sum of taking a
-//! and continuing optimally; ψ is piecewise constant in ω, so around the fitted model the NLL is
-//! exactly the multinomial logit with ψ fixed and its Hessian is the sum over observed choices of
-//! Cov_p(x) with x_j = (ψ_j, R_i·ψ_j) (it does not depend on which kind was chosen: the same
+//! the approximation is over u, computed in the fit's scaled units z = [θ′, K] (θ′_f = θ_f·s_f).
+//! Q*(s,a) = ω·ψ(s,a) with ψ the discounted feature sum of taking a and continuing optimally; ψ
+//! is piecewise constant in ω, so around the model the NLL is exactly the multinomial logit with
+//! ψ fixed at the model's continuations, and its Hessian is the sum over observed choices of
+//! Cov_p(x) with x_j = (ψ′_j, R_i·ψ_j) (it does not depend on which kind was chosen: the same
 //! matrix is the expected Fisher information of a choice, which [`crate::informative`] adds for
-//! simulated sessions). The likelihood fit's ridge λ‖z‖² over its scaled units z = [θ′, K]
-//! (θ′_f = θ_f·s_f) is the Gaussian prior, precision 2λ·s_f² on u_f and 2λ on each k: it is what
-//! keeps directions no choice has revealed (a task without sessions, an elapsed-time bucket never
-//! reached) at the prior's spread instead of infinitely uncertain.
+//! simulated sessions).
+//!
+//! The prior is the fit's ridge weakened [`PRIOR_WEIGHT`] times: read as a prior, the fit's own
+//! ridge is far narrower than the preferences it shrinks, and intervals around the shrunk model
+//! missed the truth (calibration in `orirl/README.md`). The weak prior only keeps directions no
+//! choice reveals (an advice set without sessions, a time bucket never reached) finite. The
+//! posterior's mode (Newton from the model, ψ fixed) is each interval's `centre`; its precision
+//! there gives the standard deviations.
 //!
 //! Identifiable directions: the unrevealable directions of SPEC §3 (a constant moved between the
 //! one-hot blocks `act.group`, `act.dur` and `T`; V = +c, X = −c) are null directions of every ψ;

@@ -3,7 +3,7 @@
 //! [`crate::laplace`]), and what one more session under each advice set is expected to teach
 //! ([`NextSession`], computed by [`crate::informative`]). The contrasts are those of
 //! [`crate::contrasts::Contrasts`] (the statements of the preference report), as one vector with
-//! stable keys; they are linear in θ, and [`contrast_rows`] gives their coefficients.
+//! stable keys; they are linear in θ, and `contrast_rows` gives their coefficients.
 use serde::{Deserialize, Serialize};
 
 use crate::contrasts::Contrasts;
@@ -62,7 +62,7 @@ pub struct Uncertainty {
     pub k: Vec<Interval>,
     /// Observed choices the approximation rests on.
     pub choices: usize,
-    /// The prior's ridge over the fit's scaled units ([`PRIOR_WEIGHT`] × the fit's).
+    /// The prior's ridge over the fit's scaled units ([`crate::laplace::PRIOR_WEIGHT`] × the fit's).
     pub prior_ridge: f64,
 }
 
