@@ -393,6 +393,13 @@ fn rules() -> Vec<Rule> {
         ),
         r(
             "GET",
+            "/api/v1/patients/{patient_id}/next-advice",
+            DIAGNOSTIC_READ,
+            none,
+            false,
+        ),
+        r(
+            "GET",
             "/api/v1/patients/{patient_id}/plan",
             DIAGNOSTIC_READ,
             none,
