@@ -41,6 +41,8 @@ pub mod drift;
 pub mod error;
 pub mod features;
 pub mod inference;
+pub mod informative;
+pub mod laplace;
 pub mod likelihood;
 mod mnl;
 mod newton;
@@ -53,5 +55,6 @@ pub mod ranking;
 pub mod simulator;
 pub mod task;
 pub mod trajectory;
+pub mod uncertainty;
 
 pub use error::{Error, Result};

@@ -20,3 +20,4 @@ mod session_pages;
 mod sessions;
 mod staff;
 mod steering;
+mod teaching;

@@ -16,6 +16,7 @@ pub mod reports;
 pub mod robot;
 pub mod robots;
 pub mod sessions;
+pub mod teaching;
 pub mod users;
 
 use std::collections::HashMap;
@@ -72,6 +73,7 @@ pub fn router() -> Router<AppState> {
         .merge(robots::router())
         .merge(sessions::router())
         .merge(inference::router())
+        .merge(teaching::router())
         .merge(plans::router())
         .merge(reports::router())
         .merge(drift::router())

@@ -7,6 +7,7 @@
 //! queued again at start-up and runs once more.
 pub mod drift;
 pub mod engine;
+pub mod teaching;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -166,6 +167,7 @@ async fn run_job(
     }
     let previous = db::models::current(&mut conn, job.patient_id).await?;
     let starts = db::drift::session_starts(&mut conn, job.patient_id).await?;
+    let untried = teaching::untried_tasks(&mut conn, job.patient_id, &input).await?;
     drop(conn);
 
     let handle = tokio::runtime::Handle::current();
@@ -174,7 +176,7 @@ async fn run_job(
     let settings = settings.clone();
     let (output, drift) = tokio::task::spawn_blocking(move || {
         let mut last_written = std::time::Instant::now() - Duration::from_secs(1);
-        let output = engine::run(
+        let mut output = engine::run(
             &input,
             previous.as_ref(),
             newest.as_ref(),
@@ -192,8 +194,10 @@ async fn run_job(
                 }
             },
         )?;
+        let engine_settings = engine::settings(&settings)?;
+        teaching::annotate(&input, &engine_settings, &untried, &mut output.result);
         // Drift is judged on the same sessions, after the fit (orirl::drift).
-        let drift = drift::run(&input, &starts, &engine::settings(&settings)?);
+        let drift = drift::run(&input, &starts, &engine_settings);
         anyhow::Ok((output, drift))
     })
     .await
