@@ -1,5 +1,5 @@
 //! Benchmarks: the planner from the start state, one full inference (40 sessions over 6
-//! tasks), and ranking 16 options (through a `RankerCache` as the server ranks, which keeps rankers
+//! tasks: ~300 choices, and a month of a patient who does many short activities, ~520), and ranking 16 options (through a `RankerCache` as the server ranks, which keeps rankers
 //! by model; uncached: a new `Ranker` per call; warm: a `Ranker` mid-session).
 use std::hint::black_box;
 use std::time::Duration;
@@ -15,10 +15,14 @@ use orirl::task::{Task, omega};
 use orirl::trajectory::Trajectory;
 
 fn sessions(n: usize) -> (Vec<Task>, Vec<Observation>) {
+    sessions_of("back_lover", n)
+}
+
+/// `n` sessions of a `preset` patient over the six advice sets in turn.
+fn sessions_of(preset: &str, n: usize) -> (Vec<Task>, Vec<Observation>) {
     let tasks = Task::prehab_tasks(600.0);
     let cat = Catalogue::prehab_rsi();
-    let mut p =
-        SimulatedPatient::new(Traits::preset("back_lover").unwrap(), cat.clone(), 5).unwrap();
+    let mut p = SimulatedPatient::new(Traits::preset(preset).unwrap(), cat.clone(), 5).unwrap();
     let obs = (0..n)
         .map(|i| {
             let task = &tasks[i % 6];
@@ -86,6 +90,18 @@ fn benches(c: &mut Criterion) {
     let (tasks, obs) = sessions(40);
     let mut g = c.benchmark_group("inference_40_sessions_6_tasks");
     g.sample_size(10).measurement_time(Duration::from_secs(20));
+    for est in [Estimator::Likelihood, Estimator::MaxMargin] {
+        let s = Settings::builder().estimator(est).build().unwrap();
+        g.bench_function(est.as_str(), |b| {
+            b.iter(|| black_box(infer(&s, &cat, &tasks, &obs, &mut |_| {}).unwrap()))
+        });
+    }
+    g.finish();
+
+    // A month of a real patient: 40 sessions of many short activities, ~520 choices.
+    let (tasks, obs) = sessions_of("short_activities", 40);
+    let mut g = c.benchmark_group("inference_40_sessions_6_tasks_520_choices");
+    g.sample_size(10).measurement_time(Duration::from_secs(30));
     for est in [Estimator::Likelihood, Estimator::MaxMargin] {
         let s = Settings::builder().estimator(est).build().unwrap();
         g.bench_function(est.as_str(), |b| {

@@ -1,4 +1,6 @@
-//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|rank|rankvar|uncached] [n]`.
+//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|rank|rankvar|uncached] [n] [preset]`
+//! (preset of the simulated patient, default `back_lover`: ~300 choices in 40 sessions;
+//! `short_activities`: ~520, a month of a real patient).
 //! Prints wall time and, via /proc/thread-self/schedstat, this thread's CPU time per run (up to
 //! 20 runs) and their mean over runs 1.. (run 0 also builds the shared lattices).
 use std::time::Instant;
@@ -25,8 +27,8 @@ fn main() {
     let cat = Catalogue::prehab_rsi();
     let tasks = Task::prehab_tasks(600.0);
     let theta = Traits::preset("back_lover").unwrap().theta();
-    let mut p =
-        SimulatedPatient::new(Traits::preset("back_lover").unwrap(), cat.clone(), 5).unwrap();
+    let preset = args.get(3).map_or("back_lover", |s| s.as_str());
+    let mut p = SimulatedPatient::new(Traits::preset(preset).unwrap(), cat.clone(), 5).unwrap();
     let obs: Vec<Observation> = (0..40)
         .map(|i| {
             let task = &tasks[i % 6];
@@ -53,11 +55,15 @@ fn main() {
                 let r = infer(&s, &cat, &tasks, &obs, &mut |_| {}).unwrap();
                 if i == 0 {
                     eprintln!(
-                        "iterations {} theta[0..4] {:?} alpha {}",
+                        "choices {} iterations {} theta[0..4] {:?} alpha {}",
+                        r.choices,
                         r.iterations.len(),
                         &r.theta[..4],
                         r.alpha
                     );
+                }
+                if n <= 20 {
+                    eprintln!("  {:?}", r.timings);
                 }
             }
             "rank" => {

@@ -77,17 +77,21 @@ impl Default for Traits {
 
 impl Traits {
     /// Names accepted by [`Traits::preset`].
-    pub const PRESETS: [&'static str; 6] = [
+    pub const PRESETS: [&'static str; 7] = [
         "back_lover",
         "wrist_avoider",
         "variety_seeker",
         "short_sessions",
         "neck_fan",
         "average",
+        "short_activities",
     ];
 
     /// A named preset: `back_lover` (loves back exercises and standing, dislikes wrists),
-    /// `wrist_avoider`, `variety_seeker`, `short_sessions`, `neck_fan`, `average`.
+    /// `wrist_avoider`, `variety_seeker`, `short_sessions`, `neck_fan`, `average`,
+    /// `short_activities` (a back lover who does many 45 s activities and fills the whole
+    /// session: about 13 choices a 600 s session, so 40 sessions, a month of twice-daily
+    /// sessions, are ~520 choices; the benchmarks' and `scripts/bench-jobs.sh`'s patient).
     pub fn preset(name: &str) -> Result<Traits> {
         use Group::*;
         let base = Traits {
@@ -129,6 +133,17 @@ impl Traits {
                 ..base
             },
             "average" => base,
+            "short_activities" => Traits {
+                liked_groups: vec![Back],
+                disliked_groups: vec![Wrists],
+                like_strength: 1.2,
+                standing_preference: 0.8,
+                preferred_duration: DurationBucket::D0,
+                duration_strength: 2.0,
+                enjoyment: 1.5,
+                preferred_session_s: 700.0,
+                ..base
+            },
             other => {
                 return Err(Error::invalid(
                     "traits.preset",
