@@ -85,31 +85,27 @@ pub(crate) fn kinds(catalogue: &Catalogue) -> (Vec<(usize, usize, usize)>, Vec<f
     (k, m)
 }
 
-/// Q* at every observed choice, from one planner per task (`None` for tasks without observations).
-pub(crate) fn choice_qs(
+/// Q* at every choice of one observation of task `ti`, from that task's planner.
+pub(crate) fn observation_qs(
     catalogue: &Catalogue,
-    planners: &mut [Option<Planner>],
-    obs: &[(usize, &Observation)],
+    p: &mut Planner,
+    ti: usize,
+    o: &Observation,
 ) -> Vec<ChoiceQ> {
     let (kinds, log_mult) = kinds(catalogue);
-    let mut out = Vec::new();
-    for &(ti, o) in obs {
-        let Some(p) = planners[ti].as_mut() else {
-            continue;
-        };
-        for c in o.trajectory.choices() {
-            let qt = p.q_table(&c.state);
-            let mut q: Vec<f64> = kinds.iter().map(|&(g, v, b)| qt.q[g][v][b]).collect();
-            q.push(0.0);
-            let mut lm = log_mult.clone();
-            lm.push(0.0);
-            out.push(ChoiceQ {
-                task: ti,
-                q,
-                log_mult: lm,
-                obs: kind_index(catalogue, &kinds, &c.action),
-            });
-        }
+    let mut out = Vec::with_capacity(o.trajectory.choices().len());
+    for c in o.trajectory.choices() {
+        let qt = p.q_table(&c.state);
+        let mut q: Vec<f64> = kinds.iter().map(|&(g, v, b)| qt.q[g][v][b]).collect();
+        q.push(0.0);
+        let mut lm = log_mult.clone();
+        lm.push(0.0);
+        out.push(ChoiceQ {
+            task: ti,
+            q,
+            log_mult: lm,
+            obs: kind_index(catalogue, &kinds, &c.action),
+        });
     }
     out
 }
@@ -218,16 +214,22 @@ pub fn boltzmann_nll(
     opts: PlannerOptions,
 ) -> Result<NllReport> {
     let obs = check_observations(catalogue, tasks, observations)?;
-    let mut planners: Vec<Option<Planner>> = Vec::with_capacity(tasks.len());
+    // One planner at a time (each holds tables of tens of MB on sessions of short activities),
+    // the answers in observation order.
+    let mut per_obs: Vec<Vec<ChoiceQ>> = vec![Vec::new(); obs.len()];
     for (i, t) in tasks.iter().enumerate() {
-        if obs.iter().any(|(ti, _)| *ti == i) {
-            let w = omega(theta, k.get(&t.name).copied().unwrap_or(1.0), t);
-            planners.push(Some(Planner::new(catalogue, t.session_length_s, &w, opts)?));
-        } else {
-            planners.push(None);
+        if !obs.iter().any(|(ti, _)| *ti == i) {
+            continue;
+        }
+        let w = omega(theta, k.get(&t.name).copied().unwrap_or(1.0), t);
+        let mut p = Planner::new(catalogue, t.session_length_s, &w, opts)?;
+        for (slot, &(ti, o)) in per_obs.iter_mut().zip(&obs) {
+            if ti == i {
+                *slot = observation_qs(catalogue, &mut p, ti, o);
+            }
         }
     }
-    let qs = choice_qs(catalogue, &mut planners, &obs);
+    let qs: Vec<ChoiceQ> = per_obs.into_iter().flatten().collect();
     let a = alpha.unwrap_or_else(|| fit_alpha(&qs));
     Ok(report(&qs, a, tasks))
 }

@@ -8,13 +8,15 @@ use crate::features::N_FEATURES;
 /// observed kind. Utility of kind j is θ′·ψ′_j + k_i·r_j.
 pub(crate) struct MnlChoice {
     pub task: usize,
-    pub psi: Vec<[f64; N_FEATURES]>,
     pub r: Vec<f64>,
     pub log_mult: Vec<f64>,
     pub obs: usize,
     /// ψ′ of kinds 4b … 4b + 3 interleaved by feature (`psi4[b][f][l]` = ψ′_{4b+l}[f]), so the
     /// four sums of a block read one contiguous group of four per feature.
     psi4: Vec<[[f64; 4]; N_FEATURES]>,
+    /// ψ′ of the kinds after the last whole block of four. ψ′ is stored once (it is most of a
+    /// job's memory: ~15 MB for 520 choices × 65 kinds); [`MnlChoice::psi`] reads one kind.
+    tail: Vec<[f64; N_FEATURES]>,
 }
 
 impl MnlChoice {
@@ -25,8 +27,9 @@ impl MnlChoice {
         log_mult: Vec<f64>,
         obs: usize,
     ) -> MnlChoice {
-        let psi4 = psi
-            .chunks_exact(4)
+        let blocks = psi.chunks_exact(4);
+        let tail = blocks.remainder().to_vec();
+        let psi4 = blocks
             .map(|c| {
                 let mut b = [[0.0; 4]; N_FEATURES];
                 for (f, v) in b.iter_mut().enumerate() {
@@ -37,11 +40,25 @@ impl MnlChoice {
             .collect();
         MnlChoice {
             task,
-            psi,
             r,
             log_mult,
             obs,
             psi4,
+            tail,
+        }
+    }
+
+    /// Number of kinds.
+    pub fn kinds(&self) -> usize {
+        4 * self.psi4.len() + self.tail.len()
+    }
+
+    /// ψ′ of kind `j`.
+    pub fn psi(&self, j: usize) -> [f64; N_FEATURES] {
+        let (b, l) = (j / 4, j % 4);
+        match self.psi4.get(b) {
+            Some(blk) => std::array::from_fn(|f| blk[f][l]),
+            None => self.tail[j - 4 * self.psi4.len()],
         }
     }
 }
@@ -61,7 +78,7 @@ pub(crate) fn mnl_objective(
     let th = &z[..N_FEATURES];
     for c in data {
         let k = z[N_FEATURES + c.task];
-        let nj = c.psi.len();
+        let nj = c.kinds();
         u.clear();
         u.resize(nj, 0.0);
         // Utilities four kinds at a time: four independent dot products (each summed in
@@ -83,7 +100,7 @@ pub(crate) fn mnl_objective(
         }
         for (j, uj) in u.iter_mut().enumerate().skip(j) {
             let mut s = k * c.r[j] + c.log_mult[j];
-            for (t, p) in th.iter().zip(&c.psi[j]) {
+            for (t, p) in th.iter().zip(&c.psi(j)) {
                 s += t * p;
             }
             *uj = s;
@@ -98,7 +115,7 @@ pub(crate) fn mnl_objective(
             if p == 0.0 {
                 continue;
             }
-            for (g, x) in grad[..N_FEATURES].iter_mut().zip(&c.psi[j]) {
+            for (g, x) in grad[..N_FEATURES].iter_mut().zip(&c.psi(j)) {
                 *g += p * x;
             }
             grad[N_FEATURES + c.task] += p * c.r[j];
@@ -134,10 +151,14 @@ pub(crate) fn mnl_objective_hessian(
     let (mut p, mut xbar) = (Vec::new(), [0.0; M]);
     let (mut active, mut row, mut local) =
         (Vec::with_capacity(M), Vec::with_capacity(M), Vec::new());
+    let mut rows: Vec<[f64; N_FEATURES]> = Vec::new();
     for c in data {
         let k = z[N_FEATURES + c.task];
+        rows.clear();
+        rows.extend((0..c.kinds()).map(|j| c.psi(j)));
+        let psi_rows = &rows;
         p.clear();
-        p.extend(c.psi.iter().enumerate().map(|(j, psi)| {
+        p.extend(psi_rows.iter().enumerate().map(|(j, psi)| {
             k * c.r[j] + c.log_mult[j] + th.iter().zip(psi).map(|(t, x)| t * x).sum::<f64>()
         }));
         let max = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -146,7 +167,7 @@ pub(crate) fn mnl_objective_hessian(
         p.iter_mut().for_each(|v| *v /= total);
         xbar.fill(0.0);
         for (j, &pj) in p.iter().enumerate() {
-            for (m, x) in xbar[..N_FEATURES].iter_mut().zip(&c.psi[j]) {
+            for (m, x) in xbar[..N_FEATURES].iter_mut().zip(&psi_rows[j]) {
                 *m += pj * x;
             }
             xbar[N_FEATURES] += pj * c.r[j];
@@ -156,7 +177,7 @@ pub(crate) fn mnl_objective_hessian(
         active.clear();
         active.extend((0..M).filter(|&i| {
             if i < N_FEATURES {
-                c.psi.iter().any(|psi| psi[i] != c.psi[0][i])
+                psi_rows.iter().any(|psi| psi[i] != psi_rows[0][i])
             } else {
                 c.r.iter().any(|&r| r != c.r[0])
             }
@@ -173,7 +194,11 @@ pub(crate) fn mnl_objective_hessian(
             let w = pj.sqrt();
             row.clear();
             row.extend(active.iter().map(|&i| {
-                let x = if i < N_FEATURES { c.psi[j][i] } else { c.r[j] };
+                let x = if i < N_FEATURES {
+                    psi_rows[j][i]
+                } else {
+                    c.r[j]
+                };
                 w * (x - xbar[i])
             }));
             for (r, &v) in row.iter().enumerate() {

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
 use crate::features::Counts;
-use crate::inference::{InferenceResult, Settings, infer};
+use crate::inference::{InferenceResult, Settings, infer, infer_from};
 use crate::observation::Observation;
 use crate::planner::Planner;
 use crate::task::{Task, omega};
@@ -63,7 +63,44 @@ pub fn prediction_experiment_at(
     observations: &[Observation],
     points: &[usize],
 ) -> Result<Vec<PredictionPoint>> {
+    experiment(
+        settings,
+        catalogue,
+        tasks,
+        observations,
+        points,
+        None,
+        false,
+    )
+    .map(|r| r.0)
+}
+
+/// [`prediction_experiment_at`] with warm starts (see [`infer_from`]): the model of each point
+/// starts from the previous point's (the first from `from`, or cold without it), which learned
+/// from a prefix of the same sessions. Also returns the last point's model, a start for a fit on
+/// the whole history.
+pub fn prediction_experiment_chained(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    points: &[usize],
+    from: Option<&InferenceResult>,
+) -> Result<(Vec<PredictionPoint>, Option<InferenceResult>)> {
+    experiment(settings, catalogue, tasks, observations, points, from, true)
+}
+
+fn experiment(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    points: &[usize],
+    from: Option<&InferenceResult>,
+    chained: bool,
+) -> Result<(Vec<PredictionPoint>, Option<InferenceResult>)> {
     let mut out = Vec::with_capacity(points.len());
+    let mut last: Option<InferenceResult> = None;
     for &n in points {
         if n == 0 || n >= observations.len() {
             return Err(Error::invalid(
@@ -71,7 +108,16 @@ pub fn prediction_experiment_at(
                 format!("{n} is not in 1 … {}", observations.len().saturating_sub(1)),
             ));
         }
-        let model = infer(settings, catalogue, tasks, &observations[..n], &mut |_| {})?;
+        let train = &observations[..n];
+        let start = if chained {
+            last.as_ref().or(from)
+        } else {
+            None
+        };
+        let model = match start {
+            Some(s) => infer_from(settings, catalogue, tasks, train, s, &mut |_| {})?,
+            None => infer(settings, catalogue, tasks, train, &mut |_| {})?,
+        };
         let next = &observations[n];
         let task = tasks
             .iter()
@@ -86,6 +132,7 @@ pub fn prediction_experiment_at(
             actual_s,
             squared_error: (predicted_s - actual_s).powi(2),
         });
+        last = Some(model);
     }
-    Ok(out)
+    Ok((out, last))
 }

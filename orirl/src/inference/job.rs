@@ -9,7 +9,7 @@ use super::settings::{Estimator, Settings};
 use crate::catalogue::Catalogue;
 use crate::error::Result;
 use crate::features::N_FEATURES;
-use crate::likelihood::{ChoiceQ, NllReport, choice_qs, fit_alpha, report};
+use crate::likelihood::{ChoiceQ, NllReport, fit_alpha, observation_qs, report};
 use crate::observation::Observation;
 use crate::planner::Planner;
 use crate::task::{Task, omega};
@@ -61,6 +61,9 @@ pub(super) struct Job<'a> {
     pub(super) exact: bool,
     /// The most iterations this job can take (for progress).
     pub(super) max_total: usize,
+    /// Whether the estimate starts from an earlier model (see `warm`): the likelihood rounds
+    /// then skip the myopic round and may settle after one refit.
+    pub(super) warm: bool,
 }
 
 impl<'a> Job<'a> {
@@ -108,40 +111,55 @@ impl<'a> Job<'a> {
             timings: Timings::default(),
             exact: true,
             max_total,
+            warm: false,
         }
     }
 
-    pub(super) fn planners(&mut self, theta: &[f64], k: &[f64]) -> Result<Vec<Option<Planner>>> {
+    /// Plans every task with sessions under θ, K and calls `visit(job, task, planner)`, one
+    /// planner at a time: each holds tables of tens of MB on long sessions of short activities,
+    /// and six of them alive at once were most of a job's memory. Each planner's questions come
+    /// in the order they did when all were built first, so its answers are the same.
+    pub(super) fn each_planner(
+        &mut self,
+        theta: &[f64],
+        k: &[f64],
+        mut visit: impl FnMut(&Job<'a>, usize, &mut Planner),
+    ) -> Result<()> {
         let t0 = Instant::now();
-        let mut out = Vec::with_capacity(self.tasks.len());
-        for (i, t) in self.tasks.iter().enumerate() {
-            if self.active[i] {
-                let w = omega(theta, k[i], t);
-                out.push(Some(Planner::new(
-                    self.catalogue,
-                    t.session_length_s,
-                    &w,
-                    self.settings.planner,
-                )?));
-            } else {
-                out.push(None);
+        let mut exact = true;
+        let job: &Job<'a> = self;
+        for (i, t) in job.tasks.iter().enumerate() {
+            if !job.active[i] {
+                continue;
+            }
+            let w = omega(theta, k[i], t);
+            let mut p = Planner::new(job.catalogue, t.session_length_s, &w, job.settings.planner)?;
+            visit(job, i, &mut p);
+            exact &= p.is_exact();
+        }
+        self.exact &= exact;
+        self.timings.planning_ms += t0.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+
+    /// Q* at every choice of task `ti`'s observations, into their slots of `per_obs` (one per
+    /// observation, so that flattening gives observation order).
+    pub(super) fn qs_of(&self, ti: usize, p: &mut Planner, per_obs: &mut [Vec<ChoiceQ>]) {
+        for (slot, &(t, o)) in per_obs.iter_mut().zip(&self.obs) {
+            if t == ti {
+                *slot = observation_qs(self.catalogue, p, t, o);
             }
         }
-        self.timings.planning_ms += t0.elapsed().as_secs_f64() * 1e3;
-        Ok(out)
     }
 
-    pub(super) fn diagnostics(
-        &mut self,
-        planners: &mut [Option<Planner>],
-    ) -> (Vec<ChoiceQ>, NllReport) {
+    /// The training NLL report of choice Q-values (in observation order) at the fitted α.
+    pub(super) fn diagnostics(&mut self, per_obs: Vec<Vec<ChoiceQ>>) -> NllReport {
         let t0 = Instant::now();
-        let qs = choice_qs(self.catalogue, planners, &self.obs);
+        let qs: Vec<ChoiceQ> = per_obs.into_iter().flatten().collect();
         let alpha = self.settings.alpha.unwrap_or_else(|| fit_alpha(&qs));
         let rep = report(&qs, alpha, self.tasks);
-        self.exact &= planners.iter().flatten().all(|p| p.is_exact());
         self.timings.planning_ms += t0.elapsed().as_secs_f64() * 1e3;
-        (qs, rep)
+        rep
     }
 
     pub(super) fn k_map(&self, k: &[f64]) -> BTreeMap<String, f64> {

@@ -14,6 +14,7 @@ use crate::features::{Counts, DurationBucket, N_FEATURES, add_phi};
 use crate::likelihood::{kind_index, kinds};
 use crate::mnl::{MnlChoice, mnl_objective, mnl_objective_hessian};
 use crate::newton::newton;
+use crate::observation::Observation;
 use crate::optimize::lbfgs;
 use crate::planner::{ActionFeatures, Planner, dot};
 
@@ -32,7 +33,8 @@ pub(super) fn run(
     let nt = job.tasks.len();
     let t0 = Instant::now();
     // Start at zero, or at the max-margin solution at its fitted α (α is absorbed into θ, K).
-    let mut z: Vec<f64> = if settings.likelihood_warm_start {
+    let warm = settings.likelihood_warm_start || job.warm;
+    let mut z: Vec<f64> = if warm {
         let a0 = if *alpha > 0.0 { *alpha } else { 1.0 };
         est.theta
             .iter()
@@ -59,16 +61,40 @@ pub(super) fn run(
             .map(|(t, s)| t / s)
             .collect();
         let kk = z[N_FEATURES..].to_vec();
-        let mut planners = job.planners(&th, &kk)?;
+        // Per task: Q* at its choices (the round's diagnostics), then, unless this is the last
+        // round, ψ at its choices for the refit (computed while its planner is at hand, so
+        // wasted only in a round that turns out settled).
+        // From θ = 0 the first continuations (plans under ω = R alone) say little about the
+        // patient, so the first round fits the myopic model Q ≈ ω·φ(s′) to get a sensible
+        // start; every later round uses the optimal continuations.
+        let myopic = round == 0 && !warm;
+        let diagnose = round > 0 || first == 0;
+        let refit = round < settings.likelihood_iterations;
+        let mut per_obs = vec![Vec::new(); job.obs.len()];
+        let mut data_per_obs: Vec<Vec<MnlChoice>> = Vec::new();
+        data_per_obs.resize_with(job.obs.len(), Vec::new);
+        job.each_planner(&th, &kk, |job, ti, p| {
+            if diagnose {
+                job.qs_of(ti, p, &mut per_obs);
+            }
+            if refit {
+                for (slot, &(t, o)) in data_per_obs.iter_mut().zip(&job.obs) {
+                    if t == ti {
+                        *slot = observation_data(job, p, ti, o, myopic);
+                    }
+                }
+            }
+        })?;
         let mut settled = false;
-        if round > 0 || first == 0 {
-            let (_, rep) = job.diagnostics(&mut planners);
+        if diagnose {
+            let rep = job.diagnostics(per_obs);
             let total = rep.total.sum;
             // Settled: the training NLL no longer improves by 0.001 per action.
+            // From an earlier model (already past the myopic start) one refit can settle it.
             settled = best
                 .as_ref()
                 .is_some_and(|b| b.0 - total < 1e-3 * rep.total.actions.max(1) as f64)
-                && round > 1;
+                && (round > 1 || job.warm);
             if best.as_ref().is_none_or(|b| total < b.0) {
                 best = Some((total, th.clone(), kk.clone(), rep.alpha));
             }
@@ -85,13 +111,7 @@ pub(super) fn run(
         if round == settings.likelihood_iterations || settled {
             break;
         }
-        let tp = Instant::now();
-        // From θ = 0 the first continuations (plans under ω = R alone) say little about the
-        // patient, so the first round fits the myopic model Q ≈ ω·φ(s′) to get a sensible
-        // start; every later round uses the optimal continuations.
-        let myopic = round == 0 && !settings.likelihood_warm_start;
-        let data = choice_data(job, &mut planners, myopic);
-        job.timings.planning_ms += tp.elapsed().as_secs_f64() * 1e3;
+        let data: Vec<MnlChoice> = data_per_obs.into_iter().flatten().collect();
         let before = z.clone();
         let (znew, ok) = fit(settings, &data, nt, z, est.records.len())?;
         // Beyond a forced cap, an unconverged fit still improved the likelihood; keep it and say so.
@@ -119,44 +139,46 @@ pub(super) fn run(
     Ok(())
 }
 
-/// ψ of every action kind at every observed choice, under the current continuations (or the
-/// myopic ψ = φ(s′)): with them fixed, Q* = ω·ψ is linear and the choice likelihood is concave.
-fn choice_data(job: &Job<'_>, planners: &mut [Option<Planner>], myopic: bool) -> Vec<MnlChoice> {
+/// ψ of every action kind at every choice of one observation (of task `ti`, planned by `p`),
+/// under the current continuations (or the myopic ψ = φ(s′)): with them fixed, Q* = ω·ψ is
+/// linear and the choice likelihood concave.
+fn observation_data(
+    job: &Job<'_>,
+    p: &mut Planner,
+    ti: usize,
+    o: &Observation,
+    myopic: bool,
+) -> Vec<MnlChoice> {
     let (catalogue, scale) = (job.catalogue, &job.scale);
     let (kind_list, log_mult) = kinds(catalogue);
-    let mut data = Vec::new();
-    for &(ti, o) in &job.obs {
-        let Some(p) = planners[ti].as_mut() else {
-            continue;
+    let mut data = Vec::with_capacity(o.trajectory.choices().len());
+    let r = job.tasks[ti].reward();
+    for c in o.trajectory.choices() {
+        let af = if myopic {
+            myopic_features(catalogue, &c.state)
+        } else {
+            p.action_features(&c.state)
         };
-        let r = job.tasks[ti].reward();
-        for c in o.trajectory.choices() {
-            let af = if myopic {
-                myopic_features(catalogue, &c.state)
-            } else {
-                p.action_features(&c.state)
-            };
-            let mut psi: Vec<[f64; N_FEATURES]> = af
-                .iter()
-                .map(|a| {
-                    let mut x = a.psi;
-                    x.iter_mut().zip(scale).for_each(|(v, s)| *v /= s);
-                    x
-                })
-                .collect();
-            let mut rr: Vec<f64> = af.iter().map(|a| dot(&r, &a.psi)).collect();
-            psi.push([0.0; N_FEATURES]);
-            rr.push(0.0);
-            let mut lm = log_mult.clone();
-            lm.push(0.0);
-            data.push(MnlChoice::new(
-                ti,
-                psi,
-                rr,
-                lm,
-                kind_index(catalogue, &kind_list, &c.action),
-            ));
-        }
+        let mut psi: Vec<[f64; N_FEATURES]> = af
+            .iter()
+            .map(|a| {
+                let mut x = a.psi;
+                x.iter_mut().zip(scale).for_each(|(v, s)| *v /= s);
+                x
+            })
+            .collect();
+        let mut rr: Vec<f64> = af.iter().map(|a| dot(&r, &a.psi)).collect();
+        psi.push([0.0; N_FEATURES]);
+        rr.push(0.0);
+        let mut lm = log_mult.clone();
+        lm.push(0.0);
+        data.push(MnlChoice::new(
+            ti,
+            psi,
+            rr,
+            lm,
+            kind_index(catalogue, &kind_list, &c.action),
+        ));
     }
     data
 }

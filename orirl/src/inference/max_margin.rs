@@ -8,7 +8,7 @@ use super::result::{IterationRecord, Progress};
 use super::settings::{Estimator, Margin};
 use crate::error::{Error, Result};
 use crate::features::N_FEATURES;
-use crate::planner::{Planner, dot};
+use crate::planner::dot;
 use crate::qp::{Constraint, solve};
 
 /// Runs constraint generation from `est` until nothing is violated or the iteration cap, leaving
@@ -28,8 +28,15 @@ pub(super) fn run(
             iteration: iteration + 1,
             max_iterations: job.max_total,
         });
-        let mut planners = job.planners(&est.theta, &est.k)?;
-        let (_, rep) = job.diagnostics(&mut planners);
+        // Per task: Q* at its choices, then its optimal policy's feature sums.
+        let mut per_obs = vec![Vec::new(); job.obs.len()];
+        let mut mu_pi = vec![None; nt];
+        let (theta, k) = (est.theta.clone(), est.k.clone());
+        job.each_planner(&theta, &k, |job, ti, p| {
+            job.qs_of(ti, p, &mut per_obs);
+            mu_pi[ti] = Some(p.optimal_feature_sum(&Default::default()));
+        })?;
+        let rep = job.diagnostics(per_obs);
         est.records.push(IterationRecord {
             iteration,
             phase: Estimator::MaxMargin,
@@ -43,7 +50,7 @@ pub(super) fn run(
             break;
         }
         let t0 = Instant::now();
-        let added = generate_constraints(job, &mut planners, est, &xi, iteration, &mut constraints);
+        let added = generate_constraints(job, &mu_pi, est, &xi, iteration, &mut constraints);
         job.timings.planning_ms += t0.elapsed().as_secs_f64() * 1e3;
         if added == 0 {
             est.converged = true;
@@ -73,12 +80,12 @@ pub(super) fn run(
     Ok(())
 }
 
-/// Constraint generation: the optimal policy of each task under the current ω_i, added as a
-/// constraint when it violates its margin by more than the tolerance (always in iteration 0).
-/// Returns how many were added.
+/// Constraint generation: the optimal policy of each task under the current ω_i (its feature
+/// sums `mu_pi`), added as a constraint when it violates its margin by more than the tolerance
+/// (always in iteration 0). Returns how many were added.
 fn generate_constraints(
     job: &Job<'_>,
-    planners: &mut [Option<Planner>],
+    mu_pi: &[Option<[f64; N_FEATURES]>],
     est: &Estimate,
     xi: &[f64],
     iteration: usize,
@@ -88,10 +95,9 @@ fn generate_constraints(
     let (scale, tasks) = (&job.scale, job.tasks);
     let mut added = 0;
     for ti in 0..tasks.len() {
-        let (Some(p), Some(mh)) = (planners[ti].as_mut(), job.mu_hat[ti].as_ref()) else {
+        let (Some(mu_pi), Some(mh)) = (mu_pi[ti].as_ref(), job.mu_hat[ti].as_ref()) else {
             continue;
         };
-        let mu_pi = p.optimal_feature_sum(&Default::default());
         let mut dmu = [0.0; N_FEATURES];
         let mut dmu_scaled = [0.0; N_FEATURES];
         for f in 0..N_FEATURES {

@@ -30,10 +30,12 @@ mod likelihood_rounds;
 mod max_margin;
 mod result;
 mod settings;
+mod warm;
 
 pub use crate::observation::Observation;
 pub use result::{InferenceResult, IterationRecord, Progress, Timings};
 pub use settings::{Estimator, Margin, Settings, SettingsBuilder};
+pub use warm::infer_from;
 
 use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
@@ -42,12 +44,24 @@ use crate::observation::check_observations;
 use crate::task::Task;
 use job::{Estimate, Job};
 
-/// Runs one inference job. `progress` is called before every iteration.
+/// Runs one inference job from θ = 0, K = 1. `progress` is called before every iteration.
 pub fn infer(
     settings: &Settings,
     catalogue: &Catalogue,
     tasks: &[Task],
     observations: &[Observation],
+    progress: &mut dyn FnMut(Progress),
+) -> Result<InferenceResult> {
+    run(settings, catalogue, tasks, observations, None, progress)
+}
+
+/// One job from θ = 0, K = 1, or from `from` (see [`infer_from`]).
+fn run(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    from: Option<&InferenceResult>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<InferenceResult> {
     let start = Instant::now();
@@ -64,12 +78,14 @@ pub fn infer(
     }
     let mut job = Job::new(settings, catalogue, tasks, obs);
     let mut est = Estimate::start(tasks.len());
-    let run_mm = settings.estimator == Estimator::MaxMargin || settings.likelihood_warm_start;
+    let warm_alpha = warm::start(&mut job, &mut est, from);
+    let run_mm =
+        settings.estimator == Estimator::MaxMargin || (settings.likelihood_warm_start && !job.warm);
     if run_mm {
         max_margin::run(&mut job, &mut est, progress)?;
     }
     let mm = run_mm.then(|| (est.theta.clone(), est.k.clone()));
-    let mut alpha = est.records.last().map_or(1.0, |r| r.nll.alpha);
+    let mut alpha = warm_alpha.unwrap_or_else(|| est.records.last().map_or(1.0, |r| r.nll.alpha));
     if settings.estimator == Estimator::Likelihood {
         likelihood_rounds::run(&mut job, &mut est, &mut alpha, progress)?;
     }

@@ -25,12 +25,24 @@ pub(super) fn take_buffer(len: usize) -> Vec<f64> {
     v
 }
 
-/// Returns a dropped table's buffer to the pool (which keeps up to eight).
+/// Values the pool of one thread holds at most (32 MB): on sessions of short activities one
+/// group table is tens of MB, and eight of them kept by every thread that ever planned were
+/// most of a server's memory.
+const POOL_VALUES: usize = 4 << 20;
+
+/// Returns a dropped table's buffer to the pool (which keeps up to eight, of at most
+/// [`POOL_VALUES`] values together).
 pub(super) fn give_back(w: Vec<f64>) {
     BUFFERS.with(|b| {
         let mut b = b.borrow_mut();
-        if b.len() < 8 {
+        let held: usize = b.iter().map(Vec::capacity).sum();
+        if b.len() < 8 && held + w.capacity() <= POOL_VALUES {
             b.push(w);
         }
     });
+}
+
+/// Empties this thread's pool, for a long-lived process between jobs (the server's workers).
+pub fn release() {
+    BUFFERS.with(|b| b.borrow_mut().clear());
 }

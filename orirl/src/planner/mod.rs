@@ -33,6 +33,7 @@ mod table;
 #[cfg(test)]
 mod tests;
 
+pub use buffers::release as release_thread_buffers;
 pub use count::PlannerOptions;
 pub use durations::activities_left;
 

@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use anyhow::Context;
 use orirl::catalogue::Catalogue;
 use orirl::features::Group;
-use orirl::inference::{InferenceResult, Observation, Settings, infer};
-use orirl::prediction::{PredictionPoint, prediction_experiment_at};
+use orirl::inference::{InferenceResult, Observation, Settings, infer, infer_from};
+use orirl::prediction::{PredictionPoint, prediction_experiment_chained};
 use orirl::task::Task;
 use serde::{Deserialize, Serialize};
 use sqlx::SqliteConnection;
@@ -120,10 +120,14 @@ pub fn settings(job: &JobSettings) -> anyhow::Result<Settings> {
     Ok(b.build()?)
 }
 
-/// One job: shadow-check a candidate against `previous` (the current model), fit on every
-/// session, run the prediction experiment, reusing the points of `newest` (the patient's newest
-/// model version) that the history still determines. `progress(iteration, max)` is called as
+/// One job: shadow-check a candidate against `previous` (the current model), run the prediction
+/// experiment, reusing the points of `newest` (the patient's newest model version) that the
+/// history still determines, and fit on every session. `progress(iteration, max)` is called as
 /// the final fit advances.
+///
+/// Incremental: the candidate and the final fit start from the current model (one session
+/// older in the nightly job; see `orirl::inference::infer_from`), the new prediction points
+/// each from the one before, and a first model from the last prediction point's.
 pub fn run(
     input: &EngineInput,
     previous: Option<&ModelRow>,
@@ -133,22 +137,26 @@ pub fn run(
 ) -> anyhow::Result<EngineOutput> {
     let settings = settings(job)?;
     let observations: Vec<Observation> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
+    let start = previous.map(stored_result);
     let shadow = shadow_check(input, &settings, &observations, previous)?;
-    let result = infer(
-        &settings,
-        &input.catalogue,
-        &input.tasks,
-        &observations,
-        &mut |p| progress(p.iteration, p.max_iterations),
-    )?;
-    let earlier = reusable_points(newest, input, result.estimator.as_str());
-    let prediction = prediction_experiment(
+    let earlier = reusable_points(newest, input, settings.estimator.as_str());
+    let (prediction, last_point) = prediction_experiment(
         input,
         &settings,
         &observations,
         job.prediction_points,
         earlier,
+        start,
     )?;
+    let result = fit(
+        input,
+        &settings,
+        &observations,
+        start.or(last_point.as_ref()),
+        &mut |p| progress(p.iteration, p.max_iterations),
+    )?;
+    // The planner's pooled table buffers (up to 32 MB) would stay with this blocking thread.
+    orirl::planner::release_thread_buffers();
     Ok(EngineOutput {
         estimator: result.estimator.as_str().to_string(),
         solver_status: result.solver_status.clone(),
@@ -158,6 +166,21 @@ pub fn run(
         prediction,
         shadow,
     })
+}
+
+/// A fit on `observations`, from `from` when there is a model to start at.
+fn fit(
+    input: &EngineInput,
+    settings: &Settings,
+    observations: &[Observation],
+    from: Option<&InferenceResult>,
+    progress: &mut dyn FnMut(orirl::inference::Progress),
+) -> orirl::Result<InferenceResult> {
+    let (catalogue, tasks) = (&input.catalogue, &input.tasks);
+    match from {
+        Some(f) => infer_from(settings, catalogue, tasks, observations, f, progress),
+        None => infer(settings, catalogue, tasks, observations, progress),
+    }
 }
 
 /// The engine result stored in a model row.
@@ -206,8 +229,8 @@ fn shadow_check(
             "too few sessions to hold any out".into(),
         ));
     }
-    let candidate = infer(settings, &input.catalogue, &input.tasks, train, &mut |_| {})?;
     let prev = stored_result(previous);
+    let candidate = fit(input, settings, train, Some(prev), &mut |_| {})?;
     let nll = |r: &InferenceResult| -> anyhow::Result<f64> {
         Ok(orirl::likelihood::boltzmann_nll(
             &input.catalogue,
@@ -280,22 +303,27 @@ fn prediction_experiment(
     observations: &[Observation],
     max_points: usize,
     mut earlier: BTreeMap<usize, PredictionPoint>,
-) -> anyhow::Result<Vec<PredictionPoint>> {
+    from: Option<&InferenceResult>,
+) -> anyhow::Result<(Vec<PredictionPoint>, Option<InferenceResult>)> {
     let points = ladder(observations.len(), max_points);
     let missing: Vec<usize> = points
         .iter()
         .copied()
         .filter(|n| !earlier.contains_key(n))
         .collect();
-    let fresh = prediction_experiment_at(
+    let (fresh, last) = prediction_experiment_chained(
         settings,
         &input.catalogue,
         &input.tasks,
         observations,
         &missing,
+        from,
     )?;
     earlier.extend(fresh.into_iter().map(|p| (p.n, p)));
-    Ok(points.iter().filter_map(|n| earlier.remove(n)).collect())
+    Ok((
+        points.iter().filter_map(|n| earlier.remove(n)).collect(),
+        last,
+    ))
 }
 
 #[cfg(test)]
@@ -521,6 +549,64 @@ mod tests {
         let shadow: ShadowCheck = out.shadow.clone();
         assert!(shadow.accepted, "{shadow:?}");
         assert!(out.accepted);
+    }
+
+    #[test]
+    fn the_nightly_fit_starts_from_the_current_model_and_predicts_as_a_cold_fit() {
+        // A known patient's month (40 sessions), then one more; 6 later sessions held out.
+        let all = observations("short_activities", 47, 9);
+        let previous = run(
+            &input(all[..40].to_vec()),
+            None,
+            None,
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let nightly = input(all[..41].to_vec());
+        let out = run(
+            &nightly,
+            Some(&row(1, &previous)),
+            None,
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let prev = &previous.result;
+        // It started at the current model (θ times its α, which the fit absorbs).
+        let first = &out.result.iterations[0].theta;
+        assert!(
+            first
+                .iter()
+                .zip(&prev.theta)
+                .all(|(a, b)| (a - prev.alpha * b).abs() <= 1e-9 * (1.0 + b.abs()))
+        );
+        let observations: Vec<Observation> = all.iter().map(|(_, o)| o.clone()).collect();
+        let settings = settings(&quick()).unwrap();
+        let cold = infer(
+            &settings,
+            &nightly.catalogue,
+            &nightly.tasks,
+            &observations[..41],
+            &mut |_| {},
+        )
+        .unwrap();
+        let held_out = |r: &InferenceResult| {
+            orirl::likelihood::boltzmann_nll(
+                &nightly.catalogue,
+                &nightly.tasks,
+                &r.theta,
+                &r.k,
+                &observations[41..],
+                Some(r.alpha),
+                settings.planner,
+            )
+            .unwrap()
+            .total
+            .mean_per_action
+        };
+        let (warm, cold) = (held_out(&out.result), held_out(&cold));
+        assert!((warm - cold).abs() <= 0.005, "warm {warm} vs cold {cold}");
     }
 
     #[test]

@@ -1,0 +1,66 @@
+//! Warm starts: a job that starts from an earlier model of the same patient (the current model,
+//! one session older, in the nightly job; the previous rung of the prediction experiment)
+//! instead of θ = 0, K = 1.
+//!
+//! The likelihood rounds start at the earlier θ, K times its α (the fit absorbs α into the
+//! scale of θ, K; the reported α is the one the true Q* fits best), skip the myopic round and
+//! may settle after one refit: the same stopping rule then decides the end. tests/warm_start.rs
+//! checks the held-out NLL of a warm-started model against a cold one's (within 0.005 nats per
+//! choice on a month of sessions).
+//!
+//! Max-margin starts cold whatever it is given. Its QP's solution depends only on the constraint
+//! set, not on the iterate it started from, and constraint generation stops at its cap on a
+//! month of sessions: seeded with an earlier θ alone it ends at another, not closer, point
+//! (held-out NLL 0.08 nats per choice away from the cold fit's in that test). Warm-starting it
+//! would mean carrying the earlier job's constraints (its policies' feature sums) in the model.
+use super::job::{Estimate, Job};
+use super::{InferenceResult, Observation, Progress, Settings};
+use crate::catalogue::Catalogue;
+use crate::error::Result;
+use crate::features::N_FEATURES;
+use crate::task::Task;
+
+/// Runs one inference job starting from `from`, an earlier model (of other or fewer
+/// observations) of the same catalogue: θ in `from.theta`, K by task name (1 for tasks it did
+/// not learn), α. A cold start for max-margin (see the module documentation) and when `from`
+/// is not finite.
+pub fn infer_from(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    from: &InferenceResult,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<InferenceResult> {
+    super::run(
+        settings,
+        catalogue,
+        tasks,
+        observations,
+        Some(from),
+        progress,
+    )
+}
+
+/// Seeds `est` from `from` for the likelihood phase (setting `job.warm`); returns the α it
+/// starts with (`None`: a cold start).
+pub(super) fn start(
+    job: &mut Job<'_>,
+    est: &mut Estimate,
+    from: Option<&InferenceResult>,
+) -> Option<f64> {
+    use super::Estimator::*;
+    if job.settings.estimator == MaxMargin {
+        return None;
+    }
+    let from = from.filter(|f| {
+        f.theta.len() == N_FEATURES
+            && f.theta.iter().chain(f.k.values()).all(|v| v.is_finite())
+            && f.alpha.is_finite()
+            && f.alpha > 0.0
+    })?;
+    est.theta = from.theta.clone();
+    est.k = job.tasks.iter().map(|t| from.k_of(&t.name)).collect();
+    job.warm = true;
+    Some(from.alpha)
+}
