@@ -1,4 +1,4 @@
-//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|rank|rankvar|uncached] [n] [preset]`
+//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|warm|rank|rankvar|uncached] [n] [preset]`
 //! (preset of the simulated patient, default `back_lover`: ~300 choices in 40 sessions;
 //! `short_activities`: ~520, a month of a real patient).
 //! Prints wall time and, via /proc/thread-self/schedstat, this thread's CPU time per run (up to
@@ -29,7 +29,9 @@ fn main() {
     let theta = Traits::preset("back_lover").unwrap().theta();
     let preset = args.get(3).map_or("back_lover", |s| s.as_str());
     let mut p = SimulatedPatient::new(Traits::preset(preset).unwrap(), cat.clone(), 5).unwrap();
-    let obs: Vec<Observation> = (0..40)
+    // 41 sessions: `warm` refits on all of them from a model of the first 40 (the nightly job's
+    // final fit); the other modes use the first 40.
+    let all: Vec<Observation> = (0..41)
         .map(|i| {
             let task = &tasks[i % 6];
             let log = p.run_session(task).record;
@@ -39,6 +41,9 @@ fn main() {
             }
         })
         .collect();
+    let obs = &all[..40];
+    let previous = (what == "warm")
+        .then(|| infer(&Settings::default(), &cat, &tasks, obs, &mut |_| {}).unwrap());
     // As the server ranks: a cache of rankers by model.
     let cache = RankerCache::default();
     let (mut wall_rest, mut cpu_rest) = (0.0f64, 0u64);
@@ -52,7 +57,7 @@ fn main() {
                     Estimator::Likelihood
                 };
                 let s = Settings::builder().estimator(est).build().unwrap();
-                let r = infer(&s, &cat, &tasks, &obs, &mut |_| {}).unwrap();
+                let r = infer(&s, &cat, &tasks, obs, &mut |_| {}).unwrap();
                 if i == 0 {
                     eprintln!(
                         "choices {} iterations {} theta[0..4] {:?} alpha {}",
@@ -64,6 +69,21 @@ fn main() {
                 }
                 if n <= 20 {
                     eprintln!("  {:?}", r.timings);
+                }
+            }
+            "warm" => {
+                let from = previous.as_ref().expect("fitted above");
+                let r = orirl::inference::infer_from(
+                    &Settings::default(),
+                    &cat,
+                    &tasks,
+                    &all,
+                    from,
+                    &mut |_| {},
+                )
+                .unwrap();
+                if n <= 20 {
+                    eprintln!("  rounds {} {:?}", r.iterations.len(), r.timings);
                 }
             }
             "rank" => {
