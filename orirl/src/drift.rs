@@ -27,7 +27,7 @@ use crate::contrasts::Contrasts;
 use crate::error::{Error, Result};
 use crate::features::{DurationBucket, Group, N_FEATURES, Variant};
 use crate::inference::{InferenceResult, Observation, Settings, infer};
-use crate::likelihood::{choice_qs, choice_terms};
+use crate::likelihood::{choice_terms, observation_qs};
 use crate::observation::check_observations;
 use crate::planner::Planner;
 use crate::task::{Task, omega};
@@ -385,7 +385,10 @@ impl<'a> Scorer<'a> {
     fn choice_nlls(&mut self, o: &Observation) -> Vec<f64> {
         let ti = self.tasks.iter().position(|t| t.name == o.task);
         let Some(ti) = ti else { return vec![] };
-        choice_qs(self.catalogue, &mut self.planners, &[(ti, o)])
+        let Some(p) = self.planners[ti].as_mut() else {
+            return vec![];
+        };
+        observation_qs(self.catalogue, p, ti, o)
             .iter()
             .map(|c| choice_terms(c, self.alpha).0)
             .collect()

@@ -140,11 +140,10 @@ fn session_information(
             let af = planners.get(t)?.action_features(&s);
             let c = planners.choice(t, &af, &posterior.scale, 0);
             // The model's own choice rule: utility z·x + log(options of the kind).
-            let u: Vec<f64> = (0..c.psi.len())
+            let u: Vec<f64> = (0..c.kinds())
                 .map(|j| {
-                    let th: f64 = (0..N_FEATURES)
-                        .map(|f| posterior.z_model[f] * c.psi[j][f])
-                        .sum();
+                    let psi = c.psi(j);
+                    let th: f64 = (0..N_FEATURES).map(|f| posterior.z_model[f] * psi[f]).sum();
                     th + posterior.z_model[N_FEATURES + t] * c.r[j] + c.log_mult[j]
                 })
                 .collect();
