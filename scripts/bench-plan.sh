@@ -1,0 +1,103 @@
+#!/usr/bin/env bash
+# Plan polls against a bare route (issue 14): the release server with demo data (its own
+# temporary database, a free port on 127.0.0.1, inference drained first so nothing else runs)
+# and `server/examples/bare_plan.rs` serving the same plan bytes and ETag. wrk (1 thread,
+# 32 connections, BENCH_SECS seconds each, default 10) polls the plan with `If-None-Match`
+# (304) and without (200) on both, then `/healthz` and `/robot/me` on the server; prints
+# req/s, p50 and p99 of each, wrk's own lines, and the server/bare ratio of the same run.
+#   scripts/bench-plan.sh
+#   BENCH_SECS=3 scripts/bench-plan.sh        # smoke
+# Needs wrk, jq and curl (apt-get install -y wrk jq curl).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+secs="${BENCH_SECS:-10}"
+for tool in wrk jq curl; do
+    command -v "$tool" >/dev/null || { echo "bench-plan: $tool is missing (apt-get install -y $tool)" >&2; exit 1; }
+done
+cargo build --release -q -p server --bin server --example bare_plan
+bin="${CARGO_TARGET_DIR:-target}/release"
+tmp="$(mktemp -d)"
+pids=()
+cleanup() {
+    for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+    wait 2>/dev/null || true
+    rm -rf "$tmp"
+}
+trap cleanup EXIT
+
+# The server: port 0, the chosen port read from its "listening on" line.
+"$bin/server" --demo --db "$tmp/data/robota.db" --listen 127.0.0.1:0 >"$tmp/server.out" 2>"$tmp/server.log" &
+pids+=("$!")
+for _ in $(seq 600); do
+    grep -q '^listening on ' "$tmp/server.out" 2>/dev/null && break
+    sleep 0.1
+done
+base="$(sed -n 's/^listening on //p' "$tmp/server.out")"
+[ -n "$base" ] || { echo "bench-plan: the server did not start" >&2; cat "$tmp/server.log" >&2; exit 1; }
+creds="$tmp/data/demo-credentials.json"
+robot="$(jq -r '.robots[0].token' "$creds")"
+therapist="$(jq -r '.staff[] | select(.role == "therapist") | .api_token' "$creds")"
+patient="$(jq -r '.robots[0].patient_id' "$creds")"
+
+# The demo queues a job per patient: wait until every one has finished, so the plan (with its
+# model) stays the same and no worker competes for the CPU.
+for _ in $(seq 1200); do
+    open=0
+    for p in $(jq -r '.patients[].patient_id' "$creds"); do
+        n="$(curl -fsS -H "Authorization: Bearer $therapist" "$base/api/v1/patients/$p/jobs" \
+            | jq '[.[] | select(.state == "queued" or .state == "running")] | length')"
+        open=$((open + n))
+    done
+    [ "$open" -eq 0 ] && break
+    sleep 0.5
+done
+[ "$open" -eq 0 ] || { echo "bench-plan: inference jobs did not finish" >&2; exit 1; }
+
+# The plan once: its bytes and ETag, for the bare route.
+curl -fsS -D "$tmp/plan.headers" -o "$tmp/plan.json" -H "Authorization: Bearer $robot" "$base/api/v1/robot/plan"
+etag="$(sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' "$tmp/plan.headers" | tr -d '\r')"
+[ -n "$etag" ] || { echo "bench-plan: the plan has no ETag" >&2; exit 1; }
+bare_port="$(( (RANDOM % 20000) + 30000 ))"
+while ss -ltn | grep -q ":$bare_port "; do bare_port=$((bare_port + 1)); done
+"$bin/examples/bare_plan" "127.0.0.1:$bare_port" "$tmp/plan.json" "$etag" &
+pids+=("$!")
+bare="http://127.0.0.1:$bare_port"
+for _ in $(seq 100); do curl -fsS -o /dev/null "$bare/api/v1/robot/plan" 2>/dev/null && break; sleep 0.1; done
+echo "plan: $(wc -c <"$tmp/plan.json") bytes, ETag $etag; server $base, bare $bare; wrk -t1 -c32 -d${secs}s"
+
+# One wrk run: prints its lines and leaves "req/s p50 p99" in $result.
+run() {
+    local name="$1" url="$2"
+    shift 2
+    local out
+    out="$(wrk -t1 -c32 -d"${secs}s" --latency "$@" "$url")"
+    local rps p50 p99 codes
+    rps="$(awk '/^Requests\/sec:/ {print $2}' <<<"$out")"
+    p50="$(awk '$1 == "50%" {print $2}' <<<"$out")"
+    p99="$(awk '$1 == "99%" {print $2}' <<<"$out")"
+    codes="$(awk '/Non-2xx or 3xx responses/ {print "  non-2xx/3xx: " $NF}' <<<"$out")"
+    echo "== $name"
+    grep -E 'Latency|Req/Sec|requests in|Requests/sec|Transfer/sec|50%|99%|Socket errors|Non-2xx' <<<"$out" | sed 's/^/   /'
+    printf '   -> %s req/s, p50 %s, p99 %s%s\n' "$rps" "$p50" "$p99" "$codes"
+    result="$rps $p50 $p99"
+}
+auth=(-H "Authorization: Bearer $robot")
+inm=(-H "If-None-Match: $etag")
+run "bare 304" "$bare/api/v1/robot/plan" "${inm[@]}"; bare304="$result"
+run "server 304" "$base/api/v1/robot/plan" "${auth[@]}" "${inm[@]}"; server304="$result"
+run "bare 200" "$bare/api/v1/robot/plan"; bare200="$result"
+run "server 200" "$base/api/v1/robot/plan" "${auth[@]}"; server200="$result"
+run "server /healthz" "$base/healthz"; healthz="$result"
+run "server /robot/me" "$base/api/v1/robot/me" "${auth[@]}"; me="$result"
+
+ratio() { awk -v s="${1%% *}" -v b="${2%% *}" 'BEGIN { printf "%.1f %%", 100 * s / b }'; }
+echo
+printf '%-18s %12s %10s %10s %s\n' "measure" "req/s" "p50" "p99" "server/bare"
+row() { read -r r p5 p9 <<<"$2"; printf '%-18s %12s %10s %10s %s\n' "$1" "$r" "$p5" "$p9" "${3:-}"; }
+row "plan 304 bare" "$bare304"
+row "plan 304 server" "$server304" "$(ratio "$server304" "$bare304")"
+row "plan 200 bare" "$bare200"
+row "plan 200 server" "$server200" "$(ratio "$server200" "$bare200")"
+row "/healthz" "$healthz"
+row "/robot/me" "$me"
+echo "server log: $(wc -l <"$tmp/server.log") lines ($(du -h "$tmp/server.log" | cut -f1)) for patient $patient"
