@@ -109,6 +109,14 @@ pub struct Config {
     /// Rungs of the prediction experiment's ladder of training sizes (thesis Fig. 5.3).
     #[arg(long, env = "ROBOTA_PREDICTION_POINTS", default_value_t = 24)]
     pub prediction_points: usize,
+    /// Patients whose served plan is kept in memory (about 10 kB each); beyond it a poll of
+    /// another patient drops one and recomputes it when polled again.
+    #[arg(long, env = "ROBOTA_PLAN_CACHE_ENTRIES", default_value_t = 10_000)]
+    pub plan_cache_entries: usize,
+    /// Diagnostics: compute every plan and read every robot token from the database, keeping
+    /// nothing in memory (the tests compare the two).
+    #[arg(long, env = "ROBOTA_NO_CACHE", hide = true, default_value_t = false)]
+    pub no_cache: bool,
 }
 
 impl Config {

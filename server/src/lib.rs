@@ -4,6 +4,7 @@
 //! [`startup::Application`] in-process.
 pub mod api;
 pub mod auth;
+pub mod cache;
 pub mod charts;
 pub mod commands;
 pub mod config;

@@ -15,6 +15,8 @@ pub struct AppState {
     pub login_limiter: Arc<LoginLimiter>,
     /// Wakes the inference workers when a job is queued.
     pub jobs: crate::inference::JobQueue,
+    /// Served plans and robot tokens kept in memory (`cache`).
+    pub caches: Arc<crate::cache::Caches>,
 }
 
 impl AppState {
@@ -25,8 +27,13 @@ impl AppState {
             per_address: config.login_max_failures_per_address,
             window: Duration::from_secs(config.login_window_s),
         }));
+        let caches = Arc::new(crate::cache::Caches::new(
+            !config.no_cache,
+            config.plan_cache_entries,
+        ));
         AppState {
             db,
+            caches,
             config: Arc::new(config),
             login_limiter,
             jobs: crate::inference::JobQueue::default(),

@@ -13,6 +13,7 @@ mod meta;
 mod pages;
 mod patient_pages;
 mod patients;
+mod plan_cache;
 mod restart;
 mod robots;
 mod session_pages;

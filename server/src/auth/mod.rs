@@ -65,7 +65,8 @@ impl FromRequestParts<AppState> for StaffAccount {
     }
 }
 
-/// A robot authenticated by its token; its `last_seen_at` is refreshed when older than
+/// A robot authenticated by its token (from memory while no revocation happened since it was
+/// read: `cache::robots`); its `last_seen_at` is refreshed when older than
 /// [`db::robots::SEEN_REFRESH`].
 #[derive(Debug, Clone)]
 pub struct RobotAuth(pub Robot);
@@ -80,8 +81,10 @@ impl FromRequestParts<AppState> for RobotAuth {
                 "staff tokens are not valid on /api/v1/robot/*",
             ));
         }
-        let mut conn = state.db.acquire().await?;
-        let robot = db::robots::authenticate(&mut conn, &token::hash(token))
+        let robot = state
+            .caches
+            .robots
+            .authenticate(&state.db, &token::hash(token))
             .await?
             .ok_or(ApiError::Unauthorized)?;
         Ok(RobotAuth(robot))

@@ -67,27 +67,33 @@ pub async fn sessions_since(
         .await
 }
 
-/// Remember which plan version a robot fetched: written when the version changes or the last
-/// record (as read with the robot's row) is older than [`super::robots::SEEN_REFRESH`], so an
-/// unchanged poll writes nothing.
-pub async fn record_fetch(
-    conn: &mut SqliteConnection,
+/// Whether a poll fetching `version` at `now` must record it ([`record_fetch`]): when the
+/// version changed or the last record (as read with the robot's row) is older than
+/// [`super::robots::SEEN_REFRESH`], so an unchanged poll writes nothing.
+pub fn fetch_unrecorded(
     robot: &super::robots::Robot,
     version: i64,
-) -> sqlx::Result<()> {
-    let now = time::OffsetDateTime::now_utc();
-    if robot.plan_fetched_version == Some(version)
-        && !super::robots::seen_is_stale(robot.plan_fetched_at, now)
-    {
-        return Ok(());
-    }
+    now: time::OffsetDateTime,
+) -> bool {
+    robot.plan_fetched_version != Some(version)
+        || super::robots::seen_is_stale(robot.plan_fetched_at, now)
+}
+
+/// Remember which plan version a robot fetched at `now`; returns the time as stored.
+pub async fn record_fetch(
+    conn: &mut SqliteConnection,
+    robot: RobotId,
+    version: i64,
+    now: time::OffsetDateTime,
+) -> sqlx::Result<Timestamp> {
+    let at = Timestamp(now);
     sqlx::query("UPDATE robots SET plan_fetched_version = ?, plan_fetched_at = ? WHERE id = ?")
         .bind(version)
-        .bind(super::timestamp(now))
-        .bind(robot.id)
+        .bind(at)
+        .bind(robot)
         .execute(conn)
         .await?;
-    Ok(())
+    Ok(at)
 }
 
 /// The live robots of a patient with the plan version each fetched and runs:

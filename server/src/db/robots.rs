@@ -67,7 +67,7 @@ pub async fn insert(
 pub const SEEN_REFRESH: time::Duration = time::Duration::seconds(30);
 
 /// Whether a stored "seen at" time is missing, unreadable or older than [`SEEN_REFRESH`].
-pub(super) fn seen_is_stale(at: Option<Timestamp>, now: time::OffsetDateTime) -> bool {
+pub fn seen_is_stale(at: Option<Timestamp>, now: time::OffsetDateTime) -> bool {
     at.is_none_or(|t| now - t.0 >= SEEN_REFRESH)
 }
 
@@ -88,15 +88,24 @@ pub async fn authenticate(
     };
     let now = time::OffsetDateTime::now_utc();
     if seen_is_stale(robot.last_seen_at, now) {
-        let at = Timestamp(now);
-        sqlx::query("UPDATE robots SET last_seen_at = ? WHERE id = ?")
-            .bind(at)
-            .bind(robot.id)
-            .execute(conn)
-            .await?;
-        robot.last_seen_at = Some(at);
+        robot.last_seen_at = Some(mark_seen(conn, robot.id, now).await?);
     }
     Ok(Some(robot))
+}
+
+/// Records that the robot was seen at `now`; returns the time as stored.
+pub async fn mark_seen(
+    conn: &mut SqliteConnection,
+    id: RobotId,
+    now: time::OffsetDateTime,
+) -> sqlx::Result<Timestamp> {
+    let at = Timestamp(now);
+    sqlx::query("UPDATE robots SET last_seen_at = ? WHERE id = ?")
+        .bind(at)
+        .bind(id)
+        .execute(conn)
+        .await?;
+    Ok(at)
 }
 
 pub async fn get(conn: &mut SqliteConnection, id: RobotId) -> sqlx::Result<Option<Robot>> {

@@ -217,5 +217,6 @@ async fn run_job(
     };
     db::jobs::succeed(&mut tx, job.id, version, outcome).await?;
     tx.commit().await?;
+    crate::cache::generation::patient_changed(job.patient_id); // its plan shows the current model
     Ok(outcome)
 }

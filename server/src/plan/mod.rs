@@ -23,6 +23,8 @@ use crate::inference::engine::{CATALOGUE, stored_result};
 pub struct PublishedPlan {
     pub plan: Plan,
     pub etag: String,
+    /// The patient's local day it was computed in (today's goal and sessions are that day's).
+    pub day: std::ops::Range<OffsetDateTime>,
 }
 
 /// The current plan of a patient, publishing a new version when its content changed.
@@ -30,7 +32,16 @@ pub async fn current_plan(
     conn: &mut SqliteConnection,
     patient_id: PatientId,
 ) -> anyhow::Result<PublishedPlan> {
-    let mut plan = compute(conn, patient_id, OffsetDateTime::now_utc()).await?;
+    current_plan_at(conn, patient_id, OffsetDateTime::now_utc()).await
+}
+
+/// [`current_plan`] at `now`.
+pub async fn current_plan_at(
+    conn: &mut SqliteConnection,
+    patient_id: PatientId,
+    now: OffsetDateTime,
+) -> anyhow::Result<PublishedPlan> {
+    let (mut plan, day) = compute(conn, patient_id, now).await?;
     let content = serde_json::to_vec(&plan)?;
     let hash = hex::encode(Sha256::digest(&content));
     let goal_key = plan
@@ -66,7 +77,7 @@ pub async fn current_plan(
             g.version = version;
         }
         let etag = format!("\"p{version}-{}\"", &hash[..16]);
-        return Ok(PublishedPlan { plan, etag });
+        return Ok(PublishedPlan { plan, etag, day });
     }
     anyhow::bail!("could not publish a plan version for patient {patient_id}")
 }
@@ -115,12 +126,13 @@ pub fn local_day_end(timezone: &str, date: time::Date) -> anyhow::Result<OffsetD
     local_day_start(timezone, date.next_day().context("the last date")?)
 }
 
-/// The plan's content at `now` (version 0: `current_plan` numbers it).
+/// The plan's content at `now` (version 0: `current_plan` numbers it) and the patient's local
+/// day it holds for.
 async fn compute(
     conn: &mut SqliteConnection,
     patient_id: PatientId,
     now: OffsetDateTime,
-) -> anyhow::Result<Plan> {
+) -> anyhow::Result<(Plan, std::ops::Range<OffsetDateTime>)> {
     let patient = db::patients::get(conn, patient_id)
         .await?
         .context("patient missing")?;
@@ -128,8 +140,9 @@ async fn compute(
     // group's variant), offered as what is not retired.
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
     let offered = db::catalogue::list_offered(conn, CATALOGUE).await?;
-    let (today, midnight) = local_day(&patient.timezone, now)?;
-    let midnight = db::timestamp(midnight);
+    let (today, day_start) = local_day(&patient.timezone, now)?;
+    let day = day_start..local_day_end(&patient.timezone, today)?;
+    let midnight = db::timestamp(day_start);
     let mut candidates = vec![];
     let goals = if patient.archived_at.is_some() {
         vec![]
@@ -199,7 +212,7 @@ async fn compute(
         )?;
         goal = Some(plan_goal);
     }
-    Ok(Plan {
+    let plan = Plan {
         plan_version: 0,
         patient_id: patient.id.0,
         goal,
@@ -207,7 +220,8 @@ async fn compute(
         ranking,
         model: plan_model,
         catalogue: offered,
-    })
+    };
+    Ok((plan, day))
 }
 
 #[cfg(test)]

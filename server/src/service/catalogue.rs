@@ -14,6 +14,7 @@ use sqlx::{SqliteConnection, SqlitePool};
 
 use super::audit::{self, Actor};
 use crate::auth::access::require_role;
+use crate::cache::generation;
 use crate::db;
 use crate::db::advice_sets::AdviceSet;
 pub use crate::db::catalogue::StoredOption;
@@ -142,7 +143,7 @@ pub async fn create_option(
         format!("{catalogue}/{}", entry.id),
     )
     .await?;
-    tx.commit().await?;
+    generation::commit_catalogue(tx).await?;
     Ok(entry)
 }
 
@@ -183,7 +184,7 @@ pub async fn retire_option(
         .into_iter()
         .find(|o| o.entry.id == option_id)
         .ok_or(ApiError::NotFound)?;
-    tx.commit().await?;
+    generation::commit_catalogue(tx).await?;
     Ok(retired)
 }
 
@@ -332,7 +333,7 @@ pub async fn create_advice_set(
         set.key.clone(),
     )
     .await?;
-    tx.commit().await?;
+    generation::commit_catalogue(tx).await?;
     Ok(set)
 }
 

@@ -12,6 +12,7 @@ use time::Date;
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
+use crate::cache::generation;
 use crate::db;
 use crate::db::goals::{Goal, GoalVersion};
 use crate::db::users::User;
@@ -515,7 +516,7 @@ pub async fn create(
         .await?;
     let goal = goal_of(&mut tx, patient, id).await?;
     remember(&mut tx, caller, req.submission_key, &goal).await?;
-    tx.commit().await?;
+    generation::commit_patient(tx, patient).await?;
     Ok((goal, Saved::Created))
 }
 
@@ -560,7 +561,7 @@ pub async fn update(
         .await?;
     let goal = goal_of(&mut tx, patient, id).await?;
     remember(&mut tx, caller, req.submission_key, &goal).await?;
-    tx.commit().await?;
+    generation::commit_patient(tx, patient).await?;
     Ok((goal, Saved::Versioned))
 }
 
@@ -606,6 +607,6 @@ pub async fn set_status(
             .await?;
     }
     let goal = goal_of(&mut tx, patient, id).await?;
-    tx.commit().await?;
+    generation::commit_patient(tx, patient).await?;
     Ok(goal)
 }

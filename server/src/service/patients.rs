@@ -5,6 +5,7 @@ use sqlx::{SqliteConnection, SqlitePool};
 use super::PatientGuard;
 use super::audit::{self, Actor};
 use crate::auth::access::PatientAction;
+use crate::cache::generation;
 use crate::db;
 use crate::db::patients::{LinkedStaff, Patient, PatientFields};
 use crate::db::users::User;
@@ -206,7 +207,7 @@ pub async fn update(
     let patient = db::patients::get(&mut tx, id)
         .await?
         .ok_or(ApiError::NotFound)?;
-    tx.commit().await?;
+    generation::commit_patient(tx, id).await?;
     Ok(patient)
 }
 
@@ -225,7 +226,7 @@ pub async fn archive(pool: &SqlitePool, caller: &User, id: PatientId) -> Result<
     let patient = db::patients::get(&mut tx, id)
         .await?
         .ok_or(ApiError::NotFound)?;
-    tx.commit().await?;
+    generation::commit_patient(tx, id).await?;
     Ok(patient)
 }
 

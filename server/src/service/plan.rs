@@ -3,10 +3,14 @@
 //! plan itself is computed and published by [`crate::plan`].
 use protocol::{Plan, RankRequest, RankResponse};
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use std::sync::Arc;
+
+use sqlx::{SqliteConnection, SqlitePool};
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
+use crate::cache::Caches;
+use crate::cache::plans::ServedPlan;
 use crate::db;
 use crate::db::robots::Robot;
 use crate::domain::{Action, Entity, RobotId, Timestamp};
@@ -78,30 +82,89 @@ pub enum Poll {
     Plan(Box<PublishedPlan>),
 }
 
-/// A robot's poll: records the version it fetched; audited when the plan is sent.
+/// A robot's poll of its plan as JSON, the hot path: the plan as served (from the plan cache
+/// while nothing it is computed from changed) and whether to send it (false: the robot's
+/// `If-None-Match` named its ETag). Records the version fetched; audited when sent. A poll that
+/// changes nothing takes no database connection.
 pub async fn poll(
-    conn: &mut SqliteConnection,
+    pool: &SqlitePool,
+    caches: &Caches,
+    robot: &Robot,
+    has: impl Fn(&str) -> bool,
+) -> Result<(Arc<ServedPlan>, bool)> {
+    let guard = PatientGuard::robot(robot);
+    guard.allow(PatientAction::RunSessions)?;
+    let served = caches.plans.served(pool, guard.patient_id()).await?;
+    let send = !has(&served.etag);
+    delivered(pool, caches, &guard, robot, served.version, send).await?;
+    Ok((served, send))
+}
+
+/// A robot's poll of the plan in full (the XML tree is drawn from it): computed, not cached.
+pub async fn poll_plan(
+    pool: &SqlitePool,
+    caches: &Caches,
     robot: &Robot,
     has: impl Fn(&str) -> bool,
 ) -> Result<Poll> {
     let guard = PatientGuard::robot(robot);
     guard.allow(PatientAction::RunSessions)?;
-    let published = plan::current_plan(conn, guard.patient_id()).await?;
-    db::plans::record_fetch(conn, robot, published.plan.plan_version).await?;
-    if has(&published.etag) {
-        return Ok(Poll::NotModified {
+    let mut conn = pool.acquire().await?;
+    let published = plan::current_plan(&mut conn, guard.patient_id()).await?;
+    drop(conn);
+    let send = !has(&published.etag);
+    delivered(
+        pool,
+        caches,
+        &guard,
+        robot,
+        published.plan.plan_version,
+        send,
+    )
+    .await?;
+    Ok(if send {
+        Poll::Plan(Box::new(published))
+    } else {
+        Poll::NotModified {
             etag: published.etag,
-        });
+        }
+    })
+}
+
+/// What a poll writes: the version the robot fetched (when it changed or the record is stale,
+/// noted in the robot cache so the next poll sees it) and, when the plan is sent, the audit row.
+async fn delivered(
+    pool: &SqlitePool,
+    caches: &Caches,
+    guard: &PatientGuard,
+    robot: &Robot,
+    version: i64,
+    send: bool,
+) -> Result<()> {
+    let now = time::OffsetDateTime::now_utc();
+    let record = db::plans::fetch_unrecorded(robot, version, now);
+    if !record && !send {
+        return Ok(());
     }
-    guard
-        .audit(
-            conn,
-            Action::Read,
-            Entity::Plan,
-            Some(published.plan.plan_version.to_string()),
-        )
-        .await?;
-    Ok(Poll::Plan(Box::new(published)))
+    let mut conn = pool.acquire().await?;
+    if record {
+        let at = db::plans::record_fetch(&mut conn, robot.id, version, now).await?;
+        let mut fetched = robot.clone();
+        fetched.plan_fetched_version = Some(version);
+        fetched.plan_fetched_at = Some(at);
+        caches.robots.noted(&fetched);
+    }
+    if send {
+        guard
+            .audit(
+                &mut conn,
+                Action::Read,
+                Entity::Plan,
+                Some(version.to_string()),
+            )
+            .await?;
+    }
+    Ok(())
 }
 
 /// The ranking for a session state under the current plan's goal and model.

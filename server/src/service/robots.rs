@@ -8,6 +8,7 @@ use sqlx::{SqliteConnection, SqlitePool};
 use super::PatientGuard;
 use crate::auth::access::{PatientAction, require_role};
 use crate::auth::token;
+use crate::cache::{Caches, generation};
 use crate::db;
 use crate::db::patients::Patient;
 use crate::db::robots::Robot;
@@ -149,7 +150,7 @@ pub async fn get(conn: &mut SqliteConnection, caller: &User, id: RobotId) -> Res
     Ok(robot)
 }
 
-/// Revokes a robot's token; it stops working at once (admins).
+/// Revokes a robot's token; it stops working at once, also where it is remembered (admins).
 pub async fn revoke(pool: &SqlitePool, caller: &User, id: RobotId) -> Result<Robot> {
     let mut tx = db::begin_write(pool).await?;
     let (_, guard) = robot_for(&mut tx, caller, id, PatientAction::ManageRobots).await?;
@@ -160,13 +161,15 @@ pub async fn revoke(pool: &SqlitePool, caller: &User, id: RobotId) -> Result<Rob
     let robot = db::robots::get(&mut tx, id)
         .await?
         .ok_or(ApiError::NotFound)?;
-    tx.commit().await?;
+    generation::commit_access(tx).await?;
     Ok(robot)
 }
 
-/// Records a robot's heartbeat and returns its refreshed record.
+/// Records a robot's heartbeat and returns its refreshed record (also what its token's next
+/// request is authenticated as).
 pub async fn heartbeat(
     conn: &mut SqliteConnection,
+    caches: &Caches,
     robot: &Robot,
     beat: &protocol::Heartbeat,
 ) -> Result<Robot> {
@@ -184,7 +187,9 @@ pub async fn heartbeat(
         ));
     }
     db::robots::record_heartbeat(conn, robot.id, beat).await?;
-    db::robots::get(conn, robot.id)
+    let robot = db::robots::get(conn, robot.id)
         .await?
-        .ok_or(ApiError::Unauthorized)
+        .ok_or(ApiError::Unauthorized)?;
+    caches.robots.noted(&robot);
+    Ok(robot)
 }

@@ -10,6 +10,7 @@ use sqlx::{SqliteConnection, SqlitePool};
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
+use crate::cache::generation;
 use crate::db;
 use crate::db::goals::GoalVersion;
 use crate::db::sessions::SessionSummary;
@@ -367,7 +368,8 @@ pub async fn upload(pool: &SqlitePool, guard: &PatientGuard, log: &SessionLog) -
         .await?;
     // A new session is new evidence: queue (or join) the patient's inference job atomically.
     db::jobs::enqueue(&mut tx, patient, JobReason::Sessions, None).await?;
-    tx.commit().await?;
+    // Today's sessions are in the plan.
+    generation::commit_patient(tx, patient).await?;
     Ok(Upload::Stored)
 }
 

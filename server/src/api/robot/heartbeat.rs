@@ -28,7 +28,7 @@ pub async fn post_heartbeat(
     ApiJson(beat): ApiJson<Heartbeat>,
 ) -> Result<ApiJson<RobotMe>> {
     let mut conn = state.db.acquire().await?;
-    let robot = robots::heartbeat(&mut conn, &robot, &beat).await?;
+    let robot = robots::heartbeat(&mut conn, &state.caches, &robot, &beat).await?;
     Ok(ApiJson(RobotMe {
         robot_id: robot.id,
         patient_id: robot.patient_id,

@@ -2,7 +2,7 @@
 use axum::extract::State;
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use protocol::{Plan, RankRequest, RankResponse};
+use protocol::{RankRequest, RankResponse};
 
 use crate::auth::RobotAuth;
 use crate::error::Result;
@@ -15,7 +15,9 @@ use crate::state::AppState;
 /// comparison (RFC 9110 §13.1.2): `W/"x"` matches `"x"`, so a cache that weakened the tag still
 /// gets its 304.
 fn matches(headers: &HeaderMap, etag: &str) -> bool {
-    let opaque = |t: &str| t.strip_prefix("W/").unwrap_or(t).to_string();
+    fn opaque(t: &str) -> &str {
+        t.strip_prefix("W/").unwrap_or(t)
+    }
     let ours = opaque(etag);
     headers
         .get_all(header::IF_NONE_MATCH)
@@ -36,10 +38,12 @@ pub async fn get_plan(
     RobotAuth(robot): RobotAuth,
     headers: HeaderMap,
 ) -> Result<Response> {
-    let mut conn = state.db.acquire().await?;
     if crate::api::negotiate::prefers(&headers, &[btcpp::MEDIA_TYPE, "text/xml"]) {
         // Content negotiation: the same poll, the graph as a BehaviorTree.CPP tree.
-        let poll = service::poll(&mut conn, &robot, |e| matches(&headers, &btcpp::etag(e))).await?;
+        let poll = service::poll_plan(&state.db, &state.caches, &robot, |e| {
+            matches(&headers, &btcpp::etag(e))
+        })
+        .await?;
         let etag = |e: &str| HeaderValue::from_str(&btcpp::etag(e)).map_err(anyhow::Error::from);
         let vary = (header::VARY, HeaderValue::from_static("accept"));
         return Ok(match poll {
@@ -61,23 +65,27 @@ pub async fn get_plan(
                 .into_response(),
         });
     }
-    let poll = service::poll(&mut conn, &robot, |etag| matches(&headers, etag)).await?;
-    let etag = |e: &str| HeaderValue::from_str(e).map_err(anyhow::Error::from);
-    Ok(match poll {
-        Poll::NotModified { etag: e } => {
-            (StatusCode::NOT_MODIFIED, [(header::ETAG, etag(&e)?)]).into_response()
-        }
-        Poll::Plan(published) => (
-            [
-                (header::ETAG, etag(&published.etag)?),
-                (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
-                // Negotiated: the XML tree is another representation of this URL.
-                (header::VARY, HeaderValue::from_static("accept")),
-            ],
-            ApiJson::<Plan>(published.plan),
-        )
-            .into_response(),
-    })
+    let (served, send) =
+        service::poll(&state.db, &state.caches, &robot, |e| matches(&headers, e)).await?;
+    let etag = (header::ETAG, served.etag_header.clone());
+    if !send {
+        return Ok((StatusCode::NOT_MODIFIED, [etag]).into_response());
+    }
+    // The bytes `ApiJson` wrote when the plan was computed, with its headers.
+    Ok((
+        [
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/json"),
+            ),
+            etag,
+            (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
+            // Negotiated: the XML tree is another representation of this URL.
+            (header::VARY, HeaderValue::from_static("accept")),
+        ],
+        served.body.clone(),
+    )
+        .into_response())
 }
 
 /// The ranking for a session state under the current plan's goal and model.

@@ -1,0 +1,119 @@
+//! The plan of each patient as a robot receives it: the JSON bytes, the ETag and the version,
+//! kept until what the plan is computed from changes ([`super::generation`]) or the patient's
+//! local day ends (the plan shows today's goal and today's sessions). A poll that finds its
+//! patient's entry answers from memory; any other computes the plan exactly as before
+//! (`plan::current_plan`, which also publishes a new version when the content changed) and
+//! keeps the result.
+use std::collections::HashMap;
+use std::sync::{Arc, RwLock};
+
+use axum::body::Bytes;
+use axum::http::HeaderValue;
+use sqlx::SqlitePool;
+use time::OffsetDateTime;
+
+use super::generation::{self, PlanGeneration};
+use crate::domain::PatientId;
+use crate::plan::{self, PublishedPlan};
+
+/// A plan as served: the body of a 200, its ETag, and what it was computed at.
+#[derive(Debug)]
+pub struct ServedPlan {
+    pub version: i64,
+    pub etag: String,
+    pub etag_header: HeaderValue,
+    /// The JSON body, exactly as `axum::Json` writes the plan.
+    pub body: Bytes,
+    generation: PlanGeneration,
+    /// The patient's local day it was computed in, `[start, end)` in Unix seconds.
+    day: (i64, i64),
+}
+
+impl ServedPlan {
+    fn new(published: &PublishedPlan, generation: PlanGeneration) -> anyhow::Result<Self> {
+        Ok(ServedPlan {
+            version: published.plan.plan_version,
+            etag_header: HeaderValue::from_str(&published.etag)?,
+            etag: published.etag.clone(),
+            body: Bytes::from(serde_json::to_vec(&published.plan)?),
+            generation,
+            day: (
+                published.day.start.unix_timestamp(),
+                published.day.end.unix_timestamp(),
+            ),
+        })
+    }
+
+    /// Whether this is still the plan at `generation` and `now`.
+    fn holds(&self, generation: PlanGeneration, now: OffsetDateTime) -> bool {
+        let t = now.unix_timestamp();
+        self.generation == generation && self.day.0 <= t && t < self.day.1
+    }
+}
+
+/// The served plans of the patients whose robots poll, at most `capacity` of them.
+pub struct PlanCache {
+    enabled: bool,
+    capacity: usize,
+    entries: RwLock<HashMap<PatientId, Arc<ServedPlan>>>,
+}
+
+impl PlanCache {
+    /// A cache of up to `capacity` patients' plans; a disabled one computes every poll.
+    pub fn new(enabled: bool, capacity: usize) -> Self {
+        PlanCache {
+            enabled: enabled && capacity > 0,
+            capacity,
+            entries: RwLock::default(),
+        }
+    }
+
+    /// The patient's plan as served now: from memory while it holds, else computed (and
+    /// published, when its content changed) and kept. Only a miss takes a connection.
+    pub async fn served(
+        &self,
+        pool: &SqlitePool,
+        patient: PatientId,
+    ) -> anyhow::Result<Arc<ServedPlan>> {
+        let now = OffsetDateTime::now_utc();
+        // Read before computing: a change committed meanwhile leaves this entry stale.
+        let generation = generation::plan(patient);
+        if let Some(hit) = self.lookup(patient, generation, now) {
+            return Ok(hit);
+        }
+        let mut conn = pool.acquire().await?;
+        let published = plan::current_plan_at(&mut conn, patient, now).await?;
+        let served = Arc::new(ServedPlan::new(&published, generation)?);
+        if self.enabled {
+            self.keep(patient, served.clone());
+        }
+        Ok(served)
+    }
+
+    fn lookup(
+        &self,
+        patient: PatientId,
+        generation: PlanGeneration,
+        now: OffsetDateTime,
+    ) -> Option<Arc<ServedPlan>> {
+        if !self.enabled {
+            return None;
+        }
+        let entries = self.entries.read().unwrap_or_else(|e| e.into_inner());
+        entries
+            .get(&patient)
+            .filter(|p| p.holds(generation, now))
+            .cloned()
+    }
+
+    fn keep(&self, patient: PatientId, served: Arc<ServedPlan>) {
+        let mut entries = self.entries.write().unwrap_or_else(|e| e.into_inner());
+        if entries.len() >= self.capacity && !entries.contains_key(&patient) {
+            // Full: make room by dropping any one plan (it is recomputed when next polled).
+            if let Some(other) = entries.keys().next().copied() {
+                entries.remove(&other);
+            }
+        }
+        entries.insert(patient, served);
+    }
+}
