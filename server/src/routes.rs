@@ -2,7 +2,7 @@
 use std::time::Duration;
 
 use axum::Router;
-use axum::extract::{DefaultBodyLimit, Request};
+use axum::extract::{DefaultBodyLimit, Request, State};
 use axum::http::{StatusCode, Uri, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
@@ -34,23 +34,34 @@ pub fn app(state: AppState) -> Router {
             timeout,
         ))
         .layer(DefaultBodyLimit::max(body_cap))
-        .layer(middleware::from_fn(limit_request_head))
-        // Inside `shape_errors`, so a panic's bare 500 gets the error shape (JSON under /api).
+        // Inside `edge`, so a panic's bare 500 gets the error shape (JSON under /api).
         .layer(CatchPanicLayer::custom(panic_response))
         // Outside the timeout so that its bare 408 gets the error shape too.
-        .layer(middleware::from_fn(shape_errors))
-        // Outside `shape_errors`, so every HTML error page keeps the signed-in user's navigation.
-        .layer(middleware::from_fn_with_state(
-            state.clone(),
-            pages::keep_navigation,
-        ))
-        .layer(middleware::from_fn(crate::ops::security_headers::add))
+        .layer(middleware::from_fn_with_state(state.clone(), edge))
         .layer(crate::ops::request_id::propagate_layer())
         .layer(crate::ops::request_id::trace_layer())
         // Outermost, so the trace span and every layer inside see the id.
         .layer(crate::ops::request_id::set_layer())
-        .layer(middleware::map_request(crate::ops::request_id::drop_unfit))
+        .layer(crate::ops::request_id::drop_unfit_layer())
         .with_state(state)
+}
+
+/// What every answer gets, in one middleware: each `from_fn` layer costs every request a boxed
+/// future and a clone of the stack inside it, and these were a third of a plan poll's time
+/// (issue 14; `routes/layer_cost.rs` measures). In their order as layers, inside out: an
+/// oversized request head is refused ([`head_refused`]); a bare or plain-text error gets the
+/// error shape ([`shape_errors`]); an HTML error page keeps the signed-in user's navigation
+/// (`pages::keep_navigation`); the security headers (`ops::security_headers`).
+async fn edge(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    let api = is_api(req.uri().path());
+    let cookie = pages::navigation_cookie(&req);
+    let response = match head_refused(&req) {
+        Some(status) => status.into_response(),
+        None => next.run(req).await,
+    };
+    let response = shape_errors(api, response);
+    let response = pages::keep_navigation(&state, cookie, response).await;
+    crate::ops::security_headers::add(!api, response)
 }
 
 /// A handler panicked: log it, count it, and answer a bare 500 that `shape_errors` shapes. The
@@ -85,30 +96,27 @@ pub const MAX_URI_BYTES: usize = 8 * 1024;
 pub const MAX_HEADERS: usize = 100;
 pub const MAX_HEADER_BYTES: usize = 32 * 1024;
 
-/// Refuses an oversized request head here, inside [`shape_errors`], so the answer has the error
-/// shape. hyper's own limits are set above these (see `startup`); only a head past those (a URI
-/// over 64 KiB, over 200 fields, over ~400 KB) still gets hyper's bare status.
-async fn limit_request_head(req: Request, next: Next) -> Response {
+/// The status refusing an oversized request head (414, 431), answered in the error shape
+/// ([`edge`]). hyper's own limits are set above these (see `startup`); only a head past those (a
+/// URI over 64 KiB, over 200 fields, over ~400 KB) still gets hyper's bare status.
+fn head_refused(req: &Request) -> Option<StatusCode> {
     let uri = req.uri().path_and_query().map_or(0, |pq| pq.as_str().len());
     if uri > MAX_URI_BYTES {
-        return StatusCode::URI_TOO_LONG.into_response();
+        return Some(StatusCode::URI_TOO_LONG);
     }
     let headers = req.headers();
     let bytes: usize = headers
         .iter()
         .map(|(k, v)| k.as_str().len() + v.len() + 4)
         .sum();
-    if headers.len() > MAX_HEADERS || bytes > MAX_HEADER_BYTES {
-        return StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE.into_response();
-    }
-    next.run(req).await
+    (headers.len() > MAX_HEADERS || bytes > MAX_HEADER_BYTES)
+        .then_some(StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE)
 }
 
 /// Gives bare or plain-text error responses (from layers and framework rejections: 405, 408,
-/// 413, bad path parameters …) the same shape as handler errors: JSON under /api, HTML elsewhere.
-async fn shape_errors(req: Request, next: Next) -> Response {
-    let api = is_api(req.uri().path());
-    let response = next.run(req).await;
+/// 413, bad path parameters …) the same shape as handler errors: JSON under /api (`api`), HTML
+/// elsewhere.
+fn shape_errors(api: bool, response: Response) -> Response {
     let status = response.status();
     if !(status.is_client_error() || status.is_server_error()) {
         return response;
@@ -134,6 +142,9 @@ async fn shape_errors(req: Request, next: Next) -> Response {
     }
     Response::from_parts(parts, body)
 }
+
+#[cfg(test)]
+mod layer_cost;
 
 #[cfg(test)]
 mod tests {
@@ -166,7 +177,10 @@ mod tests {
                 }),
             )
             .layer(CatchPanicLayer::custom(panic_response))
-            .layer(middleware::from_fn(shape_errors));
+            .layer(middleware::from_fn(|req: Request, next: Next| async move {
+                let api = is_api(req.uri().path());
+                shape_errors(api, next.run(req).await)
+            }));
         let req = Request::builder()
             .uri("/api/v1/boom")
             .body(Body::empty())

@@ -1,9 +1,11 @@
 //! The in-process Prometheus recorder: request counts and latencies by route *template*
 //! (`MatchedPath`, never raw ids) and inference job durations. [`super::metrics`] renders it.
-use std::sync::OnceLock;
+use std::collections::HashMap;
+use std::sync::{LazyLock, OnceLock, RwLock};
 use std::time::{Duration, Instant};
 
 use axum::extract::{MatchedPath, Request};
+use axum::http::Method;
 use axum::middleware::Next;
 use axum::response::Response;
 use metrics_exporter_prometheus::{PrometheusBuilder, PrometheusHandle};
@@ -55,23 +57,52 @@ pub fn handle() -> &'static PrometheusHandle {
 
 /// Route-layer middleware: counts and times every routed request by its route template.
 pub async fn track(req: Request, next: Next) -> Response {
-    let route = req
-        .extensions()
-        .get::<MatchedPath>()
-        .map(|m| m.as_str().to_string())
-        .unwrap_or_else(|| "unmatched".into());
-    let method = req.method().as_str().to_string();
+    let route = req.extensions().get::<MatchedPath>().cloned();
+    let method = req.method().clone();
     let start = Instant::now();
     let response = next.run(req).await;
-    let status = response.status().as_u16().to_string();
     let elapsed = start.elapsed().as_secs_f64();
-    metrics::counter!("robota_http_requests_total",
-        "method" => method.clone(), "route" => route.clone(), "status" => status)
-    .increment(1);
-    metrics::histogram!("robota_http_request_duration_seconds",
-        "method" => method, "route" => route)
-    .record(elapsed);
+    let route = route.as_ref().map_or("unmatched", MatchedPath::as_str);
+    let (requests, duration) = route_metrics(route, &method, response.status().as_u16());
+    requests.increment(1);
+    duration.record(elapsed);
     response
+}
+
+/// The request counter and duration histogram of a route, method and status.
+type RouteMetrics = (metrics::Counter, metrics::Histogram);
+/// Each route's metrics by method and status.
+type ByRoute = HashMap<String, Vec<(Method, u16, RouteMetrics)>>;
+
+/// The metrics of each (route, method, status) seen, registered once: looking a labelled metric
+/// up in the registry built its key (three owned label strings) on every request (issue 14).
+static ROUTES: LazyLock<RwLock<ByRoute>> = LazyLock::new(Default::default);
+
+fn route_metrics(route: &str, method: &Method, status: u16) -> RouteMetrics {
+    let known = ROUTES.read().unwrap_or_else(|e| e.into_inner());
+    let found = known.get(route).and_then(|seen| {
+        seen.iter()
+            .find(|(m, s, _)| m == method && *s == status)
+            .map(|(_, _, metrics)| metrics.clone())
+    });
+    drop(known);
+    if let Some(metrics) = found {
+        return metrics;
+    }
+    let (m, r) = (method.as_str().to_string(), route.to_string());
+    let metrics = (
+        metrics::counter!("robota_http_requests_total",
+            "method" => m.clone(), "route" => r.clone(), "status" => status.to_string()),
+        metrics::histogram!("robota_http_request_duration_seconds",
+            "method" => m, "route" => r),
+    );
+    ROUTES
+        .write()
+        .unwrap_or_else(|e| e.into_inner())
+        .entry(route.to_string())
+        .or_default()
+        .push((method.clone(), status, metrics.clone()));
+    metrics
 }
 
 /// Counts a request whose handler panicked (answered 500 by the catch-panic layer).

@@ -3,11 +3,17 @@
 //! carries it — and the response echoes it, so a user's report can be matched to the logs.
 //! A caller's id longer than [`MAX_LEN`] or with characters outside `[A-Za-z0-9._:-]` is replaced
 //! by a fresh one, never echoed or logged.
+//!
+//! An ordinary answer is logged at DEBUG, not INFO: robots poll every few seconds, and a line per
+//! request was most of the work of a plan poll (issue 14: 605,000 lines in 18 s under load). A
+//! slow answer (over [`SLOW`]) is a WARN line and a server error an ERROR line, both with the id.
+use std::time::Duration;
+
 use axum::extract::Request;
-use axum::http::HeaderName;
+use axum::http::{HeaderName, Response};
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
-use tower_http::trace::{DefaultOnResponse, TraceLayer};
-use tracing::Level;
+use tower_http::trace::{OnResponse, TraceLayer};
+use tracing::Span;
 
 /// The header that carries the id.
 pub const HEADER: HeaderName = HeaderName::from_static("x-request-id");
@@ -26,7 +32,7 @@ fn fits(id: &[u8]) -> bool {
 
 /// Drops a caller's id that does not fit, so [`set_layer`] gives the request a fresh one
 /// (outside it).
-pub async fn drop_unfit(mut req: Request) -> Request {
+pub fn drop_unfit(mut req: Request) -> Request {
     let unfit = req
         .headers()
         .get_all(&HEADER)
@@ -39,6 +45,11 @@ pub async fn drop_unfit(mut req: Request) -> Request {
     req
 }
 
+/// [`drop_unfit`] as the outermost layer: a plain function of the request (no boxed future).
+pub fn drop_unfit_layer() -> tower::util::MapRequestLayer<fn(Request) -> Request> {
+    tower::util::MapRequestLayer::new(drop_unfit as fn(Request) -> Request)
+}
+
 /// Sets the id on the request (outermost layer but for [`drop_unfit`]).
 pub fn set_layer() -> SetRequestIdLayer<MakeRequestUuid> {
     SetRequestIdLayer::new(HEADER, MakeRequestUuid)
@@ -49,20 +60,38 @@ pub fn propagate_layer() -> PropagateRequestIdLayer {
     PropagateRequestIdLayer::new(HEADER)
 }
 
-/// The trace layer with its span maker and an INFO line per response.
+/// An answer taking longer than this is logged at WARN.
+pub const SLOW: Duration = Duration::from_secs(1);
+
+/// The trace layer with its span maker and a line per response ([`Answered`]).
 pub type RequestTrace = TraceLayer<
     tower_http::classify::SharedClassifier<tower_http::classify::ServerErrorsAsFailures>,
     fn(&Request) -> tracing::Span,
     tower_http::trace::DefaultOnRequest,
-    DefaultOnResponse,
+    Answered,
 >;
 
 /// The request span: method, path (never the query string, never headers, so
-/// no token or cookie reaches the logs) and the request id; one INFO line per response.
+/// no token or cookie reaches the logs) and the request id; a line per response.
 pub fn trace_layer() -> RequestTrace {
     TraceLayer::new_for_http()
         .make_span_with(make_span as fn(&Request) -> tracing::Span)
-        .on_response(DefaultOnResponse::new().level(Level::INFO))
+        .on_response(Answered)
+}
+
+/// The response line: WARN when slower than [`SLOW`], else DEBUG (status and latency).
+#[derive(Debug, Clone, Copy)]
+pub struct Answered;
+
+impl<B> OnResponse<B> for Answered {
+    fn on_response(self, response: &Response<B>, latency: Duration, _: &Span) {
+        let status = response.status().as_u16();
+        if latency >= SLOW {
+            tracing::warn!(status, ms = latency.as_millis() as u64, "slow answer");
+        } else {
+            tracing::debug!(status, us = latency.as_micros() as u64, "answered");
+        }
+    }
 }
 
 fn make_span(req: &Request) -> tracing::Span {

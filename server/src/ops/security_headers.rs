@@ -1,9 +1,7 @@
 //! Security headers. Every response gets `X-Content-Type-Options: nosniff`; pages (everything
 //! outside `/api`) also get a CSP that allows no inline script, frame denial and no referrer,
 //! and HTML responses `Cache-Control: no-store` because they hold health data.
-use axum::extract::Request;
 use axum::http::{HeaderValue, header};
-use axum::middleware::Next;
 use axum::response::Response;
 
 /// The pages' Content-Security-Policy: only same-origin scripts, styles, images (SVG charts
@@ -11,10 +9,9 @@ use axum::response::Response;
 pub const CSP: &str = "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; \
 img-src 'self' data:; frame-ancestors 'none'; form-action 'self'; base-uri 'none'; object-src 'none'";
 
-/// Middleware adding the headers (applied once, in `routes::app`).
-pub async fn add(req: Request, next: Next) -> Response {
-    let page = !crate::routes::is_api(req.uri().path());
-    let mut response = next.run(req).await;
+/// Adds the headers to a response to a request for a page (`page`) or the API (applied once,
+/// by `routes::app`'s outer middleware).
+pub fn add(page: bool, mut response: Response) -> Response {
     let h = response.headers_mut();
     h.insert(
         header::X_CONTENT_TYPE_OPTIONS,

@@ -71,19 +71,24 @@ struct ErrorShown {
     message: String,
 }
 
+/// What [`keep_navigation`] needs of a request: its session cookie, and only off the API
+/// (robots poll there).
+pub fn navigation_cookie(req: &axum::extract::Request) -> Option<axum::http::HeaderValue> {
+    if crate::routes::is_api(req.uri().path()) {
+        return None;
+    }
+    req.headers().get(axum::http::header::COOKIE).cloned()
+}
+
 /// Draws an HTML error page again with the navigation and sign-out of the user who met it (a
 /// 403 or 404 is not the end of the session). Errors happen outside any one page, so the user
-/// is looked up here, only when an error page is answered.
+/// is looked up here (from the request's [`navigation_cookie`]), only when an error page is
+/// answered; applied once, by `routes::app`'s outer middleware.
 pub async fn keep_navigation(
-    axum::extract::State(state): axum::extract::State<AppState>,
-    req: axum::extract::Request,
-    next: axum::middleware::Next,
+    state: &AppState,
+    cookie: Option<axum::http::HeaderValue>,
+    response: Response,
 ) -> Response {
-    // Only the session cookie is needed, and only off the API (robots poll there).
-    let cookie = (!crate::routes::is_api(req.uri().path()))
-        .then(|| req.headers().get(axum::http::header::COOKIE).cloned())
-        .flatten();
-    let response = next.run(req).await;
     let (Some(shown), Some(cookie)) = (response.extensions().get::<ErrorShown>().cloned(), cookie)
     else {
         return response;
@@ -93,7 +98,7 @@ pub async fn keep_navigation(
         .headers
         .insert(axum::http::header::COOKIE, cookie);
     use axum::extract::FromRequestParts;
-    let Ok(user) = PageUser::from_request_parts(&mut user_parts, &state).await else {
+    let Ok(user) = PageUser::from_request_parts(&mut user_parts, state).await else {
         return response;
     };
     let page = ErrorPage {
