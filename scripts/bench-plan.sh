@@ -7,6 +7,7 @@
 # req/s, p50 and p99 of each, wrk's own lines, and the server/bare ratio of the same run.
 #   scripts/bench-plan.sh
 #   BENCH_SECS=3 scripts/bench-plan.sh        # smoke
+#   BENCH_BIN_DIR=/tmp/before scripts/bench-plan.sh   # binaries built elsewhere (no build)
 # Needs wrk, jq and curl (apt-get install -y wrk jq curl).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,8 +15,13 @@ secs="${BENCH_SECS:-10}"
 for tool in wrk jq curl; do
     command -v "$tool" >/dev/null || { echo "bench-plan: $tool is missing (apt-get install -y $tool)" >&2; exit 1; }
 done
-cargo build --release -q -p server --bin server --example bare_plan
-bin="${CARGO_TARGET_DIR:-target}/release"
+# BENCH_BIN_DIR: binaries built already (a directory holding `server` and `examples/bare_plan`).
+if [ -n "${BENCH_BIN_DIR:-}" ]; then
+    bin="$BENCH_BIN_DIR"
+else
+    cargo build --release -q -p server --bin server --example bare_plan
+    bin="${CARGO_TARGET_DIR:-target}/release"
+fi
 tmp="$(mktemp -d)"
 pids=()
 cleanup() {

@@ -273,4 +273,54 @@ async fn a_heartbeat_and_a_fetch_are_what_the_next_request_sees() {
     let version = plan_json(&plan)["plan_version"].clone();
     assert_eq!(staff["robots"][0]["fetched_version"], version, "{staff}");
     assert_eq!(staff["robots"][0]["up_to_date"], true);
+    // Fetching the same version again writes nothing: the fetch is remembered with the token.
+    let fetched_at = || async {
+        sqlx::query_scalar::<_, Option<String>>("SELECT plan_fetched_at FROM robots WHERE id = ?")
+            .bind(&app.a.robot.robot_id)
+            .fetch_one(&app.pool)
+            .await
+            .unwrap()
+    };
+    let recorded = fetched_at().await;
+    assert!(recorded.is_some());
+    assert_eq!(poll(&client(), &app.base, token).await.etag, plan.etag);
+    assert_eq!(fetched_at().await, recorded);
+}
+
+#[tokio::test]
+async fn every_plan_version_a_robot_receives_is_audited_once_per_download_burst() {
+    let app = spawn_app().await;
+    let token = &app.a.robot.token;
+    let reads = || async {
+        sqlx::query_scalar::<_, String>(
+            "SELECT entity_id FROM audit_log WHERE actor_id = ? AND entity = 'plan' ORDER BY at",
+        )
+        .bind(&app.a.robot.robot_id)
+        .fetch_all(&app.pool)
+        .await
+        .unwrap()
+    };
+    let first = poll(&client(), &app.base, token).await;
+    let version = plan_json(&first)["plan_version"].to_string();
+    assert_eq!(reads().await, std::slice::from_ref(&version));
+    // The same version downloaded again at once: the same read.
+    poll(&client(), &app.base, token).await;
+    assert_eq!(reads().await, std::slice::from_ref(&version));
+    // A new version is a new read.
+    let goal = format!(
+        "/api/v1/patients/{}/goals/{}",
+        app.a.patient_id, app.a.goal_id
+    );
+    let r = app
+        .patch(
+            &goal,
+            &app.therapist.token,
+            &json!({ "advice_text": "Tilt gently" }),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let second = poll(&client(), &app.base, token).await;
+    let next = plan_json(&second)["plan_version"].to_string();
+    assert_ne!(next, version);
+    assert_eq!(reads().await, [version, next]);
 }

@@ -117,3 +117,59 @@ impl PlanCache {
         entries.insert(patient, served);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use time::macros::datetime;
+
+    fn served(generation: PlanGeneration, day: (OffsetDateTime, OffsetDateTime)) -> ServedPlan {
+        ServedPlan {
+            version: 1,
+            etag: "\"p1\"".into(),
+            etag_header: HeaderValue::from_static("\"p1\""),
+            body: Bytes::from_static(b"{}"),
+            generation,
+            day: (day.0.unix_timestamp(), day.1.unix_timestamp()),
+        }
+    }
+
+    #[test]
+    fn a_plan_holds_for_its_generation_within_the_patients_day() {
+        let patient = PatientId::new();
+        let now = generation::plan(patient);
+        // Amsterdam's 14 December (UTC+1): from 23:00 UTC on the 13th to 23:00 UTC on the 14th.
+        let day = (
+            datetime!(2026-12-13 23:00 UTC),
+            datetime!(2026-12-14 23:00 UTC),
+        );
+        let plan = served(now, day);
+        assert!(plan.holds(now, datetime!(2026-12-13 23:00 UTC)));
+        assert!(plan.holds(now, datetime!(2026-12-14 22:59:59 UTC)));
+        // The day rolled over (or the clock went back): computed again.
+        assert!(!plan.holds(now, datetime!(2026-12-14 23:00 UTC)));
+        assert!(!plan.holds(now, datetime!(2026-12-13 22:59:59 UTC)));
+        generation::patient_changed(patient);
+        assert!(!plan.holds(generation::plan(patient), datetime!(2026-12-14 12:00 UTC)));
+    }
+
+    #[test]
+    fn a_full_cache_keeps_the_new_plan() {
+        let cache = PlanCache::new(true, 2);
+        let day = (
+            datetime!(2026-12-14 00:00 UTC),
+            datetime!(2026-12-15 00:00 UTC),
+        );
+        let ids = [PatientId::new(), PatientId::new(), PatientId::new()];
+        for id in ids {
+            cache.keep(id, Arc::new(served(generation::plan(id), day)));
+        }
+        let at = datetime!(2026-12-14 12:00 UTC);
+        let held = ids
+            .iter()
+            .filter(|id| cache.lookup(**id, generation::plan(**id), at).is_some())
+            .count();
+        assert_eq!(held, 2);
+        assert!(cache.lookup(ids[2], generation::plan(ids[2]), at).is_some());
+    }
+}

@@ -84,8 +84,8 @@ pub enum Poll {
 
 /// A robot's poll of its plan as JSON, the hot path: the plan as served (from the plan cache
 /// while nothing it is computed from changed) and whether to send it (false: the robot's
-/// `If-None-Match` named its ETag). Records the version fetched; audited when sent. A poll that
-/// changes nothing takes no database connection.
+/// `If-None-Match` named its ETag). Records the version fetched and audits a sent plan (see
+/// [`delivered`]). A poll that changes nothing takes no database connection.
 pub async fn poll(
     pool: &SqlitePool,
     caches: &Caches,
@@ -131,8 +131,12 @@ pub async fn poll_plan(
     })
 }
 
-/// What a poll writes: the version the robot fetched (when it changed or the record is stale,
-/// noted in the robot cache so the next poll sees it) and, when the plan is sent, the audit row.
+/// What a poll writes: the version the robot fetched, when it changed or the record is older
+/// than `db::robots::SEEN_REFRESH` (noted in the robot cache, so the next poll sees it), and
+/// then, if the plan is sent, its audit row. So every version a robot receives is audited, and
+/// again at most every `SEEN_REFRESH` while it keeps downloading the same one: the same robot
+/// reading the same plan again within seconds is the same read, and an audit row (a write) per
+/// download made the 200 poll a queue on SQLite's write lock (issue 14).
 async fn delivered(
     pool: &SqlitePool,
     caches: &Caches,
@@ -154,7 +158,7 @@ async fn delivered(
         fetched.plan_fetched_at = Some(at);
         caches.robots.noted(&fetched);
     }
-    if send {
+    if record && send {
         guard
             .audit(
                 &mut conn,
