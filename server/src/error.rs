@@ -156,7 +156,7 @@ impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         if self.status_code().is_server_error() {
             // The cause goes to the log only; the client learns nothing of internals.
-            tracing::error!(error = ?self, "request failed");
+            tracing::error!(request_id = %crate::ops::request_id::current(), error = ?self, "request failed");
         }
         (self.status_code(), Json(self.body())).into_response()
     }

@@ -40,6 +40,7 @@ pub fn app(state: AppState) -> Router {
         .layer(middleware::from_fn_with_state(state.clone(), edge))
         .layer(crate::ops::request_id::propagate_layer())
         .layer(crate::ops::request_id::trace_layer())
+        .layer(crate::ops::request_id::scope_layer())
         // Outermost, so the trace span and every layer inside see the id.
         .layer(crate::ops::request_id::set_layer())
         .layer(crate::ops::request_id::drop_unfit_layer())
@@ -72,7 +73,7 @@ fn panic_response(err: Box<dyn std::any::Any + Send + 'static>) -> Response {
         .map(String::as_str)
         .or_else(|| err.downcast_ref::<&str>().copied())
         .unwrap_or("a panic without a message");
-    tracing::error!(panic = what, "handler panicked");
+    tracing::error!(request_id = %crate::ops::request_id::current(), panic = what, "handler panicked");
     crate::ops::recorder::handler_panicked();
     (StatusCode::INTERNAL_SERVER_ERROR, "internal error").into_response()
 }

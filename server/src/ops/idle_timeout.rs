@@ -16,6 +16,10 @@ pub struct IdleTimeout<T> {
     inner: T,
     idle: Duration,
     deadline: Pin<Box<Sleep>>,
+    /// When a byte last moved. The timer is moved on only when it fires early (a lazy
+    /// deadline): resetting it on every read and write took the runtime's timer lock several
+    /// times per request (issue 14).
+    last: Instant,
 }
 
 impl<T> IdleTimeout<T> {
@@ -24,6 +28,7 @@ impl<T> IdleTimeout<T> {
             inner,
             idle,
             deadline: Box::pin(tokio::time::sleep(idle)),
+            last: Instant::now(),
         }
     }
 
@@ -35,17 +40,21 @@ impl<T> IdleTimeout<T> {
     ) -> Poll<io::Result<R>> {
         match polled {
             Poll::Ready(r) => {
-                let next = Instant::now() + self.idle;
-                self.deadline.as_mut().reset(next);
+                self.last = Instant::now();
                 Poll::Ready(r)
             }
-            Poll::Pending => {
+            Poll::Pending => loop {
                 ready!(self.deadline.as_mut().poll(cx));
-                Poll::Ready(Err(io::Error::new(
-                    io::ErrorKind::TimedOut,
-                    "connection idle too long",
-                )))
-            }
+                let due = self.last + self.idle;
+                if Instant::now() >= due {
+                    return Poll::Ready(Err(io::Error::new(
+                        io::ErrorKind::TimedOut,
+                        "connection idle too long",
+                    )));
+                }
+                // Bytes moved since the timer was set: it fires again `idle` after the last.
+                self.deadline.as_mut().reset(due);
+            },
         }
     }
 }

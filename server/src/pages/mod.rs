@@ -160,7 +160,7 @@ impl IntoResponse for PageError {
             PageError::Forbidden => StatusCode::FORBIDDEN,
             PageError::Status(s) => *s,
             PageError::Internal(e) => {
-                tracing::error!(error = ?e, "page failed");
+                tracing::error!(request_id = %crate::ops::request_id::current(), error = ?e, "page failed");
                 StatusCode::INTERNAL_SERVER_ERROR
             }
         };

@@ -19,7 +19,10 @@ const X_FORWARDED_HOST: HeaderName = HeaderName::from_static("x-forwarded-host")
 pub async fn refuse_cross_site(req: Request, next: Next) -> Response {
     let safe = matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
     if !safe && !same_site(req.headers()) {
-        tracing::warn!("a form post from another site was refused");
+        tracing::warn!(
+            request_id = %crate::ops::request_id::current(),
+            "a form post from another site was refused"
+        );
         return PageError::Forbidden.into_response();
     }
     next.run(req).await

@@ -11,7 +11,7 @@ impl<T: Template> IntoResponse for HtmlTemplate<T> {
         match self.0.render() {
             Ok(html) => Html(html).into_response(),
             Err(e) => {
-                tracing::error!(error = %e, "rendering a template failed");
+                tracing::error!(request_id = %crate::ops::request_id::current(), error = %e, "rendering a template failed");
                 (
                     StatusCode::INTERNAL_SERVER_ERROR,
                     Html("<!doctype html><title>Error</title><p>internal error</p>"),

@@ -57,6 +57,10 @@ fn layers() -> Vec<(&'static str, Wrap)> {
             Box::new(|r: Router, _: &AppState| r.layer(crate::ops::request_id::trace_layer())),
         ),
         (
+            "request_id::scope_layer",
+            Box::new(|r: Router, _: &AppState| r.layer(crate::ops::request_id::scope_layer())),
+        ),
+        (
             "request_id::set_layer",
             Box::new(|r: Router, _: &AppState| r.layer(crate::ops::request_id::set_layer())),
         ),
