@@ -146,19 +146,16 @@ async fn delivered(
     send: bool,
 ) -> Result<()> {
     let now = time::OffsetDateTime::now_utc();
-    let record = db::plans::fetch_unrecorded(robot, version, now);
-    if !record && !send {
+    if !db::plans::fetch_unrecorded(robot, version, now) {
         return Ok(());
     }
     let mut conn = pool.acquire().await?;
-    if record {
-        let at = db::plans::record_fetch(&mut conn, robot.id, version, now).await?;
-        let mut fetched = robot.clone();
-        fetched.plan_fetched_version = Some(version);
-        fetched.plan_fetched_at = Some(at);
-        caches.robots.noted(&fetched);
-    }
-    if record && send {
+    let at = db::plans::record_fetch(&mut conn, robot.id, version, now).await?;
+    let mut fetched = robot.clone();
+    fetched.plan_fetched_version = Some(version);
+    fetched.plan_fetched_at = Some(at);
+    caches.robots.noted(&fetched);
+    if send {
         guard
             .audit(
                 &mut conn,
