@@ -176,6 +176,8 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
         .execute(&app.pool)
         .await
         .unwrap();
+    // A write behind the service's back: tell the plan cache, as the service's writes do.
+    server::cache::generation::patient_changed(app.a.patient_id.parse().unwrap());
     let p = plan(&app).await;
     assert!(close(&p.model.as_ref().unwrap().theta, &whole.theta));
     let report = page(
