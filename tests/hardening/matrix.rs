@@ -436,6 +436,13 @@ fn rules() -> Vec<Rule> {
         ),
         r(
             "GET",
+            "/api/v1/patients/{patient_id}/reports/drift",
+            CLINICAL_READ,
+            none,
+            false,
+        ),
+        r(
+            "GET",
             "/api/v1/patients/{patient_id}/reports/quality",
             DIAGNOSTIC_READ,
             none,
