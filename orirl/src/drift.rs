@@ -27,10 +27,9 @@ use crate::contrasts::Contrasts;
 use crate::error::{Error, Result};
 use crate::features::{DurationBucket, Group, N_FEATURES, Variant};
 use crate::inference::{InferenceResult, Observation, Settings, infer};
-use crate::likelihood::{choice_terms, observation_qs};
+use crate::likelihood::{choice_terms, observations_qs};
 use crate::observation::check_observations;
-use crate::planner::Planner;
-use crate::task::{Task, omega};
+use crate::task::Task;
 
 /// The check's window and thresholds; [`Default`] is what the server runs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -253,15 +252,13 @@ pub fn check(
         &mut |_| {},
     )?;
     let opts = settings.planner;
-    let mut whole_m = Scorer::new(catalogue, tasks, &whole, opts)?;
-    let mut window_m = Scorer::new(catalogue, tasks, &window, opts)?;
+    let scored =
+        |r: &InferenceResult, obs: &[Observation]| choice_nlls(catalogue, tasks, r, obs, opts);
     // Paired per-choice differences on the held-out sessions.
     let mut diffs = Vec::new();
     let (mut sw, mut sr) = (0.0, 0.0);
-    for o in test {
-        let a = whole_m.choice_nlls(o);
-        let b = window_m.choice_nlls(o);
-        for (x, y) in a.iter().zip(&b) {
+    for (a, b) in scored(&whole, test)?.iter().zip(&scored(&window, test)?) {
+        for (x, y) in a.iter().zip(b) {
             sw += x;
             sr += y;
             diffs.push(x - y);
@@ -301,10 +298,10 @@ pub fn check(
     // the window (the window itself is the recent model's by construction).
     let mut best = (0.0, window_from);
     let mut acc = 0.0;
+    let older = &observations[..window_from];
+    let (whole_older, window_older) = (scored(&whole, older)?, scored(&window, older)?);
     for t in (0..window_from).rev() {
-        let o = &observations[t];
-        acc += whole_m.choice_nlls(o).iter().sum::<f64>()
-            - window_m.choice_nlls(o).iter().sum::<f64>();
+        acc += whole_older[t].iter().sum::<f64>() - window_older[t].iter().sum::<f64>();
         if acc > best.0 {
             best = (acc, t);
         }
@@ -352,47 +349,33 @@ pub fn check(
     Ok(out)
 }
 
-/// Per-choice NLL of one model (its planners kept across sessions).
-struct Scorer<'a> {
-    catalogue: &'a Catalogue,
-    tasks: &'a [Task],
-    planners: Vec<Option<Planner>>,
-    alpha: f64,
-}
-
-impl<'a> Scorer<'a> {
-    fn new(
-        catalogue: &'a Catalogue,
-        tasks: &'a [Task],
-        r: &InferenceResult,
-        opts: crate::planner::PlannerOptions,
-    ) -> Result<Scorer<'a>> {
-        let planners = tasks
-            .iter()
-            .map(|t| {
-                let w = omega(&r.theta, r.k_of(&t.name), t);
-                Planner::new(catalogue, t.session_length_s, &w, opts).map(Some)
-            })
-            .collect::<Result<_>>()?;
-        Ok(Scorer {
-            catalogue,
-            tasks,
-            planners,
-            alpha: r.alpha,
-        })
+/// Per-choice NLL of each of `obs` under the model `r` (none for a session of an unknown task).
+fn choice_nlls(
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    r: &InferenceResult,
+    obs: &[Observation],
+    opts: crate::planner::PlannerOptions,
+) -> Result<Vec<Vec<f64>>> {
+    let known: Vec<(usize, usize, &Observation)> = obs
+        .iter()
+        .enumerate()
+        .filter_map(|(i, o)| Some((i, tasks.iter().position(|t| t.name == o.task)?, o)))
+        .collect();
+    let pairs: Vec<(usize, &Observation)> = known.iter().map(|&(_, ti, o)| (ti, o)).collect();
+    let qs = observations_qs(
+        catalogue,
+        tasks,
+        &r.theta,
+        |t| r.k_of(&t.name),
+        &pairs,
+        opts,
+    )?;
+    let mut out = vec![Vec::new(); obs.len()];
+    for (&(i, _, _), q) in known.iter().zip(qs) {
+        out[i] = q.iter().map(|c| choice_terms(c, r.alpha).0).collect();
     }
-
-    fn choice_nlls(&mut self, o: &Observation) -> Vec<f64> {
-        let ti = self.tasks.iter().position(|t| t.name == o.task);
-        let Some(ti) = ti else { return vec![] };
-        let Some(p) = self.planners[ti].as_mut() else {
-            return vec![];
-        };
-        observation_qs(self.catalogue, p, ti, o)
-            .iter()
-            .map(|c| choice_terms(c, self.alpha).0)
-            .collect()
-    }
+    Ok(out)
 }
 
 /// Share of activities in `obs` that `pick` selects (None without activities).

@@ -202,6 +202,33 @@ pub(crate) fn report(qs: &[ChoiceQ], alpha: f64, tasks: &[Task]) -> NllReport {
     }
 }
 
+/// Q* at every choice of each of `obs` (pairs of task index and observation), in their order,
+/// under θ and `k_of(task)`. One planner at a time: each holds tables of tens of MB on sessions
+/// of short activities.
+pub(crate) fn observations_qs(
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    theta: &[f64],
+    k_of: impl Fn(&Task) -> f64,
+    obs: &[(usize, &Observation)],
+    opts: PlannerOptions,
+) -> Result<Vec<Vec<ChoiceQ>>> {
+    let mut per_obs: Vec<Vec<ChoiceQ>> = vec![Vec::new(); obs.len()];
+    for (i, t) in tasks.iter().enumerate() {
+        if !obs.iter().any(|(ti, _)| *ti == i) {
+            continue;
+        }
+        let w = omega(theta, k_of(t), t);
+        let mut p = Planner::new(catalogue, t.session_length_s, &w, opts)?;
+        for (slot, &(ti, o)) in per_obs.iter_mut().zip(obs) {
+            if ti == i {
+                *slot = observation_qs(catalogue, &mut p, ti, o);
+            }
+        }
+    }
+    Ok(per_obs)
+}
+
 /// Boltzmann NLL of `observations` under θ and K (by task name; missing tasks use k = 1), at
 /// `alpha`, or at the maximum-likelihood α on these observations when `None`.
 pub fn boltzmann_nll(
@@ -214,21 +241,8 @@ pub fn boltzmann_nll(
     opts: PlannerOptions,
 ) -> Result<NllReport> {
     let obs = check_observations(catalogue, tasks, observations)?;
-    // One planner at a time (each holds tables of tens of MB on sessions of short activities),
-    // the answers in observation order.
-    let mut per_obs: Vec<Vec<ChoiceQ>> = vec![Vec::new(); obs.len()];
-    for (i, t) in tasks.iter().enumerate() {
-        if !obs.iter().any(|(ti, _)| *ti == i) {
-            continue;
-        }
-        let w = omega(theta, k.get(&t.name).copied().unwrap_or(1.0), t);
-        let mut p = Planner::new(catalogue, t.session_length_s, &w, opts)?;
-        for (slot, &(ti, o)) in per_obs.iter_mut().zip(&obs) {
-            if ti == i {
-                *slot = observation_qs(catalogue, &mut p, ti, o);
-            }
-        }
-    }
+    let k_of = |t: &Task| k.get(&t.name).copied().unwrap_or(1.0);
+    let per_obs = observations_qs(catalogue, tasks, theta, k_of, &obs, opts)?;
     let qs: Vec<ChoiceQ> = per_obs.into_iter().flatten().collect();
     let a = alpha.unwrap_or_else(|| fit_alpha(&qs));
     Ok(report(&qs, a, tasks))
