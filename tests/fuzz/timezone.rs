@@ -1,11 +1,12 @@
 //! Time zones: the patient form's check (`server::domain::text::timezone`) and the calendar it
 //! drives. Every name the check accepts is one the plan and the adherence report can compute a
-//! local day with (the zone is found, the day's end is after the moment), and no input panics.
+//! local day with (the zone is found, the day's end is after the moment, the plan computed for
+//! the moment holds only while the date is today), and no input panics.
 use std::cell::Cell;
 
 use proptest::prelude::*;
 use server::domain::text::timezone;
-use server::plan::{local_date, local_day, local_day_end};
+use server::plan::{date_holds, local_date, local_day, local_day_end};
 use time::OffsetDateTime;
 
 /// Real zone names, near misses and arbitrary text.
@@ -44,6 +45,18 @@ fn every_accepted_time_zone_gives_a_calendar_day() {
                     let end = local_day_end(&tz, today).expect("day end");
                     prop_assert!(t < end, "{}: the day ends after {}", tz, t);
                     prop_assert!(end - start <= time::Duration::hours(26));
+                    // What a plan computed now holds for: it contains now, and the date stays
+                    // today up to its last second (a cached plan is never another day's).
+                    let holds = date_holds(&tz, t).expect("stretch");
+                    prop_assert!(
+                        holds.contains(&t),
+                        "{}: the plan's stretch misses {}",
+                        tz,
+                        t
+                    );
+                    for edge in [holds.start, holds.end - time::Duration::seconds(1)] {
+                        prop_assert_eq!(local_date(&tz, edge).expect("local date"), today);
+                    }
                 }
                 Err(message) => {
                     rejected.set(rejected.get() + 1);

@@ -23,7 +23,8 @@ use crate::inference::engine::{CATALOGUE, stored_result};
 pub struct PublishedPlan {
     pub plan: Plan,
     pub etag: String,
-    /// The patient's local day it was computed in (today's goal and sessions are that day's).
+    /// The stretch of the patient's local day it holds for (today's goal and sessions are that
+    /// day's): from the day's start until the day ends or the zone's offset next changes.
     pub day: std::ops::Range<OffsetDateTime>,
 }
 
@@ -108,22 +109,63 @@ pub fn local_date(timezone: &str, t: OffsetDateTime) -> anyhow::Result<time::Dat
     )?)
 }
 
-/// When the patient's calendar day `date` begins (its first moment in the zone).
-fn local_day_start(timezone: &str, date: time::Date) -> anyhow::Result<OffsetDateTime> {
-    let civil = jiff::civil::Date::new(
+fn civil(date: time::Date) -> anyhow::Result<jiff::civil::Date> {
+    Ok(jiff::civil::Date::new(
         i16::try_from(date.year())?,
         i8::try_from(u8::from(date.month()))?,
         i8::try_from(date.day())?,
-    )?;
-    let start = civil.to_zoned_datetime(zone(timezone))?;
-    Ok(OffsetDateTime::from_unix_timestamp(
-        start.timestamp().as_second(),
     )?)
 }
 
-/// When the patient's calendar day `date` ends (the next day's local start).
+fn from_jiff(t: jiff::Timestamp) -> anyhow::Result<OffsetDateTime> {
+    Ok(OffsetDateTime::from_unix_timestamp(t.as_second())?)
+}
+
+/// When the patient's calendar day `date` begins: its first moment in the zone (jiff's start of
+/// day: the earlier of two midnights, the end of a gap that skips midnight or the whole date).
+fn local_day_start(timezone: &str, date: time::Date) -> anyhow::Result<OffsetDateTime> {
+    from_jiff(civil(date)?.to_zoned_datetime(zone(timezone))?.timestamp())
+}
+
+/// When the patient's calendar day `date` ends: the last time the next day begins. A zone whose
+/// clocks go back across midnight (America/St_Johns went back at 00:01 before 2011) has two
+/// midnights, and the local date steps back to `date` between them; ending at the later one
+/// keeps every moment whose local date is `date` inside `[start, end)`.
 pub fn local_day_end(timezone: &str, date: time::Date) -> anyhow::Result<OffsetDateTime> {
-    local_day_start(timezone, date.next_day().context("the last date")?)
+    let next = date.next_day().context("the last date")?;
+    let midnight = civil(next)?.to_datetime(jiff::civil::Time::midnight());
+    let ambiguous = zone(timezone).to_ambiguous_timestamp(midnight);
+    match ambiguous.offset() {
+        jiff::tz::AmbiguousOffset::Fold { .. } => from_jiff(ambiguous.later()?),
+        _ => local_day_start(timezone, next),
+    }
+}
+
+/// The stretch of time around `now` in which the patient's date stays the one at `now`: a plan
+/// computed at `now` holds for it. Within one offset of the zone the date only moves forward, at
+/// midnight; across an offset change it can step back (a clock going back over midnight), so the
+/// stretch also ends at the zone's next offset change (a plan cache recomputes there, twice a
+/// year at most) and starts no earlier than its last one.
+pub fn date_holds(
+    timezone: &str,
+    now: OffsetDateTime,
+) -> anyhow::Result<std::ops::Range<OffsetDateTime>> {
+    let zone = zone(timezone);
+    let ts = jiff::Timestamp::from_second(now.unix_timestamp())?;
+    let local = ts.to_zoned_datetime(zone.clone());
+    let offset = local.offset();
+    let midnight =
+        |d: jiff::civil::Date| offset.to_timestamp(d.to_datetime(jiff::civil::Time::midnight()));
+    let mut start = midnight(local.date())?;
+    let just_after = ts.checked_add(jiff::SignedDuration::from_nanos(1))?;
+    if let Some(change) = zone.preceding(just_after).next() {
+        start = start.max(change.timestamp());
+    }
+    let mut end = midnight(local.date().tomorrow()?)?;
+    if let Some(change) = zone.following(ts).next() {
+        end = end.min(change.timestamp());
+    }
+    Ok(from_jiff(start)?..from_jiff(end)?)
 }
 
 /// The plan's content at `now` (version 0: `current_plan` numbers it) and the patient's local
@@ -141,7 +183,7 @@ async fn compute(
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
     let offered = db::catalogue::list_offered(conn, CATALOGUE).await?;
     let (today, day_start) = local_day(&patient.timezone, now)?;
-    let day = day_start..local_day_end(&patient.timezone, today)?;
+    let day = date_holds(&patient.timezone, now)?;
     let midnight = db::timestamp(day_start);
     let mut candidates = vec![];
     let goals = if patient.archived_at.is_some() {
@@ -241,6 +283,42 @@ mod tests {
         let (today, start) = local_day("America/New_York", now).unwrap();
         assert_eq!(today, date!(2026 - 12 - 13));
         assert_eq!(start, datetime!(2026-12-13 05:00 UTC));
+    }
+
+    #[test]
+    fn a_clock_going_back_over_midnight_keeps_the_day_and_ends_the_plans_stretch() {
+        // St John's went back from 00:01 NDT (02:31 UTC) to 23:01 NST on 29 October 2000: local
+        // 29 October began at 02:30 UTC, and from 02:31 UTC it was 28 October again until 03:30.
+        let tz = "America/St_Johns";
+        let t = datetime!(2000-10-29 02:31 UTC);
+        let (today, _) = local_day(tz, t).unwrap();
+        assert_eq!(today, date!(2000 - 10 - 28));
+        assert_eq!(
+            local_day_end(tz, today).unwrap(),
+            datetime!(2000-10-29 03:30 UTC)
+        );
+        assert_eq!(
+            date_holds(tz, t).unwrap(),
+            t..datetime!(2000-10-29 03:30 UTC)
+        );
+        // A plan of 28 October computed before the first midnight holds until it.
+        let before = datetime!(2000-10-28 12:00 UTC);
+        assert_eq!(
+            date_holds(tz, before).unwrap().end,
+            datetime!(2000-10-29 02:30 UTC)
+        );
+        // In the minute of the first midnight the date is 29 October, but only until 02:31.
+        let t = datetime!(2000-10-29 02:30:30 UTC);
+        assert_eq!(local_date(tz, t).unwrap(), date!(2000 - 10 - 29));
+        assert_eq!(
+            date_holds(tz, t).unwrap(),
+            datetime!(2000-10-29 02:30 UTC)..datetime!(2000-10-29 02:31 UTC)
+        );
+        // An ordinary day holds from its start to its end.
+        assert_eq!(
+            date_holds("Europe/Amsterdam", datetime!(2026-12-13 23:30 UTC)).unwrap(),
+            datetime!(2026-12-13 23:00 UTC)..datetime!(2026-12-14 23:00 UTC)
+        );
     }
 
     #[test]
