@@ -63,7 +63,8 @@ async fn serve(config: Config) -> anyhow::Result<()> {
             Some(creds) => {
                 demo::write_credentials(&path, &creds)?;
                 let state = app.state();
-                let sessions = demo_history::simulate_week(&state.db, &creds, &state.jobs).await?;
+                let sessions =
+                    demo_history::simulate_history(&state.db, &creds, &state.jobs).await?;
                 println!(
                     "simulated {sessions} sessions over the last {} days; inference is running",
                     demo_history::DAYS

@@ -89,15 +89,16 @@ const PATIENTS: [(&str, &str, &[&str]); 4] = [
 ];
 
 /// The settings of a demo patient's `j`-th goal (the first has the highest priority) with the
-/// advice set's text: twice a day, 600 s with a break prompt at 300 s, started a week ago.
+/// advice set's text: twice a day, 600 s with a break prompt at 300 s, started when the
+/// simulated history (`demo_history`) starts.
 pub fn goal_settings(advice_text: String, j: usize) -> GoalSettings {
     GoalSettings {
         advice_text,
         sessions_per_day: 2,
         session_length_s: 600.0,
         break_time_s: 300.0,
-        // The simulated history (demo_history) starts a week ago.
-        start_date: time::OffsetDateTime::now_utc().date() - time::Duration::days(7),
+        start_date: time::OffsetDateTime::now_utc().date()
+            - time::Duration::days(crate::demo_history::DAYS),
         end_date: None,
         priority: 10 - j as i64,
         steering: Default::default(),

@@ -1,4 +1,4 @@
-//! A week of simulated history for `--demo`: twice-daily sessions per demo patient (the study's
+//! Eight days of simulated history for `--demo`: twice-daily sessions per demo patient (the study's
 //! protocol, thesis §5.2) from `orirl`'s simulated patients, each patient with different hidden
 //! traits, then one inference job per patient, so a newcomer sees real models and reports at once.
 use anyhow::Context;
@@ -14,14 +14,16 @@ use crate::demo::DemoCredentials;
 use crate::domain::{GoalId, JobReason, PatientId, RobotId};
 use crate::inference::JobQueue;
 
-/// Days of history and sessions per day.
-pub const DAYS: i64 = 7;
+/// Days of history and sessions per day. Eight, not seven: seven days before a Monday are one
+/// calendar week, and the report's weekly trends need two (a newcomer on a Monday saw "not
+/// enough weeks yet" on every card).
+pub const DAYS: i64 = 8;
 const PER_DAY: [u8; 2] = [9, 17];
 /// Hidden traits per demo patient, in the order the demo seeds them.
 const PRESETS: [&str; 4] = ["back_lover", "neck_fan", "short_sessions", "wrist_avoider"];
 
-/// Store the simulated week and queue inference; returns the sessions stored.
-pub async fn simulate_week(
+/// Store the simulated history and queue inference; returns the sessions stored.
+pub async fn simulate_history(
     pool: &SqlitePool,
     creds: &DemoCredentials,
     jobs: &JobQueue,
@@ -74,4 +76,24 @@ pub async fn simulate_week(
     tx.commit().await?;
     jobs.wake();
     Ok(stored)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::DAYS;
+
+    #[test]
+    fn the_history_reaches_into_two_calendar_weeks_whatever_the_weekday() {
+        let monday = time::macros::date!(2026 - 12 - 21);
+        for offset in 0..7 {
+            let today = monday + time::Duration::days(offset);
+            let weeks: std::collections::BTreeSet<_> = (1..=DAYS)
+                .map(|d| {
+                    let day = today - time::Duration::days(d);
+                    day - time::Duration::days(i64::from(day.weekday().number_days_from_monday()))
+                })
+                .collect();
+            assert!(weeks.len() >= 2, "{today}: {weeks:?}");
+        }
+    }
 }
