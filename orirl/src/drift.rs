@@ -72,6 +72,14 @@ impl Default for DriftSettings {
     }
 }
 
+impl DriftSettings {
+    /// Sessions a check needs before it tests anything: the held-out ones, the least window and
+    /// the least older history.
+    pub fn sessions_needed(&self) -> usize {
+        self.held_out + self.min_window + self.min_older
+    }
+}
+
 /// One contrast that moved between the sessions before the change and those since.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ContrastChange {
@@ -232,7 +240,7 @@ pub fn check(
     check_observations(catalogue, tasks, observations)?;
     let n = observations.len();
     let h = drift.held_out;
-    let need = h + drift.min_window + drift.min_older;
+    let need = drift.sessions_needed();
     if h == 0 || n < need {
         return Ok(DriftCheck::untested(
             *drift,
@@ -243,6 +251,12 @@ pub fn check(
     let w = window_size(drift, days, held_from).min(held_from - drift.min_older);
     let window_from = held_from - w;
     let (history, test) = observations.split_at(held_from);
+    // Both cold. Not from the job's current model: it saw the held-out sessions, and a fit
+    // started there keeps some of what it knew of them (0.025 nats per choice better held out in
+    // a server test), hiding the change the check looks for. Nor the window from the whole
+    // history's model: the likelihood rounds stop once the training NLL settles, near where
+    // they start, so the window stays the whole history's (back_lover's swap in tests/drift.rs
+    // went from flagged to a gain of 0.007).
     let whole = infer(settings, catalogue, tasks, history, &mut |_| {})?;
     let window = infer(
         settings,

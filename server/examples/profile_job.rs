@@ -1,6 +1,7 @@
 //! Times one patient's inference job on a copy of a real database, phase by phase: the final
-//! fit alone, then the whole job (shadow check + final fit + prediction experiment) without and
-//! with the previous version's prediction points to reuse.
+//! fit alone, then the whole job (shadow check, prediction experiment, final fit, uncertainty
+//! and next-session figures, drift check) without and with the previous version to start from.
+//! `bench-jobs` keeps its database when `BENCH_JOBS_KEEP` names a file to copy it to.
 //!
 //! ```sh
 //! cargo run --release -p server --example profile_job -- <db file> <patient id> [points]
@@ -83,11 +84,20 @@ async fn main() -> anyhow::Result<()> {
         result: sqlx::types::Json(first.result.clone()),
         prediction: sqlx::types::Json(first.prediction.clone()),
     };
+    let starts = server::db::drift::session_starts(&mut conn, patient).await?;
+    let untried = server::inference::teaching::untried_tasks(&mut conn, patient, &input).await?;
     let t = Instant::now();
-    engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
+    let mut out = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
+    let s = Instant::now();
+    server::inference::teaching::annotate(&input, &settings, &untried, &mut out.result);
+    out.phases.uncertainty = s.elapsed();
+    let s = Instant::now();
+    server::inference::drift::run(&input, &starts, &settings);
+    out.phases.drift = s.elapsed();
     println!(
-        "whole job, one session later (reusing the points): {:.2?}",
-        t.elapsed()
+        "whole job, one session later (from the previous version): {:.2?}: {:?}",
+        t.elapsed(),
+        out.phases
     );
     Ok(())
 }

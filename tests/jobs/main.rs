@@ -12,7 +12,8 @@
 //!    its workers; the time to drain again (each job has a current model 40 sessions old).
 //!
 //! It prints patients per minute for both and the server's peak RSS (VmHWM) in each phase,
-//! sampling VmRSS every 100 ms as well.
+//! sampling VmRSS every 100 ms as well. `BENCH_JOBS_KEEP=FILE` keeps a copy of the database
+//! (for `server/examples/profile_job.rs`, which times one job phase by phase).
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -293,5 +294,13 @@ async fn main() -> anyhow::Result<()> {
         "nightly (+1 session each): drained in {night_s:.1} s = {:.1} patients/min; server peak RSS {night_mb:.0} MB",
         n as f64 * 60.0 / night_s
     );
+    // For `server/examples/profile_job.rs`: the database, every job done, kept on request.
+    if let Ok(keep) = std::env::var("BENCH_JOBS_KEEP") {
+        sqlx::query("VACUUM INTO ?")
+            .bind(&keep)
+            .execute(&pool)
+            .await?;
+        eprintln!("database kept in {keep}");
+    }
     Ok(())
 }

@@ -3,6 +3,7 @@
 //!
 //! `run` is synchronous and CPU-bound; the worker calls it on a blocking thread.
 use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use orirl::catalogue::Catalogue;
@@ -44,6 +45,18 @@ pub struct EngineOutput {
     pub prediction: Vec<PredictionPoint>,
     pub shadow: ShadowCheck,
     pub accepted: bool,
+    /// Wall time of the phases so far.
+    pub phases: Phases,
+}
+
+/// Wall time of a job's phases, logged at DEBUG with the job: what to look at when jobs are slow.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Phases {
+    pub shadow: Duration,
+    pub prediction: Duration,
+    pub fit: Duration,
+    pub uncertainty: Duration,
+    pub drift: Duration,
 }
 
 /// The shadow check's record (stored with every version).
@@ -138,7 +151,11 @@ pub fn run(
     let settings = settings(job)?;
     let observations: Vec<Observation> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
     let start = previous.map(stored_result);
+    let mut phases = Phases::default();
+    let t = Instant::now();
     let shadow = shadow_check(input, &settings, &observations, previous)?;
+    phases.shadow = t.elapsed();
+    let t = Instant::now();
     let earlier = reusable_points(newest, input, settings.estimator.as_str());
     let (prediction, last_point) = prediction_experiment(
         input,
@@ -148,6 +165,8 @@ pub fn run(
         earlier,
         start,
     )?;
+    phases.prediction = t.elapsed();
+    let t = Instant::now();
     let result = fit(
         input,
         &settings,
@@ -155,6 +174,7 @@ pub fn run(
         start.or(last_point.as_ref()),
         &mut |p| progress(p.iteration, p.max_iterations),
     )?;
+    phases.fit = t.elapsed();
     // The planner's pooled table buffers (up to 32 MB) would stay with this blocking thread.
     orirl::planner::release_thread_buffers();
     Ok(EngineOutput {
@@ -165,6 +185,7 @@ pub fn run(
         result,
         prediction,
         shadow,
+        phases,
     })
 }
 

@@ -195,13 +195,28 @@ async fn run_job(
             },
         )?;
         let engine_settings = engine::settings(&settings)?;
+        let t = std::time::Instant::now();
         teaching::annotate(&input, &engine_settings, &untried, &mut output.result);
+        output.phases.uncertainty = t.elapsed();
         // Drift is judged on the same sessions, after the fit (orirl::drift).
+        let t = std::time::Instant::now();
         let drift = drift::run(&input, &starts, &engine_settings);
+        output.phases.drift = t.elapsed();
         anyhow::Ok((output, drift))
     })
     .await
     .context("inference worker panicked")??;
+    let ms = |d: Duration| d.as_millis() as u64;
+    let p = output.phases;
+    tracing::debug!(
+        job = %job_id,
+        shadow_ms = ms(p.shadow),
+        prediction_ms = ms(p.prediction),
+        fit_ms = ms(p.fit),
+        uncertainty_ms = ms(p.uncertainty),
+        drift_ms = ms(p.drift),
+        "inference job phases"
+    );
 
     let mut tx = db::begin_write(pool).await?;
     let version = db::models::insert(
