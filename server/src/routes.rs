@@ -22,7 +22,7 @@ pub fn app(state: AppState) -> Router {
     let static_dir = state.config.static_dir.clone();
     crate::ops::recorder::handle();
     Router::new()
-        .nest("/api/v1", api::router())
+        .merge(api::router())
         .merge(pages::router())
         .merge(crate::ops::router())
         // Only routed requests, so the label is the route template, never a raw id.

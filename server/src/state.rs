@@ -7,9 +7,14 @@ use sqlx::SqlitePool;
 use crate::auth::rate_limit::{Limits, LoginLimiter};
 use crate::config::Config;
 
-/// Cheap to clone; later features add their handles (job queue, …) here.
+/// The state every request gets: one `Arc`, so a clone is one atomic increment (axum clones it
+/// into each middleware and handler that asks for it; five `Arc`s cloned and dropped per layer
+/// were visible in a plan poll's profile, issue 14). Fields are reached through `Deref`.
 #[derive(Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+/// What [`AppState`] shares; later features add their handles here.
+pub struct Shared {
     pub db: SqlitePool,
     pub config: Arc<Config>,
     pub login_limiter: Arc<LoginLimiter>,
@@ -17,6 +22,13 @@ pub struct AppState {
     pub jobs: crate::inference::JobQueue,
     /// Served plans and robot tokens kept in memory (`cache`).
     pub caches: Arc<crate::cache::Caches>,
+}
+
+impl std::ops::Deref for AppState {
+    type Target = Shared;
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
 }
 
 impl AppState {
@@ -31,12 +43,12 @@ impl AppState {
             !config.no_cache,
             config.plan_cache_entries,
         ));
-        AppState {
+        AppState(Arc::new(Shared {
             db,
             caches,
             config: Arc::new(config),
             login_limiter,
             jobs: crate::inference::JobQueue::default(),
-        }
+        }))
     }
 }

@@ -24,20 +24,6 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// Where a file's routes are mounted: `api/robot/*` under `/api/v1/robot`, `api/*` under
-/// `/api/v1`, everything else (pages, ops) at the root — as `routes::app` and `api::router`
-/// nest them.
-fn prefix(rel: &Path) -> &'static str {
-    let s = rel.to_string_lossy().replace('\\', "/");
-    if s.starts_with("api/robot/") {
-        "/api/v1/robot"
-    } else if s.starts_with("api/") {
-        "/api/v1"
-    } else {
-        ""
-    }
-}
-
 /// Every route the server's source declares.
 pub fn from_source() -> BTreeSet<Route> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../server/src");
@@ -48,8 +34,7 @@ pub fn from_source() -> BTreeSet<Route> {
         let text = std::fs::read_to_string(&file).unwrap();
         // Unit tests may build throwaway routers; only the code above them counts.
         let text = text.split("#[cfg(test)]").next().unwrap_or("");
-        let rel = file.strip_prefix(&src).unwrap();
-        let prefix = prefix(rel);
+        // Routes are declared with their whole paths (`api::router` merges, never nests).
         let mut rest = text;
         while let Some(at) = rest.find(".route(") {
             rest = &rest[at + ".route(".len()..];
@@ -58,7 +43,7 @@ pub fn from_source() -> BTreeSet<Route> {
                 continue;
             };
             for m in methods(args) {
-                routes.insert((m.to_ascii_uppercase(), format!("{prefix}{path}")));
+                routes.insert((m.to_ascii_uppercase(), path.to_string()));
             }
         }
     }

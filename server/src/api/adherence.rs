@@ -14,7 +14,10 @@ use crate::service::adherence as service;
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/patients/{patient_id}/adherence", get(get_adherence))
+    Router::new().route(
+        "/api/v1/patients/{patient_id}/adherence",
+        get(get_adherence),
+    )
 }
 
 #[derive(Debug, Deserialize, utoipa::IntoParams)]

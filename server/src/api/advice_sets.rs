@@ -15,10 +15,10 @@ use crate::state::AppState;
 pub fn router() -> Router<AppState> {
     Router::new()
         .route(
-            "/advice-sets",
+            "/api/v1/advice-sets",
             get(list_advice_sets).post(create_advice_set),
         )
-        .route("/advice-sets/{key}", get(get_advice_set))
+        .route("/api/v1/advice-sets/{key}", get(get_advice_set))
 }
 
 #[utoipa::path(get, path = "/api/v1/advice-sets", tag = "advice sets",

@@ -12,7 +12,7 @@ use crate::service::audit::{AuditEntry, AuditSearch};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/audit", get(list_audit))
+    Router::new().route("/api/v1/audit", get(list_audit))
 }
 
 #[derive(Debug, Deserialize, utoipa::IntoParams)]

@@ -18,11 +18,11 @@ use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/auth/login", post(login))
-        .route("/me", get(get_me))
-        .route("/me/password", post(change_password))
-        .route("/tokens", get(list_tokens).post(create_token))
-        .route("/tokens/{token_id}", delete(revoke_token))
+        .route("/api/v1/auth/login", post(login))
+        .route("/api/v1/me", get(get_me))
+        .route("/api/v1/me/password", post(change_password))
+        .route("/api/v1/tokens", get(list_tokens).post(create_token))
+        .route("/api/v1/tokens/{token_id}", delete(revoke_token))
 }
 
 #[derive(Debug, Deserialize, utoipa::ToSchema)]

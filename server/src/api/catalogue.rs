@@ -14,13 +14,13 @@ use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/catalogues", get(list_catalogues))
+        .route("/api/v1/catalogues", get(list_catalogues))
         .route(
-            "/catalogues/{catalogue}/options",
+            "/api/v1/catalogues/{catalogue}/options",
             get(list_options).post(create_option),
         )
         .route(
-            "/catalogues/{catalogue}/options/{option_id}/retire",
+            "/api/v1/catalogues/{catalogue}/options/{option_id}/retire",
             post(retire_option),
         )
 }

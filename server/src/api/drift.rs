@@ -12,7 +12,10 @@ use crate::reports::drift::DriftFlag;
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/patients/{patient_id}/reports/drift", get(get_drift))
+    Router::new().route(
+        "/api/v1/patients/{patient_id}/reports/drift",
+        get(get_drift),
+    )
 }
 
 /// The current model's drift flag; `drift: null` when there is nothing to tell this reader (no

@@ -15,7 +15,7 @@ use crate::state::AppState;
 pub const FHIR_JSON: &str = "application/fhir+json";
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/patients/{patient_id}/fhir", get(get_patient_fhir))
+    Router::new().route("/api/v1/patients/{patient_id}/fhir", get(get_patient_fhir))
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/fhir", tag = "patients", params(("patient_id" = crate::domain::PatientId, Path)),

@@ -18,23 +18,23 @@ use crate::state::AppState;
 pub fn router() -> Router<AppState> {
     Router::new()
         .route(
-            "/patients/{patient_id}/goals",
+            "/api/v1/patients/{patient_id}/goals",
             get(list_goals).post(create_goal),
         )
         .route(
-            "/patients/{patient_id}/goals/{goal_id}",
+            "/api/v1/patients/{patient_id}/goals/{goal_id}",
             get(get_goal).patch(update_goal),
         )
         .route(
-            "/patients/{patient_id}/goals/{goal_id}/status",
+            "/api/v1/patients/{patient_id}/goals/{goal_id}/status",
             post(set_goal_status),
         )
         .route(
-            "/patients/{patient_id}/goals/{goal_id}/versions",
+            "/api/v1/patients/{patient_id}/goals/{goal_id}/versions",
             get(list_goal_versions),
         )
         .route(
-            "/patients/{patient_id}/goals/{goal_id}/versions/{version}",
+            "/api/v1/patients/{patient_id}/goals/{goal_id}/versions/{version}",
             get(get_goal_version),
         )
 }

@@ -20,15 +20,21 @@ const JOBS_LISTED: i64 = 50;
 
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/patients/{patient_id}/inference", post(request_inference))
-        .route("/patients/{patient_id}/jobs", get(list_jobs))
-        .route("/jobs/{job_id}", get(get_job))
-        .route("/patients/{patient_id}/models", get(list_models))
         .route(
-            "/patients/{patient_id}/models/current",
+            "/api/v1/patients/{patient_id}/inference",
+            post(request_inference),
+        )
+        .route("/api/v1/patients/{patient_id}/jobs", get(list_jobs))
+        .route("/api/v1/jobs/{job_id}", get(get_job))
+        .route("/api/v1/patients/{patient_id}/models", get(list_models))
+        .route(
+            "/api/v1/patients/{patient_id}/models/current",
             get(get_current_model),
         )
-        .route("/patients/{patient_id}/models/{version}", get(get_model))
+        .route(
+            "/api/v1/patients/{patient_id}/models/{version}",
+            get(get_model),
+        )
 }
 
 /// Queue an inference job for the patient (coalesced with one already queued). Therapists only.

@@ -59,10 +59,11 @@ impl FromRequestParts<AppState> for StaffPatient {
     }
 }
 
-/// Every `/api/v1` route (paths relative to `/api/v1`).
+/// Every `/api/v1` route, with its whole path: merged into the app, not nested (a nested router
+/// rewrites every request's URI on the way in, per level: issue 14).
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/health", get(health))
+        .route("/api/v1/health", get(health))
         .merge(openapi::router())
         .merge(auth::router())
         .merge(users::router())
@@ -80,7 +81,7 @@ pub fn router() -> Router<AppState> {
         .merge(adherence::router())
         .merge(audit::router())
         .merge(fhir::router())
-        .nest("/robot", robot::router())
+        .merge(robot::router())
 }
 
 /// Liveness.

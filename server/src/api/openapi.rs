@@ -97,7 +97,7 @@ mod protocol_error {
 }
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/openapi.json", get(openapi_json))
+    Router::new().route("/api/v1/openapi.json", get(openapi_json))
 }
 
 #[utoipa::path(get, path = "/api/v1/openapi.json", tag = "meta",

@@ -18,22 +18,25 @@ use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/patients", get(list_patients).post(create_patient))
+        .route("/api/v1/patients", get(list_patients).post(create_patient))
         .route(
-            "/patients/{patient_id}",
+            "/api/v1/patients/{patient_id}",
             get(get_patient).patch(update_patient),
         )
-        .route("/patients/{patient_id}/archive", post(archive_patient))
         .route(
-            "/patients/{patient_id}/staff",
+            "/api/v1/patients/{patient_id}/archive",
+            post(archive_patient),
+        )
+        .route(
+            "/api/v1/patients/{patient_id}/staff",
             get(list_patient_staff).post(link_staff),
         )
         .route(
-            "/patients/{patient_id}/staff/history",
+            "/api/v1/patients/{patient_id}/staff/history",
             get(list_staff_history),
         )
         .route(
-            "/patients/{patient_id}/staff/{user_id}",
+            "/api/v1/patients/{patient_id}/staff/{user_id}",
             delete(unlink_staff),
         )
 }

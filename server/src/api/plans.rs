@@ -10,7 +10,7 @@ use crate::service::plan::{self as service, PatientPlan};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/patients/{patient_id}/plan", get(get_patient_plan))
+    Router::new().route("/api/v1/patients/{patient_id}/plan", get(get_patient_plan))
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/plan", tag = "plan", params(("patient_id" = crate::domain::PatientId, Path)),

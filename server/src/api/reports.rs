@@ -14,18 +14,21 @@ use crate::state::AppState;
 pub fn router() -> Router<AppState> {
     Router::new()
         .route(
-            "/patients/{patient_id}/reports/preferences",
+            "/api/v1/patients/{patient_id}/reports/preferences",
             get(get_preferences),
         )
         .route(
-            "/patients/{patient_id}/reports/motivation",
+            "/api/v1/patients/{patient_id}/reports/motivation",
             get(get_motivation),
         )
         .route(
-            "/patients/{patient_id}/reports/capability",
+            "/api/v1/patients/{patient_id}/reports/capability",
             get(get_capability),
         )
-        .route("/patients/{patient_id}/reports/quality", get(get_quality))
+        .route(
+            "/api/v1/patients/{patient_id}/reports/quality",
+            get(get_quality),
+        )
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/reports/preferences", tag = "reports", params(("patient_id" = crate::domain::PatientId, Path)),

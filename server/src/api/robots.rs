@@ -18,12 +18,12 @@ use crate::state::AppState;
 pub fn router() -> Router<AppState> {
     Router::new()
         .route(
-            "/patients/{patient_id}/robots",
+            "/api/v1/patients/{patient_id}/robots",
             get(list_patient_robots).post(register_robot),
         )
-        .route("/robots", get(list_robots))
-        .route("/robots/{robot_id}", get(get_robot))
-        .route("/robots/{robot_id}/revoke", post(revoke_robot))
+        .route("/api/v1/robots", get(list_robots))
+        .route("/api/v1/robots/{robot_id}", get(get_robot))
+        .route("/api/v1/robots/{robot_id}/revoke", post(revoke_robot))
 }
 
 #[utoipa::path(get, path = "/api/v1/patients/{patient_id}/robots", tag = "robots", params(("patient_id" = crate::domain::PatientId, Path)),

@@ -18,9 +18,9 @@ use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/patients/{patient_id}/sessions", get(list_sessions))
+        .route("/api/v1/patients/{patient_id}/sessions", get(list_sessions))
         .route(
-            "/patients/{patient_id}/sessions/{session_id}",
+            "/api/v1/patients/{patient_id}/sessions/{session_id}",
             get(get_session),
         )
 }

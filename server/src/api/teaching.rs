@@ -10,7 +10,10 @@ use crate::service::teaching::{self as service, NextAdviceView};
 use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
-    Router::new().route("/patients/{patient_id}/next-advice", get(next_advice))
+    Router::new().route(
+        "/api/v1/patients/{patient_id}/next-advice",
+        get(next_advice),
+    )
 }
 
 /// The advice set to schedule next: for each advice set of the patient, the expected narrowing

@@ -14,9 +14,12 @@ use crate::state::AppState;
 
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/users", get(list_users).post(create_user))
-        .route("/users/{user_id}", patch(update_user))
-        .route("/users/{user_id}/reset-password", post(reset_password))
+        .route("/api/v1/users", get(list_users).post(create_user))
+        .route("/api/v1/users/{user_id}", patch(update_user))
+        .route(
+            "/api/v1/users/{user_id}/reset-password",
+            post(reset_password),
+        )
 }
 
 #[utoipa::path(get, path = "/api/v1/users", tag = "users",

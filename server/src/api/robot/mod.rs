@@ -11,12 +11,12 @@ use crate::state::AppState;
 
 pub use sessions::validate_log;
 
-/// Robot routes, relative to `/api/v1/robot`.
+/// Robot routes (whole paths, see `api::router`).
 pub fn router() -> Router<AppState> {
     Router::new()
-        .route("/sessions", post(sessions::upload_session))
-        .route("/heartbeat", post(heartbeat::post_heartbeat))
-        .route("/plan", get(plan::get_plan))
-        .route("/rank", post(plan::post_rank))
-        .route("/me", get(heartbeat::get_robot_me))
+        .route("/api/v1/robot/sessions", post(sessions::upload_session))
+        .route("/api/v1/robot/heartbeat", post(heartbeat::post_heartbeat))
+        .route("/api/v1/robot/plan", get(plan::get_plan))
+        .route("/api/v1/robot/rank", post(plan::post_rank))
+        .route("/api/v1/robot/me", get(heartbeat::get_robot_me))
 }
