@@ -4,7 +4,10 @@
 # and `server/examples/bare_plan.rs` serving the same plan bytes and ETag. wrk (1 thread,
 # 32 connections, BENCH_SECS seconds each, default 10) polls the plan with `If-None-Match`
 # (304) and without (200) on both, then `/healthz` and `/robot/me` on the server; prints
-# req/s, p50 and p99 of each, wrk's own lines, and the server/bare ratio of the same run.
+# req/s, p50 and p99 of each, wrk's own lines, and the server/bare ratio of the same run. It also
+# prints the CPU time the answering process spent per request (all its threads, from
+# /proc/PID/stat) and the ratio of those: on a busy machine (a build next door)
+# req/s say more about the neighbour than about the server, CPU per request much less so.
 #   scripts/bench-plan.sh
 #   BENCH_SECS=3 scripts/bench-plan.sh        # smoke
 #   BENCH_BIN_DIR=/tmp/before scripts/bench-plan.sh   # binaries built elsewhere (no build)
@@ -34,6 +37,7 @@ trap cleanup EXIT
 # The server: port 0, the chosen port read from its "listening on" line.
 "$bin/server" --demo --db "$tmp/data/robota.db" --listen 127.0.0.1:0 >"$tmp/server.out" 2>"$tmp/server.log" &
 pids+=("$!")
+server_pid="$!"
 for _ in $(seq 600); do
     grep -q '^listening on ' "$tmp/server.out" 2>/dev/null && break
     sleep 0.1
@@ -67,39 +71,54 @@ bare_port="$(( (RANDOM % 20000) + 30000 ))"
 while ss -ltn | grep -q ":$bare_port "; do bare_port=$((bare_port + 1)); done
 "$bin/examples/bare_plan" "127.0.0.1:$bare_port" "$tmp/plan.json" "$etag" &
 pids+=("$!")
+bare_pid="$!"
 bare="http://127.0.0.1:$bare_port"
 for _ in $(seq 100); do curl -fsS -o /dev/null "$bare/api/v1/robot/plan" 2>/dev/null && break; sleep 0.1; done
 echo "plan: $(wc -c <"$tmp/plan.json") bytes, ETag $etag; server $base, bare $bare; wrk -t1 -c32 -d${secs}s"
 
-# One wrk run: prints its lines and leaves "req/s p50 p99" in $result.
+# CPU nanoseconds of process $1 so far, all its threads (ended ones too): utime + stime of
+# /proc/PID/stat, in clock ticks.
+tick_ns=$((1000000000 / $(getconf CLK_TCK)))
+cpu_ns() { awk -v t="$tick_ns" '{ printf "%.0f", ($14 + $15) * t }' /proc/"$1"/stat; }
+
+# One wrk run against the process $1: prints its lines and leaves "req/s p50 p99 cpu-µs/req" in
+# $result.
 run() {
-    local name="$1" url="$2"
-    shift 2
-    local out
+    local pid="$1" name="$2" url="$3"
+    shift 3
+    local out before after
+    before="$(cpu_ns "$pid")"
     out="$(wrk -t1 -c32 -d"${secs}s" --latency "$@" "$url")"
-    local rps p50 p99 codes
+    after="$(cpu_ns "$pid")"
+    local rps p50 p99 codes n cpu
+    n="$(awk '/requests in/ {print $1}' <<<"$out")"
+    cpu="$(awk -v a="$after" -v b="$before" -v n="$n" 'BEGIN { printf "%.1f", (a - b) / 1000 / n }')"
     rps="$(awk '/^Requests\/sec:/ {print $2}' <<<"$out")"
     p50="$(awk '$1 == "50%" {print $2}' <<<"$out")"
     p99="$(awk '$1 == "99%" {print $2}' <<<"$out")"
     codes="$(awk '/Non-2xx or 3xx responses/ {print "  non-2xx/3xx: " $NF}' <<<"$out")"
     echo "== $name"
     grep -E 'Latency|Req/Sec|requests in|Requests/sec|Transfer/sec|50%|99%|Socket errors|Non-2xx' <<<"$out" | sed 's/^/   /'
-    printf '   -> %s req/s, p50 %s, p99 %s%s\n' "$rps" "$p50" "$p99" "$codes"
-    result="$rps $p50 $p99"
+    printf '   -> %s req/s, p50 %s, p99 %s, %s µs CPU per request%s\n' "$rps" "$p50" "$p99" "$cpu" "$codes"
+    result="$rps $p50 $p99 $cpu"
 }
 auth=(-H "Authorization: Bearer $robot")
 inm=(-H "If-None-Match: $etag")
-run "bare 304" "$bare/api/v1/robot/plan" "${inm[@]}"; bare304="$result"
-run "server 304" "$base/api/v1/robot/plan" "${auth[@]}" "${inm[@]}"; server304="$result"
-run "bare 200" "$bare/api/v1/robot/plan"; bare200="$result"
-run "server 200" "$base/api/v1/robot/plan" "${auth[@]}"; server200="$result"
-run "server /healthz" "$base/healthz"; healthz="$result"
-run "server /robot/me" "$base/api/v1/robot/me" "${auth[@]}"; me="$result"
+run "$bare_pid" "bare 304" "$bare/api/v1/robot/plan" "${inm[@]}"; bare304="$result"
+run "$server_pid" "server 304" "$base/api/v1/robot/plan" "${auth[@]}" "${inm[@]}"; server304="$result"
+run "$bare_pid" "bare 200" "$bare/api/v1/robot/plan"; bare200="$result"
+run "$server_pid" "server 200" "$base/api/v1/robot/plan" "${auth[@]}"; server200="$result"
+run "$server_pid" "server /healthz" "$base/healthz"; healthz="$result"
+run "$server_pid" "server /robot/me" "$base/api/v1/robot/me" "${auth[@]}"; me="$result"
 
-ratio() { awk -v s="${1%% *}" -v b="${2%% *}" 'BEGIN { printf "%.1f %%", 100 * s / b }'; }
+# server/bare of req/s, and bare/server of CPU per request (both: higher is better).
+ratio() {
+    awk -v s="$1" -v b="$2" 'BEGIN { split(s, x, " "); split(b, y, " ");
+        printf "%.1f %% (CPU %.1f %%)", 100 * x[1] / y[1], 100 * y[4] / x[4] }'
+}
 echo
-printf '%-18s %12s %10s %10s %s\n' "measure" "req/s" "p50" "p99" "server/bare"
-row() { read -r r p5 p9 <<<"$2"; printf '%-18s %12s %10s %10s %s\n' "$1" "$r" "$p5" "$p9" "${3:-}"; }
+printf '%-18s %12s %10s %10s %12s %s\n' "measure" "req/s" "p50" "p99" "CPU µs/req" "server/bare"
+row() { read -r r p5 p9 c <<<"$2"; printf '%-18s %12s %10s %10s %12s %s\n' "$1" "$r" "$p5" "$p9" "$c" "${3:-}"; }
 row "plan 304 bare" "$bare304"
 row "plan 304 server" "$server304" "$(ratio "$server304" "$bare304")"
 row "plan 200 bare" "$bare200"
