@@ -72,6 +72,7 @@ fn run(tasks: &[Task], obs: &[Observation]) -> DriftCheck {
         tasks,
         obs,
         Some(&days),
+        None,
     )
     .unwrap()
 }
@@ -323,11 +324,11 @@ fn short_histories_are_not_tested_and_bad_days_are_refused() {
     let cat = Catalogue::prehab_rsi();
     let s = Settings::default();
     let d = DriftSettings::default();
-    let err = check(&s, &d, &cat, &tasks, &obs, Some(&[1.0, 2.0])).unwrap_err();
+    let err = check(&s, &d, &cat, &tasks, &obs, Some(&[1.0, 2.0]), None).unwrap_err();
     assert!(err.to_string().contains("days"), "{err}");
     let mut days: Vec<f64> = (0..obs.len()).map(|i| i as f64).collect();
     days.swap(3, 4);
-    let err = check(&s, &d, &cat, &tasks, &obs, Some(&days)).unwrap_err();
+    let err = check(&s, &d, &cat, &tasks, &obs, Some(&days), None).unwrap_err();
     assert!(err.to_string().contains("oldest first"), "{err}");
 }
 

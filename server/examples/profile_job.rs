@@ -92,7 +92,8 @@ async fn main() -> anyhow::Result<()> {
     server::inference::teaching::annotate(&input, &settings, &untried, &mut out.result);
     out.phases.uncertainty = s.elapsed();
     let s = Instant::now();
-    server::inference::drift::run(&input, &starts, &settings);
+    let history = out.history_fit.take();
+    server::inference::drift::run(&input, &starts, &settings, history.as_ref());
     out.phases.drift = s.elapsed();
     println!(
         "whole job, one session later (from the previous version): {:.2?}: {:?}",

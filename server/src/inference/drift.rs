@@ -42,12 +42,15 @@ fn days(input: &EngineInput, starts: &[(SessionId, Timestamp)]) -> Option<Vec<f6
         .collect()
 }
 
-/// The check of a job (CPU-bound: call it off the async runtime). It never fails the job: a
-/// check that cannot run is stored as not tested, with why.
+/// The check of a job (CPU-bound: call it off the async runtime), with the job's cold fit of
+/// all but its newest sessions as the whole-history model when it has one
+/// ([`super::engine::EngineOutput::history_fit`]). It never fails the job: a check that cannot
+/// run is stored as not tested, with why.
 pub fn run(
     input: &EngineInput,
     starts: &[(SessionId, Timestamp)],
     settings: &Settings,
+    history_fit: Option<&InferenceResult>,
 ) -> DriftOutput {
     let observations: Vec<Observation> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
     let days = days(input, starts);
@@ -59,6 +62,7 @@ pub fn run(
         &input.tasks,
         &observations,
         days.as_deref(),
+        history_fit,
     )
     .unwrap_or_else(|e| DriftCheck::untested(drift, format!("the check could not run: {e}")));
     let since_at = check

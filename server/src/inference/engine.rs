@@ -45,6 +45,9 @@ pub struct EngineOutput {
     pub prediction: Vec<PredictionPoint>,
     pub shadow: ShadowCheck,
     pub accepted: bool,
+    /// The shadow candidate when it held out as many sessions as the drift check does: the cold
+    /// fit of all but the newest sessions, which is the check's whole-history model as well.
+    pub history_fit: Option<InferenceResult>,
     /// Wall time of the phases so far.
     pub phases: Phases,
 }
@@ -138,9 +141,11 @@ pub fn settings(job: &JobSettings) -> anyhow::Result<Settings> {
 /// history still determines, and fit on every session. `progress(iteration, max)` is called as
 /// the final fit advances.
 ///
-/// Incremental: the candidate and the final fit start from the current model (one session
-/// older in the nightly job; see `orirl::inference::infer_from`), the new prediction points
-/// each from the one before, and a first model from the last prediction point's.
+/// Incremental: the final fit starts from the current model (one session older in the nightly
+/// job; see `orirl::inference::infer_from`), the new prediction points each from the one
+/// before, and a first model from the last prediction point's. The candidate is fitted cold
+/// (see `shadow_check`), and the drift check judges with it rather than fitting the same
+/// sessions again.
 pub fn run(
     input: &EngineInput,
     previous: Option<&ModelRow>,
@@ -153,7 +158,9 @@ pub fn run(
     let start = previous.map(stored_result);
     let mut phases = Phases::default();
     let t = Instant::now();
-    let shadow = shadow_check(input, &settings, &observations, previous)?;
+    let (shadow, candidate) = shadow_check(input, &settings, &observations, previous)?;
+    let history_fit = candidate
+        .filter(|_| shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out);
     phases.shadow = t.elapsed();
     let t = Instant::now();
     let earlier = reusable_points(newest, input, settings.estimator.as_str());
@@ -185,6 +192,7 @@ pub fn run(
         result,
         prediction,
         shadow,
+        history_fit,
         phases,
     })
 }
@@ -214,11 +222,11 @@ fn shadow_check(
     settings: &Settings,
     observations: &[Observation],
     previous: Option<&ModelRow>,
-) -> anyhow::Result<ShadowCheck> {
+) -> anyhow::Result<(ShadowCheck, Option<InferenceResult>)> {
     let n = observations.len();
     let held = SHADOW_MAX_HELD_OUT.min(n / 5);
     let Some(previous) = previous else {
-        return Ok(ShadowCheck {
+        let first = ShadowCheck {
             previous_version: None,
             held_out_sessions: 0,
             candidate_nll: None,
@@ -226,7 +234,8 @@ fn shadow_check(
             tolerance: SHADOW_TOLERANCE,
             accepted: true,
             reason: "first model of this patient".into(),
-        });
+        };
+        return Ok((first, None));
     };
     let scored =
         |held: usize, cand: Option<f64>, prev: Option<f64>, accepted: bool, reason: String| {
@@ -242,16 +251,20 @@ fn shadow_check(
         };
     let (train, test) = observations.split_at(n - held);
     if held == 0 || test.iter().all(|o| o.trajectory.choices().is_empty()) {
-        return Ok(scored(
+        let too_few = scored(
             held,
             None,
             None,
             true,
             "too few sessions to hold any out".into(),
-        ));
+        );
+        return Ok((too_few, None));
     }
     let prev = stored_result(previous);
-    let candidate = fit(input, settings, train, Some(prev), &mut |_| {})?;
+    // Cold, not from the current model: that model saw the held-out sessions, and a fit started
+    // there keeps some of what it knew of them (0.025 nats per choice better on them in a
+    // test), so the check would flatter the candidate.
+    let candidate = fit(input, settings, train, None, &mut |_| {})?;
     let nll = |r: &InferenceResult| -> anyhow::Result<f64> {
         Ok(orirl::likelihood::boltzmann_nll(
             &input.catalogue,
@@ -274,7 +287,10 @@ fn shadow_check(
             "candidate worse ({c:.3} vs {p:.3} nats per choice on the {held} newest sessions): previous model kept"
         )
     };
-    Ok(scored(held, Some(c), Some(p), accepted, reason))
+    Ok((
+        scored(held, Some(c), Some(p), accepted, reason),
+        Some(candidate),
+    ))
 }
 
 /// The prediction experiment's training sizes below `n_sessions`: every n up to 8, then each
@@ -628,6 +644,48 @@ mod tests {
         };
         let (warm, cold) = (held_out(&out.result), held_out(&cold));
         assert!((warm - cold).abs() <= 0.005, "warm {warm} vs cold {cold}");
+    }
+
+    #[test]
+    fn the_drift_check_judges_with_the_shadow_candidate_as_with_a_fit_of_its_own() {
+        let all = observations("short_activities", 30, 4);
+        let previous = run(
+            &input(all[..29].to_vec()),
+            None,
+            None,
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert!(
+            previous.history_fit.is_none(),
+            "a first job has no candidate"
+        );
+        let nightly = input(all.clone());
+        let out = run(
+            &nightly,
+            Some(&row(1, &previous)),
+            None,
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let candidate = out
+            .history_fit
+            .as_ref()
+            .expect("held out as many as the check");
+        let day0 = time::macros::datetime!(2026-11-01 09:00 UTC);
+        let starts: Vec<_> = (0..all.len())
+            .map(|i| {
+                let at = day0 + time::Duration::hours(12 * i as i64);
+                (all[i].0, crate::domain::Timestamp(at))
+            })
+            .collect();
+        let settings = settings(&quick()).unwrap();
+        let shared = super::super::drift::run(&nightly, &starts, &settings, Some(candidate));
+        let own = super::super::drift::run(&nightly, &starts, &settings, None);
+        assert!(shared.check.tested, "{:?}", shared.check.reason);
+        assert_eq!(shared.check, own.check);
     }
 
     #[test]

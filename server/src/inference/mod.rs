@@ -200,7 +200,8 @@ async fn run_job(
         output.phases.uncertainty = t.elapsed();
         // Drift is judged on the same sessions, after the fit (orirl::drift).
         let t = std::time::Instant::now();
-        let drift = drift::run(&input, &starts, &engine_settings);
+        let history_fit = output.history_fit.take();
+        let drift = drift::run(&input, &starts, &engine_settings, history_fit.as_ref());
         output.phases.drift = t.elapsed();
         anyhow::Ok((output, drift))
     })
