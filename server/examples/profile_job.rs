@@ -75,13 +75,13 @@ async fn main() -> anyhow::Result<()> {
             estimator: first.estimator.clone(),
             solver_status: first.solver_status.clone(),
             sessions_used: first.session_ids.len() as i64,
-            shadow: sqlx::types::Json(first.shadow.clone()),
+            shadow: server::db::Json(first.shadow.clone()),
             accepted: first.accepted,
             created_at: server::domain::Timestamp::now(),
         },
-        session_ids: sqlx::types::Json(first.session_ids.clone()),
-        result: sqlx::types::Json(first.result.clone()),
-        prediction: sqlx::types::Json(first.prediction.clone()),
+        session_ids: server::db::Json(first.session_ids.clone()),
+        result: server::db::Json(first.result.clone()),
+        prediction: server::db::Json(first.prediction.clone()),
     };
     let t = Instant::now();
     engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;

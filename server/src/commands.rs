@@ -82,7 +82,7 @@ async fn serve(config: Config) -> anyhow::Result<()> {
             ),
         }
     }
-    tracing::info!(db = %db_path.display(), "listening on {base_url}");
+    tracing::info!(db = %db_path, "listening on {base_url}");
     // Scripts and tests read this line to learn the port (the listen port may be 0).
     println!("listening on {base_url}");
     std::io::stdout().flush().ok();

@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
+use crate::db::Location;
+
 /// The `server` command line.
 #[derive(Debug, Parser)]
 #[command(name = "server", version, about = "RobOTA care server")]
@@ -51,9 +53,10 @@ pub struct Config {
     /// Address to listen on; port 0 picks a free port.
     #[arg(long, env = "ROBOTA_LISTEN", default_value = "127.0.0.1:8080")]
     pub listen: SocketAddr,
-    /// SQLite database file (created with its directory when missing).
+    /// SQLite database file (created with its directory when missing), or a PostgreSQL URL
+    /// (`postgres://user:password@host/database`; its password is never logged).
     #[arg(long, env = "ROBOTA_DB", default_value = "./data/robota.db")]
-    pub db: PathBuf,
+    pub db: Location,
     /// Seed demo data into an empty database and write `demo-credentials.json` beside it.
     #[arg(long, env = "ROBOTA_DEMO", default_value_t = false)]
     pub demo: bool,
@@ -121,7 +124,7 @@ pub struct Config {
 
 impl Config {
     /// Defaults for a server on `127.0.0.1:0` over the given database file (tests use this).
-    pub fn for_db(db: impl Into<PathBuf>) -> Self {
+    pub fn for_db(db: impl Into<Location>) -> Self {
         let cli = Cli::parse_from(["server"]);
         Config {
             listen: "127.0.0.1:0".parse().expect("valid address"),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 
 use crate::db;
 use crate::domain::{Action, Entity, Timestamp, UserId};
@@ -50,11 +50,13 @@ pub struct DemoRobot {
 }
 
 /// `demo-credentials.json` beside the database file.
-pub fn credentials_path(db_path: &Path) -> PathBuf {
-    db_path
-        .parent()
-        .unwrap_or_else(|| Path::new("."))
-        .join("demo-credentials.json")
+pub fn credentials_path(db: &crate::db::Location) -> PathBuf {
+    let dir = match db {
+        crate::db::Location::Sqlite(path) => path.parent().unwrap_or_else(|| Path::new(".")),
+        // A PostgreSQL database has no directory of ours: the default one's, `./data`.
+        crate::db::Location::Postgres(_) => Path::new("data"),
+    };
+    dir.join("demo-credentials.json")
 }
 
 /// Writes the credentials file, readable by the owner only.
@@ -105,7 +107,7 @@ pub fn goal_settings(advice_text: String, j: usize) -> GoalSettings {
 }
 
 /// Seeds demo data into a database without users; `None` when it already has some.
-pub async fn seed(pool: &SqlitePool, base_url: &str) -> anyhow::Result<Option<DemoCredentials>> {
+pub async fn seed(pool: &AnyPool, base_url: &str) -> anyhow::Result<Option<DemoCredentials>> {
     let mut tx = db::begin_write(pool).await?;
     if db::users::count(&mut tx).await? > 0 {
         return Ok(None);

@@ -6,7 +6,7 @@ use orirl::catalogue::Catalogue;
 use orirl::features::Group;
 use orirl::simulator::{SimulatedPatient, Traits};
 use orirl::task::Task;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 use time::{Duration, OffsetDateTime, Time};
 
 use crate::db;
@@ -22,7 +22,7 @@ const PRESETS: [&str; 4] = ["back_lover", "neck_fan", "short_sessions", "wrist_a
 
 /// Store the simulated week and queue inference; returns the sessions stored.
 pub async fn simulate_week(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     creds: &DemoCredentials,
     jobs: &JobQueue,
 ) -> anyhow::Result<usize> {

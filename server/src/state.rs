@@ -2,7 +2,7 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 
 use crate::auth::rate_limit::{Limits, LoginLimiter};
 use crate::config::Config;
@@ -10,7 +10,7 @@ use crate::config::Config;
 /// Cheap to clone; later features add their handles (job queue, …) here.
 #[derive(Clone)]
 pub struct AppState {
-    pub db: SqlitePool,
+    pub db: AnyPool,
     pub config: Arc<Config>,
     pub login_limiter: Arc<LoginLimiter>,
     /// Wakes the inference workers when a job is queued.
@@ -20,7 +20,7 @@ pub struct AppState {
 }
 
 impl AppState {
-    pub fn new(config: Config, db: SqlitePool) -> Self {
+    pub fn new(config: Config, db: AnyPool) -> Self {
         let login_limiter = Arc::new(LoginLimiter::new(Limits {
             per_pair: config.login_max_failures,
             per_username: config.login_max_failures_per_user,

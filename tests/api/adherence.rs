@@ -31,8 +31,8 @@ async fn backdate_goal(app: &TestApp, goal: &str, days: i64) {
         .format(&Rfc3339)
         .unwrap();
     for sql in [
-        "UPDATE goals SET created_at = ?1, updated_at = ?1 WHERE id = ?2",
-        "UPDATE goal_versions SET created_at = ?1 WHERE goal_id = ?2",
+        "UPDATE goals SET created_at = $1, updated_at = $1 WHERE id = $2",
+        "UPDATE goal_versions SET created_at = $1 WHERE goal_id = $2",
     ] {
         sqlx::query(sql)
             .bind(&at)

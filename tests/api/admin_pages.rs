@@ -220,7 +220,7 @@ async fn an_admin_disables_enables_and_resets_a_user() {
     let (_, r) = submit_login(&fresh, &app.base, "therapist", &password).await;
     assert_eq!(r.headers()["location"], "/password");
     let audited: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM audit_log WHERE action = 'reset_password' AND entity_id = ?",
+        "SELECT COUNT(*) FROM audit_log WHERE action = 'reset_password' AND entity_id = $1",
     )
     .bind(&app.therapist.user_id)
     .fetch_one(&app.pool)

@@ -63,19 +63,20 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
     let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
     assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
 
-    let (version, significant, json): (i64, bool, String) = sqlx::query_as(
-        "SELECT d.version, d.significant, d.drift_json FROM model_drift d JOIN current_models c \
-         ON c.patient_id = d.patient_id AND c.version = d.version WHERE d.patient_id = ?",
+    // A boolean column reads as an integer through `Any` on both backends (server::db::Flag).
+    let (version, significant, json): (i64, server::db::Flag, String) = sqlx::query_as(
+        "SELECT d.version, CAST(d.significant AS INTEGER), d.drift_json FROM model_drift d JOIN current_models c \
+         ON c.patient_id = d.patient_id AND c.version = d.version WHERE d.patient_id = $1",
     )
     .bind(&app.a.patient_id)
     .fetch_one(&app.pool)
     .await
     .unwrap();
     let check: DriftCheck = serde_json::from_str(&json).unwrap();
-    assert!(significant && check.significant, "{}", check.reason);
+    assert!(significant.0 && check.significant, "{}", check.reason);
     let recent = check.recent.as_ref().expect("the recent model");
     let whole: String = sqlx::query_scalar(
-        "SELECT result_json FROM model_versions WHERE patient_id = ? AND version = ?",
+        "SELECT result_json FROM model_versions WHERE patient_id = $1 AND version = $2",
     )
     .bind(&app.a.patient_id)
     .bind(version)

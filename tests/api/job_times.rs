@@ -14,7 +14,7 @@ async fn a_job_queued_while_a_worker_waits_for_the_write_lock_starts_after_it_wa
     let patient: PatientId = app.a.patient_id.parse().unwrap();
     // As an upload does: a write transaction that queues the job at its end. Held long enough
     // for an idle worker's poll (every 2 s) to begin and wait behind it.
-    let mut tx = app.pool.begin_with("BEGIN IMMEDIATE").await.unwrap();
+    let mut tx = server::db::begin_write(&app.pool).await.unwrap();
     tokio::time::sleep(Duration::from_millis(2600)).await;
     let job = server::db::jobs::enqueue(&mut tx, patient, JobReason::OnDemand, None)
         .await

@@ -17,6 +17,7 @@ mod patients;
 mod plan_cache;
 mod restart;
 mod robots;
+mod schema;
 mod session_pages;
 mod sessions;
 mod staff;

@@ -1,6 +1,7 @@
 //! Health, OpenAPI, and the error shape of framework answers (404, 405, 401).
 use robota_e2e::spawn_app;
 use serde_json::Value;
+use server::db::Location;
 
 #[tokio::test]
 async fn health_answers_ok_without_auth() {
@@ -91,15 +92,28 @@ async fn a_request_over_the_time_limit_is_a_json_408() {
 #[tokio::test]
 async fn the_database_runs_in_wal_mode_with_foreign_keys_on() {
     let app = spawn_app().await;
-    let mode: String = sqlx::query_scalar("PRAGMA journal_mode")
-        .fetch_one(&app.pool)
-        .await
-        .unwrap();
-    assert_eq!(mode, "wal");
-    let fk: i64 = sqlx::query_scalar("PRAGMA foreign_keys")
-        .fetch_one(&app.pool)
-        .await
-        .unwrap();
-    assert_eq!(fk, 1);
-    assert!(app.db_path.exists());
+    // SQLite's settings; PostgreSQL has no journal mode and always enforces foreign keys.
+    if let Location::Sqlite(path) = &app.db {
+        let mode: String = sqlx::query_scalar("PRAGMA journal_mode")
+            .fetch_one(&app.pool)
+            .await
+            .unwrap();
+        assert_eq!(mode, "wal");
+        let fk: i64 = sqlx::query_scalar("PRAGMA foreign_keys")
+            .fetch_one(&app.pool)
+            .await
+            .unwrap();
+        assert_eq!(fk, 1);
+        assert!(path.exists());
+    }
+    // On both backends: a row naming a patient that does not exist is refused.
+    let orphan = sqlx::query(
+        "INSERT INTO patient_staff (patient_id, user_id, created_at) VALUES ($1, $2, $3)",
+    )
+    .bind(uuid::Uuid::new_v4().to_string())
+    .bind(&app.therapist.user_id)
+    .bind("2026-01-01T00:00:00.000000000Z")
+    .execute(&app.pool)
+    .await;
+    assert!(orphan.is_err(), "{orphan:?}");
 }

@@ -19,7 +19,7 @@ struct Uncached {
 }
 
 async fn uncached(app: &TestApp, workers: usize) -> Uncached {
-    let mut config = Config::for_db(&app.db_path);
+    let mut config = Config::for_db(&app.db);
     config.no_cache = true;
     config.workers = Some(workers);
     let server = Application::build(config).await.expect("second server");
@@ -275,7 +275,7 @@ async fn a_heartbeat_and_a_fetch_are_what_the_next_request_sees() {
     assert_eq!(staff["robots"][0]["up_to_date"], true);
     // Fetching the same version again writes nothing: the fetch is remembered with the token.
     let fetched_at = || async {
-        sqlx::query_scalar::<_, Option<String>>("SELECT plan_fetched_at FROM robots WHERE id = ?")
+        sqlx::query_scalar::<_, Option<String>>("SELECT plan_fetched_at FROM robots WHERE id = $1")
             .bind(&app.a.robot.robot_id)
             .fetch_one(&app.pool)
             .await
@@ -293,7 +293,7 @@ async fn every_plan_version_a_robot_receives_is_audited_once_per_download_burst(
     let token = &app.a.robot.token;
     let reads = || async {
         sqlx::query_scalar::<_, String>(
-            "SELECT entity_id FROM audit_log WHERE actor_id = ? AND entity = 'plan' ORDER BY at",
+            "SELECT entity_id FROM audit_log WHERE actor_id = $1 AND entity = 'plan' ORDER BY at",
         )
         .bind(&app.a.robot.robot_id)
         .fetch_all(&app.pool)

@@ -135,7 +135,8 @@ async fn admin_commands_create_users_tokens_and_backups() {
     let out = run(&["backup", copy.to_str().unwrap()]).await;
     assert!(out.contains("backup written"));
     server.stop().await;
-    let pool = sqlx::SqlitePool::connect(&format!("sqlite://{}", copy.display()))
+    sqlx::any::install_default_drivers();
+    let pool = sqlx::AnyPool::connect(&format!("sqlite://{}", copy.display()))
         .await
         .unwrap();
     assert_eq!(count_rows(&pool, "users").await, 1);

@@ -139,7 +139,7 @@ async fn every_robot_request_updates_last_seen() {
     let app = spawn_app().await;
     app.upload(&app.a.robot.token, &session_log(&app.a.goal_id))
         .await;
-    let seen: Option<String> = sqlx::query_scalar("SELECT last_seen_at FROM robots WHERE id = ?")
+    let seen: Option<String> = sqlx::query_scalar("SELECT last_seen_at FROM robots WHERE id = $1")
         .bind(&app.a.robot.robot_id)
         .fetch_one(&app.pool)
         .await

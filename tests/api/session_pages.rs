@@ -79,7 +79,7 @@ async fn the_session_page_tells_therapist_and_caregiver_what_was_done_in_words()
         );
     }
     let audited: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM audit_log WHERE action = 'read' AND entity = 'session' AND entity_id = ?",
+        "SELECT COUNT(*) FROM audit_log WHERE action = 'read' AND entity = 'session' AND entity_id = $1",
     )
     .bind(&id)
     .fetch_one(&app.pool)

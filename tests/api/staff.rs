@@ -198,7 +198,7 @@ async fn disabling_a_user_ends_their_sessions_and_tokens_for_good() {
     assert_eq!(r.status(), 303);
     assert_eq!(r.headers()["location"], "/login");
     let live: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM api_tokens WHERE user_id = ? AND revoked_at IS NULL",
+        "SELECT COUNT(*) FROM api_tokens WHERE user_id = $1 AND revoked_at IS NULL",
     )
     .bind(&app.caregiver.user_id)
     .fetch_one(&app.pool)

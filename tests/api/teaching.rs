@@ -185,12 +185,27 @@ async fn a_version_stored_before_the_uncertainty_still_reads() {
     let app = spawn_app().await;
     learned(&app).await;
     // As stored before issue 16: no uncertainty or next-session figures in the result.
-    sqlx::query(
-        "UPDATE model_versions SET result_json = json_remove(result_json, '$.uncertainty', '$.next_session')",
-    )
-    .execute(&app.pool)
-    .await
-    .unwrap();
+    // Edited in Rust, not with SQLite's json_remove, so it runs on PostgreSQL too.
+    let rows: Vec<(String, i64, String)> =
+        sqlx::query_as("SELECT patient_id, version, result_json FROM model_versions")
+            .fetch_all(&app.pool)
+            .await
+            .unwrap();
+    for (patient, version, json) in rows {
+        let mut result: serde_json::Value = serde_json::from_str(&json).unwrap();
+        let object = result.as_object_mut().unwrap();
+        object.remove("uncertainty");
+        object.remove("next_session");
+        sqlx::query(
+            "UPDATE model_versions SET result_json = $1 WHERE patient_id = $2 AND version = $3",
+        )
+        .bind(result.to_string())
+        .bind(patient)
+        .bind(version)
+        .execute(&app.pool)
+        .await
+        .unwrap();
+    }
     let p = &app.a.patient_id;
     let model = json_of(
         &app,

@@ -35,7 +35,7 @@ impl Server {
             .arg("--demo")
             .start()
             .await;
-        let path = server::demo::credentials_path(&db);
+        let path = server::demo::credentials_path(&db.clone().into());
         let creds: DemoCredentials =
             serde_json::from_slice(&std::fs::read(&path).expect("demo-credentials.json"))
                 .expect("credentials json");

@@ -3,8 +3,8 @@
 use robota_e2e::spawn_app;
 use serde_json::Value;
 
-async fn audit_rows(pool: &sqlx::SqlitePool, actor: &str, patient: &str) -> i64 {
-    sqlx::query_scalar("SELECT COUNT(*) FROM audit_log WHERE actor_id = ? AND patient_id = ?")
+async fn audit_rows(pool: &sqlx::AnyPool, actor: &str, patient: &str) -> i64 {
+    sqlx::query_scalar("SELECT COUNT(*) FROM audit_log WHERE actor_id = $1 AND patient_id = $2")
         .bind(actor)
         .bind(patient)
         .fetch_one(pool)
@@ -27,7 +27,7 @@ async fn every_api_read_of_patient_data_writes_an_audit_row() {
     }
     crate::matrix::wait_for_jobs(&app).await;
     let job: String =
-        sqlx::query_scalar("SELECT id FROM inference_jobs WHERE patient_id = ? LIMIT 1")
+        sqlx::query_scalar("SELECT id FROM inference_jobs WHERE patient_id = $1 LIMIT 1")
             .bind(&app.a.patient_id)
             .fetch_one(&app.pool)
             .await

@@ -6,6 +6,7 @@ use std::process::Stdio;
 use robota_e2e::web::{cookie_client, find_csrf, submit_login};
 use robota_e2e::{ServerProcess, run_admin};
 use serde_json::{Value, json};
+use server::db::Location;
 use tokio::io::{AsyncBufReadExt, BufReader};
 
 fn after(text: &str, marker: &str) -> String {
@@ -19,7 +20,7 @@ fn after(text: &str, marker: &str) -> String {
 #[tokio::test]
 async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
     let dir = tempfile::tempdir().unwrap();
-    let db = dir.path().join("robota.db");
+    let db = robota_e2e::testdb::fresh_db(dir.path()).await;
     let mut logs = String::new();
     let mut secrets: Vec<String> = Vec::new();
 
@@ -203,6 +204,10 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
         logs.contains("request_id="),
         "request spans carry the request id"
     );
+    if let Location::Postgres(_) = db {
+        // The database password is in the URL the server was given.
+        secrets.push(robota_e2e::testdb::cluster().password().to_string());
+    }
     assert!(secrets.len() >= 9, "{} secrets", secrets.len());
     for secret in &secrets {
         assert!(!secret.is_empty());
@@ -218,4 +223,45 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
         logs.lines().count(),
         secrets.len()
     );
+}
+
+#[tokio::test]
+async fn a_postgres_url_password_is_never_printed_even_when_the_connection_fails() {
+    let cluster = robota_e2e::testdb::cluster();
+    let Location::Postgres(good) = cluster.create_database().await else {
+        unreachable!("a cluster database is a PostgreSQL URL")
+    };
+    // A wrong password: the server must give up with an error naming the server, not the secret.
+    let wrong_secret = "Wrong-Secret-Of-The-Tests-42";
+    let wrong = good.replace(cluster.password(), wrong_secret);
+    let out = tokio::process::Command::new(robota_e2e::server_binary())
+        .arg("--db")
+        .arg(&wrong)
+        .args(["create-user", "--username", "xavier", "--role", "admin"])
+        .env("ROBOTA_LOG", "trace")
+        .output()
+        .await
+        .unwrap();
+    let printed = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!out.status.success(), "{printed}");
+    assert!(
+        printed.contains("127.0.0.1"),
+        "the error names the server: {printed}"
+    );
+    assert!(!printed.contains(wrong_secret), "{printed}");
+    assert!(!printed.contains(cluster.password()), "{printed}");
+
+    // The right one, at trace level: serving a request prints no password either.
+    let (stdout, stderr) = run_admin(
+        Location::Postgres(good),
+        &["create-user", "--username", "yvonne", "--role", "admin"],
+        "trace",
+    )
+    .await;
+    assert!(stdout.contains("one-time password: "), "{stdout}");
+    assert!(!stderr.contains(cluster.password()), "{stderr}");
 }

@@ -545,13 +545,13 @@ async fn prepared(with_data: bool) -> (TestApp, Ids, String) {
     let (mut job, mut model_version) = (String::from("none"), 0);
     if with_data {
         wait_for_jobs(&app).await;
-        job = sqlx::query_scalar("SELECT id FROM inference_jobs WHERE patient_id = ? LIMIT 1")
+        job = sqlx::query_scalar("SELECT id FROM inference_jobs WHERE patient_id = $1 LIMIT 1")
             .bind(&app.a.patient_id)
             .fetch_one(&app.pool)
             .await
             .expect("a job after uploads");
         model_version =
-            sqlx::query_scalar("SELECT MAX(version) FROM model_versions WHERE patient_id = ?")
+            sqlx::query_scalar("SELECT MAX(version) FROM model_versions WHERE patient_id = $1")
                 .bind(&app.a.patient_id)
                 .fetch_one(&app.pool)
                 .await

@@ -138,7 +138,7 @@ async fn the_database_its_wal_and_shm_are_owner_only_in_an_owner_only_directory(
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let db = data.join("robota.db");
-    let app = robota_e2e::spawn_app_with(|c| c.db = db.clone()).await;
+    let app = robota_e2e::spawn_app_with(|c| c.db = db.clone().into()).await;
     // A write, so the WAL and the shared-memory index exist.
     let r = app
         .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
@@ -176,7 +176,8 @@ async fn an_existing_world_readable_database_is_made_owner_only() {
 
 #[tokio::test]
 async fn a_backup_restores_to_the_same_rows_in_every_table() {
-    let app = spawn_app().await;
+    // `server backup` copies a SQLite database (PostgreSQL has pg_dump).
+    let app = robota_e2e::spawn_sqlite_app().await;
     for _ in 0..5 {
         let r = app
             .upload(&app.a.robot.token, &session_log(&app.a.goal_id))
@@ -187,7 +188,7 @@ async fn a_backup_restores_to_the_same_rows_in_every_table() {
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("backup.db");
     // The real admin command, while the server keeps running (WAL: readers do not block).
-    robota_e2e::run_admin(&app.db_path, &["backup", copy.to_str().unwrap()], "warn").await;
+    robota_e2e::run_admin(&app.db, &["backup", copy.to_str().unwrap()], "warn").await;
     assert_eq!(mode(&copy), 0o600, "the copy holds health data too");
     // Restore: open the copy as a server database would (migrations are a no-op on it).
     let restored = server::db::connect(&copy)
@@ -198,12 +199,7 @@ async fn a_backup_restores_to_the_same_rows_in_every_table() {
         .await
         .unwrap();
     assert_eq!(ok, "ok");
-    let tables: Vec<String> = sqlx::query_scalar(
-        "SELECT name FROM sqlite_master WHERE type = 'table' AND name NOT LIKE 'sqlite_%' ORDER BY name",
-    )
-    .fetch_all(&app.pool)
-    .await
-    .unwrap();
+    let tables = robota_e2e::table_names(&app.pool).await;
     assert!(tables.len() > 10);
     let mut compared = 0;
     for t in &tables {

@@ -27,15 +27,12 @@ pub async fn sign_in(
 
 /// Rows in every table but the ones a refused request may legitimately touch.
 async fn table_counts(app: &TestApp) -> Vec<(String, i64)> {
-    let tables: Vec<String> = sqlx::query_scalar(
-        "SELECT name FROM sqlite_master WHERE type = 'table' AND name NOT LIKE 'sqlite_%' \
-         AND name NOT IN ('audit_log', 'web_sessions', '_sqlx_migrations') ORDER BY name",
-    )
-    .fetch_all(&app.pool)
-    .await
-    .unwrap();
+    let tables = robota_e2e::table_names(&app.pool).await;
     let mut out = Vec::new();
-    for t in tables {
+    for t in tables
+        .into_iter()
+        .filter(|t| !["audit_log", "web_sessions", "_sqlx_migrations"].contains(&t.as_str()))
+    {
         out.push((t.clone(), robota_e2e::count_rows(&app.pool, &t).await));
     }
     out
@@ -186,12 +183,13 @@ async fn a_planted_session_id_is_replaced_at_login_and_never_authenticates() {
     assert_eq!(r.status(), 200);
     // Stored hashed: the cookie value is not a key in the table.
     let value = fresh.split_once('=').unwrap().1;
-    let rows: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM web_sessions WHERE id = ? OR id = ?")
-        .bind(value)
-        .bind(value)
-        .fetch_one(&app.pool)
-        .await
-        .unwrap_or(0);
+    let rows: i64 =
+        sqlx::query_scalar("SELECT COUNT(*) FROM web_sessions WHERE id = $1 OR id = $2")
+            .bind(value)
+            .bind(value)
+            .fetch_one(&app.pool)
+            .await
+            .unwrap_or(0);
     assert_eq!(rows, 0, "session ids are stored hashed");
 }
 

@@ -14,8 +14,8 @@ use super::{demo_like_patient, python};
 async fn wait_for_model(app: &TestApp, patient_id: &str) {
     for _ in 0..1200 {
         let (models, open): (i64, i64) = sqlx::query_as(
-            "SELECT (SELECT COUNT(*) FROM model_versions WHERE patient_id = ?1), \
-             (SELECT COUNT(*) FROM inference_jobs WHERE patient_id = ?1 AND state IN ('queued', 'running'))",
+            "SELECT (SELECT COUNT(*) FROM model_versions WHERE patient_id = $1), \
+             (SELECT COUNT(*) FROM inference_jobs WHERE patient_id = $1 AND state IN ('queued', 'running'))",
         )
         .bind(patient_id)
         .fetch_one(&app.pool)

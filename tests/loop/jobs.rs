@@ -12,7 +12,7 @@ async fn uploads_queue_one_coalesced_job_that_stores_a_current_model() {
     let logs = simulated_logs("back_lover", &app.a.goal_id, 12, 1);
     upload_all(&app, &app.a.robot.token, &logs).await;
     let queued: i64 =
-        sqlx::query_scalar("SELECT COUNT(*) FROM inference_jobs WHERE patient_id = ?")
+        sqlx::query_scalar("SELECT COUNT(*) FROM inference_jobs WHERE patient_id = $1")
             .bind(&app.a.patient_id)
             .fetch_one(&app.pool)
             .await
@@ -24,7 +24,7 @@ async fn uploads_queue_one_coalesced_job_that_stores_a_current_model() {
     // A re-upload stores nothing and queues nothing new.
     upload_all_again(&app, &logs[0]).await;
 
-    let app2 = server::startup::Application::build(server::config::Config::for_db(&app.db_path))
+    let app2 = server::startup::Application::build(server::config::Config::for_db(&app.db))
         .await
         .unwrap();
     tokio::spawn(app2.run_until(std::future::pending()));
@@ -206,7 +206,7 @@ async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
     let logs = simulated_logs("back_lover", &app.a.goal_id, 40, 2);
     upload_all(&app, &app.a.robot.token, &logs).await;
 
-    let server = ServerProcess::start(&app.db_path, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
     wait_until_running(&app).await;
     server.kill().await;
     assert_eq!(
@@ -215,11 +215,11 @@ async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
         "killed mid-job: no model yet"
     );
 
-    let server = ServerProcess::start(&app.db_path, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
     let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
     assert_eq!(jobs.len(), 1);
     assert_eq!(jobs[0].1, "succeeded", "{:?}", jobs[0].2);
-    let attempts: i64 = sqlx::query_scalar("SELECT attempts FROM inference_jobs WHERE id = ?")
+    let attempts: i64 = sqlx::query_scalar("SELECT attempts FROM inference_jobs WHERE id = $1")
         .bind(&jobs[0].0)
         .fetch_one(&app.pool)
         .await
@@ -233,7 +233,7 @@ async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
 async fn wait_until_running(app: &robota_e2e::TestApp) {
     for _ in 0..2000 {
         let running: i64 = sqlx::query_scalar(
-            "SELECT COUNT(*) FROM inference_jobs WHERE patient_id = ? AND state = 'running'",
+            "SELECT COUNT(*) FROM inference_jobs WHERE patient_id = $1 AND state = 'running'",
         )
         .bind(&app.a.patient_id)
         .fetch_one(&app.pool)
@@ -252,17 +252,17 @@ async fn a_cut_off_job_with_a_newer_one_queued_is_closed_as_superseded_not_run_t
     let app = spawn_app_with(|c| c.workers = Some(0)).await;
     let logs = simulated_logs("back_lover", &app.a.goal_id, 41, 3);
     upload_all(&app, &app.a.robot.token, &logs[..40]).await;
-    let server = ServerProcess::start(&app.db_path, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
     wait_until_running(&app).await;
     // A new session while the job runs queues a second job, which covers every session.
     upload_all(&app, &app.a.robot.token, &logs[40..]).await;
     server.kill().await;
 
-    let server = ServerProcess::start(&app.db_path, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
     let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
     assert_eq!(jobs.len(), 2, "{jobs:?}");
     let states: Vec<(String, Option<String>, i64)> = sqlx::query_as(
-        "SELECT state, outcome, attempts FROM inference_jobs WHERE patient_id = ? \
+        "SELECT state, outcome, attempts FROM inference_jobs WHERE patient_id = $1 \
          ORDER BY created_at, id",
     )
     .bind(&app.a.patient_id)
@@ -284,14 +284,14 @@ async fn a_forced_solver_failure_keeps_the_previous_model_current() {
         &simulated_logs("neck_fan", &app.a.goal_id, 10, 3),
     )
     .await;
-    let server = ServerProcess::start(&app.db_path, &[]).await;
+    let server = ServerProcess::start(&app.db, &[]).await;
     assert_eq!(
         wait_for_jobs(&app.pool, &app.a.patient_id).await[0].1,
         "succeeded"
     );
     server.stop().await;
 
-    let server = ServerProcess::start(&app.db_path, &["--solver-max-iter", "1"]).await;
+    let server = ServerProcess::start(&app.db, &["--solver-max-iter", "1"]).await;
     let http = client();
     let r = http
         .post(server.url(&format!("/api/v1/patients/{}/inference", app.a.patient_id)))

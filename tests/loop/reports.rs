@@ -120,7 +120,7 @@ async fn reports_describe_a_back_lover_and_are_only_for_linked_staff() {
         assert_eq!(other.status(), 404, "{r} of an unlinked patient");
     }
     let audited: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM audit_log WHERE entity = 'report' AND patient_id = ?",
+        "SELECT COUNT(*) FROM audit_log WHERE entity = 'report' AND patient_id = $1",
     )
     .bind(&app.a.patient_id)
     .fetch_one(&app.pool)

@@ -45,7 +45,7 @@ impl Server {
             .append(true)
             .open(&log_path)
             .unwrap();
-        let process = ServerProcess::command(&dir.join("robota.db"))
+        let process = ServerProcess::command(dir.join("robota.db"))
             .port(port)
             .arg("--demo")
             .stderr(log)

@@ -2,11 +2,12 @@
 //! database file and ready-made staff, patients, goals and robots ([`spawn_app`]), the error shape
 //! every API error has ([`assert_error`]), the real `server` binary as a child process for
 //! restart and crash tests ([`process`]), the real `robot-agent` against it ([`agent`]), and
-//! the pages through a cookie session ([`web`]), and a simulated patient's session logs
-//! ([`simulate`]).
+//! the pages through a cookie session ([`web`]), a simulated patient's session logs
+//! ([`simulate`]), and the database each test runs on, SQLite or PostgreSQL ([`testdb`]).
 pub mod agent;
 pub mod process;
 pub mod simulate;
+pub mod testdb;
 pub mod web;
 
 use std::path::PathBuf;
@@ -16,10 +17,11 @@ use reqwest::{Client, Response};
 use serde_json::{Value, json};
 use server::config::Config;
 use server::db;
+use server::db::Location;
 use server::domain::{GoalSettings, GoalStatus, Role};
 use server::service::{robots, users};
 use server::startup::Application;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 use tempfile::TempDir;
 
 pub use process::{ServerCommand, ServerProcess, run_admin, server_binary};
@@ -55,8 +57,10 @@ pub struct PatientFixture {
 /// `other_caregiver`. `admin` is linked to nobody.
 pub struct TestApp {
     pub base: String,
-    pub db_path: PathBuf,
-    pub pool: SqlitePool,
+    /// The app's database (a file in its temp dir, or a PostgreSQL database: [`testdb`]).
+    pub db: Location,
+    /// The app's own pool, for raw SQL on either backend (`$1` placeholders).
+    pub pool: AnyPool,
     pub client: Client,
     pub admin: StaffCreds,
     pub therapist: StaffCreds,
@@ -68,17 +72,32 @@ pub struct TestApp {
     _dir: TempDir,
 }
 
-/// Starts the server in-process on a free port over a fresh database file, with fixtures.
+/// Starts the server in-process on a free port over a fresh database ([`testdb::fresh_db`]), with
+/// fixtures.
 pub async fn spawn_app() -> TestApp {
     spawn_app_with(|_| {}).await
 }
 
-/// Like [`spawn_app`], letting the test adjust the configuration first.
+/// Like [`spawn_app`], letting the test adjust the configuration first (a `db` it sets is
+/// the app's [`TestApp::db`]).
 pub async fn spawn_app_with(adjust: impl FnOnce(&mut Config)) -> TestApp {
     let dir = tempfile::tempdir().expect("temp dir");
-    let db_path = dir.path().join("robota.db");
-    let mut config = Config::for_db(&db_path);
+    let db = testdb::fresh_db(dir.path()).await;
+    spawn_in(dir, db, adjust).await
+}
+
+/// Like [`spawn_app`] on a SQLite file whatever `ROBOTA_TEST_DB` says: for tests of SQLite's
+/// own files (modes, `VACUUM INTO` backups).
+pub async fn spawn_sqlite_app() -> TestApp {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = Location::Sqlite(dir.path().join("robota.db"));
+    spawn_in(dir, db, |_| {}).await
+}
+
+async fn spawn_in(dir: TempDir, db: Location, adjust: impl FnOnce(&mut Config)) -> TestApp {
+    let mut config = Config::for_db(&db);
     adjust(&mut config);
+    let db = config.db.clone();
     let app = Application::build(config).await.expect("build app");
     let port = app.port();
     let pool = app.state().db.clone();
@@ -86,7 +105,7 @@ pub async fn spawn_app_with(adjust: impl FnOnce(&mut Config)) -> TestApp {
     let fixtures = seed(&pool).await;
     TestApp {
         base: format!("http://127.0.0.1:{port}"),
-        db_path,
+        db,
         pool,
         client: client(),
         admin: fixtures.0,
@@ -120,7 +139,7 @@ type Fixtures = (
 );
 
 /// Creates the fixtures through the server's own library functions.
-async fn seed(pool: &SqlitePool) -> Fixtures {
+async fn seed(pool: &AnyPool) -> Fixtures {
     let mut conn = pool.acquire().await.expect("conn");
     let mut staff = Vec::new();
     for (name, role) in [
@@ -289,7 +308,7 @@ impl TestApp {
 /// A database file in `dir` migrated as a server before migration `before` (e.g. `"0014"`)
 /// left it, for upgrade tests: fill it with old rows, close it, then open it with
 /// `server::db::connect`, which runs the rest.
-pub async fn database_before(dir: &std::path::Path, before: &str) -> (PathBuf, SqlitePool) {
+pub async fn database_before(dir: &std::path::Path, before: &str) -> (PathBuf, AnyPool) {
     let old = dir.join("migrations");
     std::fs::create_dir(&old).expect("migrations dir");
     let all = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../migrations");
@@ -303,9 +322,9 @@ pub async fn database_before(dir: &std::path::Path, before: &str) -> (PathBuf, S
     let options = sqlx::sqlite::SqliteConnectOptions::new()
         .filename(&db)
         .create_if_missing(true);
-    let pool = SqlitePool::connect_with(options)
-        .await
-        .expect("old database");
+    sqlx::any::install_default_drivers();
+    let url = sqlx::ConnectOptions::to_url_lossy(&options);
+    let pool = AnyPool::connect(url.as_str()).await.expect("old database");
     sqlx::migrate::Migrator::new(old.as_path())
         .await
         .expect("old migrations")
@@ -317,13 +336,31 @@ pub async fn database_before(dir: &std::path::Path, before: &str) -> (PathBuf, S
 
 /// The database of [`database_before`] after its old rows are in: closed, then opened as the
 /// server opens it (running the remaining migrations).
-pub async fn upgraded(db: &std::path::Path, old: SqlitePool) -> SqlitePool {
+pub async fn upgraded(db: &std::path::Path, old: AnyPool) -> AnyPool {
     old.close().await;
     server::db::connect(db).await.expect("upgrade")
 }
 
+/// The tables of the app's schema (sqlx's `_sqlx_migrations` too), by name, on either backend.
+pub async fn table_names(pool: &AnyPool) -> Vec<String> {
+    let sql = match db::backend(pool) {
+        db::Backend::Sqlite => {
+            "SELECT name FROM sqlite_master WHERE type = 'table' AND name NOT LIKE 'sqlite_%' \
+             ORDER BY name"
+        }
+        db::Backend::Postgres => {
+            "SELECT table_name::text FROM information_schema.tables WHERE table_schema = 'public' \
+             AND table_type = 'BASE TABLE' ORDER BY table_name"
+        }
+    };
+    sqlx::query_scalar(sql)
+        .fetch_all(pool)
+        .await
+        .expect("tables")
+}
+
 /// Rows in a table of any database.
-pub async fn count_rows(pool: &SqlitePool, table: &str) -> i64 {
+pub async fn count_rows(pool: &AnyPool, table: &str) -> i64 {
     assert!(table.chars().all(|c| c.is_ascii_lowercase() || c == '_'));
     sqlx::query_scalar(sqlx::AssertSqlSafe(format!("SELECT COUNT(*) FROM {table}")))
         .fetch_one(pool)

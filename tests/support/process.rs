@@ -10,6 +10,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use anyhow::Context;
+use server::db::Location;
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::{Child, ChildStderr};
 
@@ -129,7 +130,7 @@ fn build(bin: Bin, profile: Profile) -> Result<PathBuf, String> {
 /// stderr inherited; port 0 and a 60 s limit unless told otherwise.
 pub struct ServerCommand {
     binary: OsString,
-    db: PathBuf,
+    db: Location,
     port: u16,
     args: Vec<OsString>,
     env: Vec<(OsString, OsString)>,
@@ -138,11 +139,11 @@ pub struct ServerCommand {
 }
 
 impl ServerCommand {
-    /// A server from `binary` over the database file `db`.
-    pub fn new(binary: impl AsRef<OsStr>, db: &Path) -> ServerCommand {
+    /// A server from `binary` over the database `db` (a SQLite file or a PostgreSQL URL).
+    pub fn new(binary: impl AsRef<OsStr>, db: impl Into<Location>) -> ServerCommand {
         ServerCommand {
             binary: binary.as_ref().to_owned(),
-            db: db.to_owned(),
+            db: db.into(),
             port: 0,
             args: Vec::new(),
             env: vec![("ROBOTA_LOG".into(), "warn".into())],
@@ -192,7 +193,7 @@ impl ServerCommand {
     pub async fn try_start(self) -> anyhow::Result<ServerProcess> {
         let mut cmd = tokio::process::Command::new(&self.binary);
         cmd.arg("--db")
-            .arg(&self.db)
+            .arg(self.db.to_arg())
             .arg("--listen")
             .arg(format!("127.0.0.1:{}", self.port))
             .args(&self.args)
@@ -243,12 +244,12 @@ pub struct ServerProcess {
 
 impl ServerProcess {
     /// Starts `server --db <db> --listen 127.0.0.1:0 <extra>` and waits until it listens.
-    pub async fn start(db: &Path, extra: &[&str]) -> ServerProcess {
+    pub async fn start(db: impl Into<Location>, extra: &[&str]) -> ServerProcess {
         ServerProcess::command(db).args(extra).start().await
     }
 
     /// The tests' `server` binary over `db`, to adjust before starting.
-    pub fn command(db: &Path) -> ServerCommand {
+    pub fn command(db: impl Into<Location>) -> ServerCommand {
         ServerCommand::new(server_binary(), db)
     }
 
@@ -291,10 +292,10 @@ impl ServerProcess {
 
 /// Runs an admin command to completion (`server --db <db> <args>`, `ROBOTA_LOG=<log>`), asserting
 /// it succeeds; returns its stdout and stderr.
-pub async fn run_admin(db: &Path, args: &[&str], log: &str) -> (String, String) {
+pub async fn run_admin(db: impl Into<Location>, args: &[&str], log: &str) -> (String, String) {
     let out = tokio::process::Command::new(server_binary())
         .arg("--db")
-        .arg(db)
+        .arg(db.into().to_arg())
         .args(args)
         .env("ROBOTA_LOG", log)
         .output()

@@ -7,7 +7,7 @@ use orirl::features::Group;
 use orirl::simulator::{SimulatedPatient, Traits};
 use orirl::task::Task;
 use serde_json::Value;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 use time::OffsetDateTime;
 
 /// `n` 600 s sessions of a simulated patient with `preset` traits under goal `goal_id` (version
@@ -76,12 +76,12 @@ pub fn fixture_logs(preset: &str, goal_id: &str, n: usize, seed: u64) -> Vec<Val
 /// Waits until the patient has no queued or running inference job (at most 120 s); returns the
 /// jobs' (id, state, error), oldest first.
 pub async fn wait_for_jobs(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     patient_id: &str,
 ) -> Vec<(String, String, Option<String>)> {
     for _ in 0..1200 {
         let open: i64 = sqlx::query_scalar(
-            "SELECT COUNT(*) FROM inference_jobs WHERE patient_id = ? AND state IN ('queued', 'running')",
+            "SELECT COUNT(*) FROM inference_jobs WHERE patient_id = $1 AND state IN ('queued', 'running')",
         )
         .bind(patient_id)
         .fetch_one(pool)
@@ -89,7 +89,7 @@ pub async fn wait_for_jobs(
         .unwrap();
         if open == 0 {
             return sqlx::query_as(
-                "SELECT id, state, error FROM inference_jobs WHERE patient_id = ? ORDER BY created_at",
+                "SELECT id, state, error FROM inference_jobs WHERE patient_id = $1 ORDER BY created_at",
             )
             .bind(patient_id)
             .fetch_all(pool)

@@ -25,7 +25,7 @@ use axum::Router;
 use axum::extract::FromRequestParts;
 use axum::http::request::Parts;
 use axum::routing::get;
-use sqlx::Sqlite;
+use sqlx::Any;
 use sqlx::pool::PoolConnection;
 
 use crate::auth::Staff;
@@ -39,7 +39,7 @@ use crate::state::AppState;
 /// connection, and the guard of the patient in the path (404 when unknown or not linked). The
 /// handler then calls one service function with `&mut conn` and `&guard`.
 pub struct StaffPatient {
-    pub conn: PoolConnection<Sqlite>,
+    pub conn: PoolConnection<Any>,
     pub guard: PatientGuard,
 }
 

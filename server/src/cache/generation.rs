@@ -23,7 +23,7 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{LazyLock, RwLock};
 
-use sqlx::{Sqlite, Transaction};
+use sqlx::{Any, Transaction};
 
 use crate::domain::PatientId;
 
@@ -87,21 +87,21 @@ pub fn access_changed() {
 
 /// Commits a write to what `patient`'s plan is computed from: a goal, a session, the current
 /// model, the patient's record.
-pub async fn commit_patient(tx: Transaction<'_, Sqlite>, patient: PatientId) -> sqlx::Result<()> {
+pub async fn commit_patient(tx: Transaction<'_, Any>, patient: PatientId) -> sqlx::Result<()> {
     tx.commit().await?;
     patient_changed(patient);
     Ok(())
 }
 
 /// Commits a catalogue change (an option added or retired, an advice set created).
-pub async fn commit_catalogue(tx: Transaction<'_, Sqlite>) -> sqlx::Result<()> {
+pub async fn commit_catalogue(tx: Transaction<'_, Any>) -> sqlx::Result<()> {
     tx.commit().await?;
     catalogue_changed();
     Ok(())
 }
 
 /// Commits a revocation of robot access.
-pub async fn commit_access(tx: Transaction<'_, Sqlite>) -> sqlx::Result<()> {
+pub async fn commit_access(tx: Transaction<'_, Any>) -> sqlx::Result<()> {
     tx.commit().await?;
     access_changed();
     Ok(())

@@ -9,7 +9,7 @@ use std::sync::{Arc, RwLock};
 
 use axum::body::Bytes;
 use axum::http::HeaderValue;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 use time::OffsetDateTime;
 
 use super::generation::{self, PlanGeneration};
@@ -72,7 +72,7 @@ impl PlanCache {
     /// published, when its content changed) and kept. Only a miss takes a connection.
     pub async fn served(
         &self,
-        pool: &SqlitePool,
+        pool: &AnyPool,
         patient: PatientId,
     ) -> anyhow::Result<Arc<ServedPlan>> {
         let now = OffsetDateTime::now_utc();

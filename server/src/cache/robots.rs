@@ -8,7 +8,7 @@
 use std::collections::HashMap;
 use std::sync::RwLock;
 
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 
 use super::generation;
 use crate::db;
@@ -46,7 +46,7 @@ impl RobotCache {
     /// stale (as `db::robots::authenticate`); a connection is taken only for a miss or a write.
     pub async fn authenticate(
         &self,
-        pool: &SqlitePool,
+        pool: &AnyPool,
         token_hash: &str,
     ) -> sqlx::Result<Option<Robot>> {
         // Read before the database: a revocation committed meanwhile makes this entry stale.

@@ -1,6 +1,6 @@
 //! Advice sets (tasks) and the groups each targets.
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::UserId;
 
@@ -21,21 +21,23 @@ struct Row {
     catalogue: String,
     title: String,
     advice_text: String,
+    #[sqlx(try_from = "super::Flag")]
     builtin: bool,
 }
 
-async fn groups(conn: &mut SqliteConnection, key: &str) -> sqlx::Result<Vec<String>> {
+async fn groups(conn: &mut AnyConnection, key: &str) -> sqlx::Result<Vec<String>> {
     sqlx::query_scalar(
-        "SELECT body_group FROM advice_set_groups WHERE advice_set = ? ORDER BY body_group",
+        "SELECT body_group FROM advice_set_groups WHERE advice_set = $1 ORDER BY body_group",
     )
     .bind(key)
     .fetch_all(conn)
     .await
 }
 
-pub async fn list(conn: &mut SqliteConnection) -> sqlx::Result<Vec<AdviceSet>> {
+pub async fn list(conn: &mut AnyConnection) -> sqlx::Result<Vec<AdviceSet>> {
     let rows: Vec<Row> = sqlx::query_as(
-        "SELECT key, catalogue, title, advice_text, builtin FROM advice_sets \
+        "SELECT key, catalogue, title, advice_text, CAST(builtin AS INTEGER) AS builtin \
+         FROM advice_sets \
          ORDER BY builtin DESC, created_at, key",
     )
     .fetch_all(&mut *conn)
@@ -55,9 +57,10 @@ pub async fn list(conn: &mut SqliteConnection) -> sqlx::Result<Vec<AdviceSet>> {
     Ok(out)
 }
 
-pub async fn get(conn: &mut SqliteConnection, key: &str) -> sqlx::Result<Option<AdviceSet>> {
+pub async fn get(conn: &mut AnyConnection, key: &str) -> sqlx::Result<Option<AdviceSet>> {
     let row: Option<Row> = sqlx::query_as(
-        "SELECT key, catalogue, title, advice_text, builtin FROM advice_sets WHERE key = ?",
+        "SELECT key, catalogue, title, advice_text, CAST(builtin AS INTEGER) AS builtin \
+         FROM advice_sets WHERE key = $1",
     )
     .bind(key)
     .fetch_optional(&mut *conn)
@@ -75,13 +78,13 @@ pub async fn get(conn: &mut SqliteConnection, key: &str) -> sqlx::Result<Option<
 }
 
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     set: &AdviceSet,
     created_by: UserId,
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO advice_sets (key, catalogue, title, advice_text, builtin, created_by, created_at) \
-         VALUES (?, ?, ?, ?, FALSE, ?, ?)",
+         VALUES ($1, $2, $3, $4, FALSE, $5, $6)",
     )
     .bind(&set.key)
     .bind(&set.catalogue)
@@ -92,7 +95,7 @@ pub async fn insert(
     .execute(&mut *conn)
     .await?;
     for g in &set.target_groups {
-        sqlx::query("INSERT INTO advice_set_groups (advice_set, body_group) VALUES (?, ?)")
+        sqlx::query("INSERT INTO advice_set_groups (advice_set, body_group) VALUES ($1, $2)")
             .bind(&set.key)
             .bind(g)
             .execute(&mut *conn)
@@ -103,11 +106,11 @@ pub async fn insert(
 
 /// The groups that have at least one option in a catalogue.
 pub async fn catalogue_groups(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<String>> {
     sqlx::query_scalar(
-        "SELECT DISTINCT body_group FROM catalogue_options WHERE catalogue = ? ORDER BY body_group",
+        "SELECT DISTINCT body_group FROM catalogue_options WHERE catalogue = $1 ORDER BY body_group",
     )
     .bind(catalogue)
     .fetch_all(conn)

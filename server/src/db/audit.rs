@@ -1,7 +1,7 @@
 //! The audit log's SQL: who read or changed which patient's data, and when. Rows are written
 //! only through [`crate::service::audit`], which builds them from typed actors and enums.
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{Action, ActorKind, Entity, PatientId, Timestamp};
 
@@ -20,7 +20,7 @@ pub struct AuditEntry {
 
 /// Appends an entry (its id and time are set here).
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     actor: (ActorKind, Option<String>),
     action: Action,
     patient_id: Option<PatientId>,
@@ -29,7 +29,7 @@ pub async fn insert(
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO audit_log (id, at, actor_kind, actor_id, action, patient_id, entity, entity_id) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
     )
     .bind(super::new_id())
     .bind(super::now())
@@ -56,16 +56,16 @@ pub struct AuditFilter {
 
 /// Entries matching `filter`, newest first, `limit` of them after skipping `offset`.
 pub async fn search(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     filter: &AuditFilter,
     limit: i64,
     offset: i64,
 ) -> sqlx::Result<Vec<AuditEntry>> {
     sqlx::query_as(
         "SELECT id, at, actor_kind, actor_id, action, patient_id, entity, entity_id FROM audit_log \
-         WHERE (?1 IS NULL OR patient_id = ?1) AND (?2 IS NULL OR actor_id = ?2) \
-         AND (?3 IS NULL OR action = ?3) AND (?4 IS NULL OR at >= ?4) AND (?5 IS NULL OR at < ?5) \
-         ORDER BY at DESC, rowid DESC LIMIT ?6 OFFSET ?7",
+         WHERE ($1 IS NULL OR patient_id = $1) AND ($2 IS NULL OR actor_id = $2) \
+         AND ($3 IS NULL OR action = $3) AND ($4 IS NULL OR at >= $4) AND ($5 IS NULL OR at < $5) \
+         ORDER BY at DESC, rowid DESC LIMIT $6 OFFSET $7",
     )
     .bind(filter.patient_id)
     .bind(filter.actor_id.as_deref())
@@ -81,17 +81,17 @@ pub async fn search(
 /// The links and unlinks of a patient's staff, and the account entries (`user` entity) of every
 /// user ever linked to the patient, newest first.
 pub async fn staff_history(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     limit: i64,
 ) -> sqlx::Result<Vec<AuditEntry>> {
     sqlx::query_as(
         "SELECT id, at, actor_kind, actor_id, action, patient_id, entity, entity_id FROM audit_log \
-         WHERE (patient_id = ?1 AND entity = 'patient_staff' AND action IN ('link', 'unlink')) \
+         WHERE (patient_id = $1 AND entity = 'patient_staff' AND action IN ('link', 'unlink')) \
             OR (entity = 'user' AND entity_id IN ( \
-                SELECT entity_id FROM audit_log WHERE patient_id = ?1 \
+                SELECT entity_id FROM audit_log WHERE patient_id = $1 \
                 AND entity = 'patient_staff' AND action = 'link')) \
-         ORDER BY at DESC, rowid DESC LIMIT ?2",
+         ORDER BY at DESC, rowid DESC LIMIT $2",
     )
     .bind(patient_id)
     .bind(limit)

@@ -1,6 +1,6 @@
 //! Activity catalogues and their options.
 use protocol::CatalogueEntry;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 #[derive(Debug, Clone, sqlx::FromRow)]
 struct OptionRow {
@@ -44,12 +44,12 @@ struct StoredRow {
 /// Every option of a catalogue, retired ones too (history: old logs, reports, inference), in
 /// the order they were added.
 pub async fn list_options(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<CatalogueEntry>> {
     let rows: Vec<OptionRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url FROM catalogue_options \
-         WHERE catalogue = ? ORDER BY created_at, rowid",
+         WHERE catalogue = $1 ORDER BY created_at, rowid",
     )
     .bind(catalogue)
     .fetch_all(conn)
@@ -58,13 +58,13 @@ pub async fn list_options(
 }
 
 pub async fn get_option(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &str,
     id: &str,
 ) -> sqlx::Result<Option<CatalogueEntry>> {
     let row: Option<OptionRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url FROM catalogue_options \
-         WHERE catalogue = ? AND id = ?",
+         WHERE catalogue = $1 AND id = $2",
     )
     .bind(catalogue)
     .bind(id)
@@ -75,12 +75,12 @@ pub async fn get_option(
 
 /// The options a catalogue offers now (not retired), in the order they were added.
 pub async fn list_offered(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<CatalogueEntry>> {
     let rows: Vec<OptionRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url FROM catalogue_options \
-         WHERE catalogue = ? AND retired_at IS NULL ORDER BY created_at, rowid",
+         WHERE catalogue = $1 AND retired_at IS NULL ORDER BY created_at, rowid",
     )
     .bind(catalogue)
     .fetch_all(conn)
@@ -90,12 +90,12 @@ pub async fn list_offered(
 
 /// Every option of a catalogue with its retirement, in the order they were added.
 pub async fn list_stored(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<StoredOption>> {
     let rows: Vec<StoredRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url, retired_at \
-         FROM catalogue_options WHERE catalogue = ? ORDER BY created_at, rowid",
+         FROM catalogue_options WHERE catalogue = $1 ORDER BY created_at, rowid",
     )
     .bind(catalogue)
     .fetch_all(conn)
@@ -111,14 +111,14 @@ pub async fn list_stored(
 
 /// Retires an option at `at` (kept if it was retired already); whether the option exists.
 pub async fn retire(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &str,
     id: &str,
     at: crate::domain::Timestamp,
 ) -> sqlx::Result<bool> {
     let done = sqlx::query(
-        "UPDATE catalogue_options SET retired_at = COALESCE(retired_at, ?) \
-         WHERE catalogue = ? AND id = ?",
+        "UPDATE catalogue_options SET retired_at = COALESCE(retired_at, $1) \
+         WHERE catalogue = $2 AND id = $3",
     )
     .bind(at)
     .bind(catalogue)
@@ -129,20 +129,20 @@ pub async fn retire(
 }
 
 /// The names of all catalogues.
-pub async fn list_catalogues(conn: &mut SqliteConnection) -> sqlx::Result<Vec<String>> {
+pub async fn list_catalogues(conn: &mut AnyConnection) -> sqlx::Result<Vec<String>> {
     sqlx::query_scalar("SELECT DISTINCT catalogue FROM catalogue_options ORDER BY catalogue")
         .fetch_all(conn)
         .await
 }
 
 pub async fn insert_option(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &str,
     entry: &CatalogueEntry,
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO catalogue_options (catalogue, id, body_group, variant, title, instructions, \
-         media_url, builtin, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, FALSE, ?)",
+         media_url, builtin, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, FALSE, $8)",
     )
     .bind(catalogue)
     .bind(&entry.id)

@@ -1,6 +1,6 @@
 //! Goals and their versions; an edit or status change appends a version.
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{GoalId, GoalSettings, GoalStatus, PatientId, Steering, Timestamp, UserId};
 
@@ -60,7 +60,7 @@ const VERSION_COLUMNS: &str = "goal_id, version, advice_text, sessions_per_day, 
      break_time_s, start_date, end_date, priority, steering, status, created_by, created_at";
 
 async fn insert_version(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     goal_id: GoalId,
     version: i64,
     s: &GoalSettings,
@@ -71,7 +71,7 @@ async fn insert_version(
     sqlx::query(
         "INSERT INTO goal_versions (goal_id, version, advice_text, sessions_per_day, \
          session_length_s, break_time_s, start_date, end_date, priority, steering, status, \
-         created_by, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         created_by, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
     )
     .bind(goal_id)
     .bind(version)
@@ -93,7 +93,7 @@ async fn insert_version(
 
 /// Creates a goal at version 1, saved now.
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     advice_set: &str,
     s: &GoalSettings,
@@ -115,7 +115,7 @@ pub async fn insert(
 /// Creates a goal at version 1 as saved at `now` (the demo seeds a goal set a week ago, so
 /// that its simulated history is judged by it).
 pub async fn insert_saved_at(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     advice_set: &str,
     s: &GoalSettings,
@@ -126,7 +126,7 @@ pub async fn insert_saved_at(
     let id = GoalId::new();
     sqlx::query(
         "INSERT INTO goals (id, patient_id, advice_set, current_version, status, created_at, \
-         updated_at) VALUES (?, ?, ?, 1, ?, ?, ?)",
+         updated_at) VALUES ($1, $2, $3, 1, $4, $5, $6)",
     )
     .bind(id)
     .bind(patient_id)
@@ -142,7 +142,7 @@ pub async fn insert_saved_at(
 
 /// Appends a version and makes it current; returns the new version number.
 pub async fn add_version(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     goal_id: GoalId,
     s: &GoalSettings,
     status: GoalStatus,
@@ -150,8 +150,8 @@ pub async fn add_version(
 ) -> sqlx::Result<i64> {
     let now = super::now();
     let version: i64 = sqlx::query_scalar(
-        "UPDATE goals SET current_version = current_version + 1, status = ?, updated_at = ? \
-         WHERE id = ? RETURNING current_version",
+        "UPDATE goals SET current_version = current_version + 1, status = $1, updated_at = $2 \
+         WHERE id = $3 RETURNING current_version",
     )
     .bind(status)
     .bind(now)
@@ -162,10 +162,10 @@ pub async fn add_version(
     Ok(version)
 }
 
-pub async fn get(conn: &mut SqliteConnection, goal_id: GoalId) -> sqlx::Result<Option<Goal>> {
+pub async fn get(conn: &mut AnyConnection, goal_id: GoalId) -> sqlx::Result<Option<Goal>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {GOAL_COLUMNS} FROM goals g JOIN goal_versions v \
-         ON v.goal_id = g.id AND v.version = g.current_version WHERE g.id = ?"
+         ON v.goal_id = g.id AND v.version = g.current_version WHERE g.id = $1"
     )))
     .bind(goal_id)
     .fetch_optional(conn)
@@ -173,12 +173,12 @@ pub async fn get(conn: &mut SqliteConnection, goal_id: GoalId) -> sqlx::Result<O
 }
 
 pub async fn list_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Vec<Goal>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {GOAL_COLUMNS} FROM goals g JOIN goal_versions v \
-         ON v.goal_id = g.id AND v.version = g.current_version WHERE g.patient_id = ? \
+         ON v.goal_id = g.id AND v.version = g.current_version WHERE g.patient_id = $1 \
          ORDER BY g.created_at, g.id"
     )))
     .bind(patient_id)
@@ -187,12 +187,12 @@ pub async fn list_for_patient(
 }
 
 pub async fn get_version(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     goal_id: GoalId,
     version: i64,
 ) -> sqlx::Result<Option<GoalVersion>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {VERSION_COLUMNS} FROM goal_versions WHERE goal_id = ? AND version = ?"
+        "SELECT {VERSION_COLUMNS} FROM goal_versions WHERE goal_id = $1 AND version = $2"
     )))
     .bind(goal_id)
     .bind(version)
@@ -231,14 +231,14 @@ pub struct PatientGoalVersion {
 
 /// Every version of every goal of a patient, by goal and version.
 pub async fn versions_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Vec<PatientGoalVersion>> {
     sqlx::query_as(concat!(
         "SELECT g.advice_set, ",
         version_columns!(),
         " FROM goal_versions v JOIN goals g ON g.id = v.goal_id \
-             WHERE g.patient_id = ? ORDER BY g.created_at, g.id, v.version"
+             WHERE g.patient_id = $1 ORDER BY g.created_at, g.id, v.version"
     ))
     .bind(patient_id)
     .fetch_all(conn)
@@ -255,14 +255,14 @@ pub struct AuthoredVersion {
 
 /// Every version of a goal with its author's name, oldest first.
 pub async fn list_versions_by(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     goal_id: GoalId,
 ) -> sqlx::Result<Vec<AuthoredVersion>> {
     sqlx::query_as(concat!(
         "SELECT ",
         version_columns!(),
         ", u.display_name AS saved_by FROM goal_versions v \
-             JOIN users u ON u.id = v.created_by WHERE v.goal_id = ? ORDER BY v.version"
+             JOIN users u ON u.id = v.created_by WHERE v.goal_id = $1 ORDER BY v.version"
     ))
     .bind(goal_id)
     .fetch_all(conn)

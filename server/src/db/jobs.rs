@@ -5,7 +5,7 @@
 //! will see the new sessions. A job found `running` at start-up was cut off by a stop and goes
 //! back to `queued`.
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{JobId, JobOutcome, JobReason, JobState, PatientId, Timestamp, UserId};
 
@@ -40,14 +40,14 @@ const COLUMNS: &str = "id, patient_id, state, reason, requested_by, iteration, m
 
 /// Queue a job for the patient unless one is already queued; returns the queued job either way.
 pub async fn enqueue(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     reason: JobReason,
     requested_by: Option<UserId>,
 ) -> sqlx::Result<Job> {
     sqlx::query(
         "INSERT INTO inference_jobs (id, patient_id, state, reason, requested_by, created_at) \
-         VALUES (?, ?, 'queued', ?, ?, ?) ON CONFLICT DO NOTHING",
+         VALUES ($1, $2, 'queued', $3, $4, $5) ON CONFLICT DO NOTHING",
     )
     .bind(JobId::new())
     .bind(patient_id)
@@ -57,7 +57,7 @@ pub async fn enqueue(
     .execute(&mut *conn)
     .await?;
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM inference_jobs WHERE patient_id = ? AND state = 'queued'"
+        "SELECT {COLUMNS} FROM inference_jobs WHERE patient_id = $1 AND state = 'queued'"
     )))
     .bind(patient_id)
     .fetch_one(conn)
@@ -67,11 +67,12 @@ pub async fn enqueue(
 /// Take the oldest queued job whose patient has no running job, marking it running. Call it in
 /// a write transaction (`db::begin_write`): the start time is read once the write lock is held,
 /// so a job queued by a transaction that held the lock first is never "started" before it was
-/// queued. `MAX(…, created_at)` keeps the order even if the wall clock steps back.
-pub async fn claim_next(conn: &mut SqliteConnection) -> sqlx::Result<Option<Job>> {
+/// queued. The later of now and `created_at` keeps the order even if the wall clock steps back (a
+/// `CASE`: SQLite's two-argument `MAX` is PostgreSQL's `GREATEST`, and neither has the other).
+pub async fn claim_next(conn: &mut AnyConnection) -> sqlx::Result<Option<Job>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "UPDATE inference_jobs SET state = 'running', attempts = attempts + 1, \
-         started_at = MAX(?, created_at), \
+         started_at = CASE WHEN $1 > created_at THEN $1 ELSE created_at END, \
          iteration = 0 WHERE id = (SELECT q.id FROM inference_jobs q WHERE q.state = 'queued' \
          AND NOT EXISTS (SELECT 1 FROM inference_jobs r WHERE r.patient_id = q.patient_id \
          AND r.state = 'running') ORDER BY q.created_at, q.id LIMIT 1) RETURNING {COLUMNS}"
@@ -83,9 +84,9 @@ pub async fn claim_next(conn: &mut SqliteConnection) -> sqlx::Result<Option<Job>
 
 /// Put jobs cut off by a stop back in the queue. If the patient already has a queued job, the
 /// cut-off one is failed with a note instead: the queued one will cover its sessions.
-pub async fn requeue_interrupted(conn: &mut SqliteConnection) -> sqlx::Result<u64> {
+pub async fn requeue_interrupted(conn: &mut AnyConnection) -> sqlx::Result<u64> {
     let covered = sqlx::query(
-        "UPDATE inference_jobs SET state = 'failed', outcome = 'superseded', finished_at = ?, \
+        "UPDATE inference_jobs SET state = 'failed', outcome = 'superseded', finished_at = $1, \
          error = 'interrupted by a server stop; superseded by a queued job' \
          WHERE state = 'running' AND patient_id IN \
          (SELECT patient_id FROM inference_jobs WHERE state = 'queued')",
@@ -101,12 +102,12 @@ pub async fn requeue_interrupted(conn: &mut SqliteConnection) -> sqlx::Result<u6
 }
 
 pub async fn set_progress(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: JobId,
     iteration: i64,
     max_iterations: i64,
 ) -> sqlx::Result<()> {
-    sqlx::query("UPDATE inference_jobs SET iteration = ?, max_iterations = ? WHERE id = ? AND state = 'running'")
+    sqlx::query("UPDATE inference_jobs SET iteration = $1, max_iterations = $2 WHERE id = $3 AND state = 'running'")
         .bind(iteration)
         .bind(max_iterations)
         .bind(id)
@@ -117,14 +118,15 @@ pub async fn set_progress(
 
 /// Mark a running job succeeded (within the transaction that stores its model).
 pub async fn succeed(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: JobId,
     model_version: i64,
     outcome: JobOutcome,
 ) -> sqlx::Result<()> {
     sqlx::query(
-        "UPDATE inference_jobs SET state = 'succeeded', model_version = ?, outcome = ?, \
-         finished_at = MAX(?, COALESCE(started_at, created_at)), error = NULL WHERE id = ?",
+        "UPDATE inference_jobs SET state = 'succeeded', model_version = $1, outcome = $2, \
+         finished_at = CASE WHEN $3 > COALESCE(started_at, created_at) THEN $3 \
+         ELSE COALESCE(started_at, created_at) END, error = NULL WHERE id = $4",
     )
     .bind(model_version)
     .bind(outcome)
@@ -135,10 +137,11 @@ pub async fn succeed(
     Ok(())
 }
 
-pub async fn fail(conn: &mut SqliteConnection, id: JobId, error: &str) -> sqlx::Result<()> {
+pub async fn fail(conn: &mut AnyConnection, id: JobId, error: &str) -> sqlx::Result<()> {
     sqlx::query(
-        "UPDATE inference_jobs SET state = 'failed', error = ?, \
-         finished_at = MAX(?, COALESCE(started_at, created_at)) WHERE id = ?",
+        "UPDATE inference_jobs SET state = 'failed', error = $1, \
+         finished_at = CASE WHEN $2 > COALESCE(started_at, created_at) THEN $2 \
+         ELSE COALESCE(started_at, created_at) END WHERE id = $3",
     )
     .bind(error)
     .bind(super::now())
@@ -148,9 +151,9 @@ pub async fn fail(conn: &mut SqliteConnection, id: JobId, error: &str) -> sqlx::
     Ok(())
 }
 
-pub async fn get(conn: &mut SqliteConnection, id: JobId) -> sqlx::Result<Option<Job>> {
+pub async fn get(conn: &mut AnyConnection, id: JobId) -> sqlx::Result<Option<Job>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM inference_jobs WHERE id = ?"
+        "SELECT {COLUMNS} FROM inference_jobs WHERE id = $1"
     )))
     .bind(id)
     .fetch_optional(conn)
@@ -159,13 +162,13 @@ pub async fn get(conn: &mut SqliteConnection, id: JobId) -> sqlx::Result<Option<
 
 /// A patient's jobs, newest first.
 pub async fn list_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     limit: i64,
 ) -> sqlx::Result<Vec<Job>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM inference_jobs WHERE patient_id = ? \
-         ORDER BY created_at DESC, id DESC LIMIT ?"
+        "SELECT {COLUMNS} FROM inference_jobs WHERE patient_id = $1 \
+         ORDER BY created_at DESC, id DESC LIMIT $2"
     )))
     .bind(patient_id)
     .bind(limit)
@@ -174,7 +177,7 @@ pub async fn list_for_patient(
 }
 
 /// Jobs waiting or running, for the queue-depth gauge and tests that wait for quiet.
-pub async fn count_unfinished(conn: &mut SqliteConnection) -> sqlx::Result<i64> {
+pub async fn count_unfinished(conn: &mut AnyConnection) -> sqlx::Result<i64> {
     sqlx::query_scalar("SELECT COUNT(*) FROM inference_jobs WHERE state IN ('queued', 'running')")
         .fetch_one(conn)
         .await

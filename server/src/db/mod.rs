@@ -1,15 +1,33 @@
-//! The embedded SQLite database: opening it, migrations, and one module of SQL per entity.
+//! The database: opening it, migrations, and one module of SQL per entity.
 //!
-//! Every query is a free async function over `&mut SqliteConnection`; the caller (a handler)
-//! owns the transaction. Queries are checked at run time (`query_as` + `FromRow`) so a clean
-//! clone builds without a database or offline query data.
-use std::path::Path;
-use std::str::FromStr;
-use std::time::Duration;
-
-use anyhow::Context;
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{SqliteConnection, SqlitePool};
+//! Every query is a free async function over `&mut AnyConnection`; the caller (a handler) owns the
+//! transaction. Queries are checked at run time (`query_as` + `FromRow`) so a clean clone builds
+//! without a database or offline query data.
+//!
+//! # One SQL text for SQLite and PostgreSQL
+//!
+//! `--db` names a SQLite file (the default, embedded) or a `postgres://` URL (several replicas
+//! sharing one store). Both run through sqlx's `Any` driver (`AnyPool`, `AnyConnection`): each query is
+//! written once, with numbered `$1` placeholders, which SQLite reads as well. The alternatives
+//! were worse: functions generic over `sqlx::Database` need bounds for every bound and decoded
+//! type on every function up through the services and handlers, and an enum over two pools
+//! means writing each of the ~100 queries twice or a dialect layer of our own.
+//!
+//! What `Any` costs, and how it is met:
+//! - It binds and reads only booleans, integers, floats, text and bytes. Ids, times, enums and
+//!   JSON were stored as text all along; their conversions live in `crate::domain::stored` and
+//!   [`Json`].
+//! - Its SQLite side refuses a result column *declared* `BOOLEAN` (sqlx's `Any` knows no such
+//!   SQLite type), so boolean columns are read as `CAST(col AS INTEGER) AS col` into [`Flag`],
+//!   which takes PostgreSQL's `BOOLEAN` or SQLite's integer. Bound `bool`s work on both.
+//! - Where the SQL truly differs it is written once per backend, nowhere else: the migrations
+//!   (`migrations/` for SQLite, `migrations/postgres/` with the same versions and the same
+//!   tables and columns, `BIGINT`, `DOUBLE PRECISION`, real `BOOLEAN`s; the e2e suite checks
+//!   they agree), [`begin_write`], and [`backup`] (SQLite only).
+//!
+//! Both backends keep text order as SQLite's byte order only if PostgreSQL's collation is `C`:
+//! create the database with `LC_COLLATE 'C'` (the e2e harness does), or ordering by name
+//! follows the locale.
 use time::OffsetDateTime;
 
 pub mod advice_sets;
@@ -19,6 +37,7 @@ pub mod drift;
 pub mod goals;
 pub mod jobs;
 pub mod models;
+mod open;
 pub mod patients;
 pub mod plans;
 pub mod robots;
@@ -27,99 +46,11 @@ pub mod stats;
 pub mod submissions;
 pub mod tokens;
 pub mod users;
+mod values;
 pub mod web_sessions;
 
-/// Opens (creating if missing) the database file and applies the embedded migrations.
-///
-/// Health data is readable by its owner only: a directory created here is 0700, and the database
-/// file is created (or tightened to) 0600 before SQLite opens it; SQLite gives the WAL and SHM
-/// files the database file's mode, and existing ones are tightened too.
-pub async fn connect(path: &Path) -> anyhow::Result<SqlitePool> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        private_dir(dir)
-            .with_context(|| format!("creating database directory {}", dir.display()))?;
-    }
-    private_files(path).with_context(|| format!("protecting database file {}", path.display()))?;
-    let options = SqliteConnectOptions::from_str("sqlite://")?
-        .filename(path)
-        .create_if_missing(true)
-        .journal_mode(SqliteJournalMode::Wal)
-        .synchronous(SqliteSynchronous::Normal)
-        .foreign_keys(true)
-        .busy_timeout(Duration::from_secs(5));
-    let pool = SqlitePoolOptions::new()
-        .max_connections(8)
-        .connect_with(options)
-        .await
-        .with_context(|| format!("opening database {}", path.display()))?;
-    sqlx::migrate!("../migrations")
-        .run(&pool)
-        .await
-        .context("applying migrations")?;
-    Ok(pool)
-}
-
-/// Creates `dir` and its missing parents, owner-only (0700).
-fn private_dir(dir: &Path) -> std::io::Result<()> {
-    let mut builder = std::fs::DirBuilder::new();
-    builder.recursive(true);
-    #[cfg(unix)]
-    std::os::unix::fs::DirBuilderExt::mode(&mut builder, 0o700);
-    builder.create(dir)
-}
-
-/// Creates `path` empty and owner-only (0600) if missing, else makes it owner-only.
-fn private_file(path: &Path) -> std::io::Result<()> {
-    let mut options = std::fs::OpenOptions::new();
-    options.write(true).create(true).truncate(false);
-    #[cfg(unix)]
-    std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o600);
-    drop(options.open(path)?);
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600))?;
-    }
-    Ok(())
-}
-
-/// The database file and, where they exist, its `-wal` and `-shm` files, owner-only.
-fn private_files(db: &Path) -> std::io::Result<()> {
-    private_file(db)?;
-    for suffix in ["-wal", "-shm"] {
-        let mut name = db.as_os_str().to_owned();
-        name.push(suffix);
-        let side = Path::new(&name);
-        if side.exists() {
-            private_file(side)?;
-        }
-    }
-    Ok(())
-}
-
-/// Begins a transaction that will write. SQLite's default (deferred) transaction reads a
-/// snapshot and fails at once with `SQLITE_BUSY_SNAPSHOT` ("database is locked", 517) when it
-/// later tries to write after another connection committed; `BEGIN IMMEDIATE` takes the write
-/// lock up front, so concurrent writers wait (busy timeout) instead of failing.
-pub async fn begin_write(
-    pool: &SqlitePool,
-) -> sqlx::Result<sqlx::Transaction<'static, sqlx::Sqlite>> {
-    pool.begin_with("BEGIN IMMEDIATE").await
-}
-
-/// Writes a consistent copy of the database to `dest` (which must not exist).
-pub async fn backup(conn: &mut SqliteConnection, dest: &Path) -> anyhow::Result<()> {
-    anyhow::ensure!(!dest.exists(), "{} already exists", dest.display());
-    // VACUUM INTO accepts an empty file; creating it first gives the copy the owner-only mode.
-    private_file(dest).with_context(|| format!("creating {}", dest.display()))?;
-    let dest = dest.to_str().context("backup path is not UTF-8")?;
-    sqlx::query("VACUUM INTO ?")
-        .bind(dest)
-        .execute(conn)
-        .await
-        .context("VACUUM INTO")?;
-    Ok(())
-}
+pub use open::{Backend, Location, backend, backup, begin_write, connect};
+pub use values::{Flag, Json};
 
 /// Now, as stored.
 pub fn now() -> crate::domain::Timestamp {

@@ -1,10 +1,10 @@
 //! Model versions per patient (kept forever) and which one is current. The engine's result,
 //! the prediction experiment and the shadow check are JSON columns read and written as typed
-//! values (`sqlx::types::Json`).
+//! values (`crate::db::Json`).
+use crate::db::Json;
 use orirl::inference::InferenceResult;
 use orirl::prediction::PredictionPoint;
-use sqlx::SqliteConnection;
-use sqlx::types::Json;
+use sqlx::AnyConnection;
 
 use crate::domain::{JobId, PatientId, SessionId, Timestamp};
 use crate::inference::engine::ShadowCheck;
@@ -35,6 +35,7 @@ pub struct ModelSummaryRow {
     pub sessions_used: i64,
     #[sqlx(rename = "shadow_json")]
     pub shadow: Json<ShadowCheck>,
+    #[sqlx(try_from = "super::Flag")]
     pub accepted: bool,
     pub created_at: Timestamp,
 }
@@ -55,11 +56,24 @@ pub struct NewModel<'a> {
 const COLUMNS: &str = "patient_id, version, job_id, estimator, solver_status, sessions_used, \
      session_ids, result_json, prediction_json, shadow_json, accepted, created_at";
 
+/// [`COLUMNS`] as a select list, each with `prefix` (a table alias and its dot); `accepted` read
+/// as an integer (see [`super::Flag`]).
+fn select_list(prefix: &str) -> String {
+    COLUMNS
+        .split(", ")
+        .map(|c| match c {
+            "accepted" => format!("CAST({prefix}accepted AS INTEGER) AS accepted"),
+            c => format!("{prefix}{c}"),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Store a new version (the next number for the patient); when `accepted`, make it current.
 /// Run inside the transaction that also marks the job succeeded.
-pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Result<i64> {
+pub async fn insert(conn: &mut AnyConnection, m: &NewModel<'_>) -> anyhow::Result<i64> {
     let version: i64 = sqlx::query_scalar(
-        "SELECT COALESCE(MAX(version), 0) + 1 FROM model_versions WHERE patient_id = ?",
+        "SELECT COALESCE(MAX(version), 0) + 1 FROM model_versions WHERE patient_id = $1",
     )
     .bind(m.patient_id)
     .fetch_one(&mut *conn)
@@ -68,7 +82,7 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
     sqlx::query(
         "INSERT INTO model_versions (patient_id, version, job_id, estimator, solver_status, \
          sessions_used, session_ids, result_json, prediction_json, shadow_json, accepted, created_at) \
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)",
     )
     .bind(m.patient_id)
     .bind(version)
@@ -86,7 +100,7 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
     .await?;
     if m.accepted {
         sqlx::query(
-            "INSERT INTO current_models (patient_id, version, updated_at) VALUES (?, ?, ?) \
+            "INSERT INTO current_models (patient_id, version, updated_at) VALUES ($1, $2, $3) \
              ON CONFLICT (patient_id) DO UPDATE SET version = excluded.version, updated_at = excluded.updated_at",
         )
         .bind(m.patient_id)
@@ -100,12 +114,13 @@ pub async fn insert(conn: &mut SqliteConnection, m: &NewModel<'_>) -> anyhow::Re
 
 /// A patient's versions, newest first.
 pub async fn list_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Vec<ModelSummaryRow>> {
     sqlx::query_as(
-        "SELECT version, job_id, estimator, solver_status, sessions_used, shadow_json, accepted, \
-         created_at FROM model_versions WHERE patient_id = ? ORDER BY version DESC",
+        "SELECT version, job_id, estimator, solver_status, sessions_used, shadow_json, \
+         CAST(accepted AS INTEGER) AS accepted, \
+         created_at FROM model_versions WHERE patient_id = $1 ORDER BY version DESC",
     )
     .bind(patient_id)
     .fetch_all(conn)
@@ -113,12 +128,13 @@ pub async fn list_for_patient(
 }
 
 pub async fn get(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     version: i64,
 ) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? AND version = ?"
+        "SELECT {} FROM model_versions WHERE patient_id = $1 AND version = $2",
+        select_list("")
     )))
     .bind(patient_id)
     .bind(version)
@@ -128,11 +144,12 @@ pub async fn get(
 
 /// The patient's newest version, current or not.
 pub async fn newest(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM model_versions WHERE patient_id = ? ORDER BY version DESC LIMIT 1"
+        "SELECT {} FROM model_versions WHERE patient_id = $1 ORDER BY version DESC LIMIT 1",
+        select_list("")
     )))
     .bind(patient_id)
     .fetch_optional(conn)
@@ -141,17 +158,13 @@ pub async fn newest(
 
 /// The current model, if the patient has one.
 pub async fn current(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Option<ModelRow>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {} FROM model_versions m JOIN current_models c \
-         ON c.patient_id = m.patient_id AND c.version = m.version WHERE m.patient_id = ?",
-        COLUMNS
-            .split(", ")
-            .map(|c| format!("m.{c}"))
-            .collect::<Vec<_>>()
-            .join(", ")
+         ON c.patient_id = m.patient_id AND c.version = m.version WHERE m.patient_id = $1",
+        select_list("m.")
     )))
     .bind(patient_id)
     .fetch_optional(conn)
@@ -159,10 +172,10 @@ pub async fn current(
 }
 
 pub async fn count_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<i64> {
-    sqlx::query_scalar("SELECT COUNT(*) FROM model_versions WHERE patient_id = ?")
+    sqlx::query_scalar("SELECT COUNT(*) FROM model_versions WHERE patient_id = $1")
         .bind(patient_id)
         .fetch_one(conn)
         .await

@@ -1,6 +1,6 @@
 //! Patients and their links to staff.
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{PatientId, Role, Timestamp, UserId};
 
@@ -28,7 +28,7 @@ pub struct PatientFields {
 
 const COLUMNS: &str = "p.id, p.display_name, p.date_of_birth, p.notes, p.timezone, p.archived_at, p.created_at, p.updated_at";
 
-pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Result<Patient> {
+pub async fn insert(conn: &mut AnyConnection, f: &PatientFields) -> sqlx::Result<Patient> {
     let now = super::now();
     let p = Patient {
         id: PatientId::new(),
@@ -42,7 +42,7 @@ pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Res
     };
     sqlx::query(
         "INSERT INTO patients (id, display_name, date_of_birth, notes, timezone, created_at, updated_at) \
-         VALUES (?, ?, ?, ?, ?, ?, ?)",
+         VALUES ($1, $2, $3, $4, $5, $6, $7)",
     )
     .bind(p.id)
     .bind(&p.display_name)
@@ -56,9 +56,9 @@ pub async fn insert(conn: &mut SqliteConnection, f: &PatientFields) -> sqlx::Res
     Ok(p)
 }
 
-pub async fn get(conn: &mut SqliteConnection, id: PatientId) -> sqlx::Result<Option<Patient>> {
+pub async fn get(conn: &mut AnyConnection, id: PatientId) -> sqlx::Result<Option<Patient>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM patients p WHERE p.id = ?"
+        "SELECT {COLUMNS} FROM patients p WHERE p.id = $1"
     )))
     .bind(id)
     .fetch_optional(conn)
@@ -67,11 +67,11 @@ pub async fn get(conn: &mut SqliteConnection, id: PatientId) -> sqlx::Result<Opt
 
 /// All patients (for admins), archived ones only when asked.
 pub async fn list_all(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     include_archived: bool,
 ) -> sqlx::Result<Vec<Patient>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM patients p WHERE (? OR p.archived_at IS NULL) \
+        "SELECT {COLUMNS} FROM patients p WHERE ($1 OR p.archived_at IS NULL) \
          ORDER BY p.display_name, p.id"
     )))
     .bind(include_archived)
@@ -81,13 +81,13 @@ pub async fn list_all(
 
 /// The patients linked to a staff user.
 pub async fn list_for_user(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     user_id: UserId,
     include_archived: bool,
 ) -> sqlx::Result<Vec<Patient>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM patients p JOIN patient_staff l ON l.patient_id = p.id \
-         WHERE l.user_id = ? AND (? OR p.archived_at IS NULL) ORDER BY p.display_name, p.id"
+         WHERE l.user_id = $1 AND ($2 OR p.archived_at IS NULL) ORDER BY p.display_name, p.id"
     )))
     .bind(user_id)
     .bind(include_archived)
@@ -96,13 +96,13 @@ pub async fn list_for_user(
 }
 
 pub async fn update(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: PatientId,
     f: &PatientFields,
 ) -> sqlx::Result<()> {
     sqlx::query(
-        "UPDATE patients SET display_name = ?, date_of_birth = ?, notes = ?, timezone = ?, \
-         updated_at = ? WHERE id = ?",
+        "UPDATE patients SET display_name = $1, date_of_birth = $2, notes = $3, timezone = $4, \
+         updated_at = $5 WHERE id = $6",
     )
     .bind(&f.display_name)
     .bind(&f.date_of_birth)
@@ -116,10 +116,10 @@ pub async fn update(
 }
 
 /// Archives (never deletes) a patient; true if it was live.
-pub async fn archive(conn: &mut SqliteConnection, id: PatientId) -> sqlx::Result<bool> {
+pub async fn archive(conn: &mut AnyConnection, id: PatientId) -> sqlx::Result<bool> {
     let now = super::now();
     let done = sqlx::query(
-        "UPDATE patients SET archived_at = ?, updated_at = ? WHERE id = ? AND archived_at IS NULL",
+        "UPDATE patients SET archived_at = $1, updated_at = $2 WHERE id = $3 AND archived_at IS NULL",
     )
     .bind(now)
     .bind(now)
@@ -130,12 +130,12 @@ pub async fn archive(conn: &mut SqliteConnection, id: PatientId) -> sqlx::Result
 }
 
 pub async fn is_linked(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     user_id: UserId,
 ) -> sqlx::Result<bool> {
     let n: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM patient_staff WHERE patient_id = ? AND user_id = ?",
+        "SELECT COUNT(*) FROM patient_staff WHERE patient_id = $1 AND user_id = $2",
     )
     .bind(patient_id)
     .bind(user_id)
@@ -145,12 +145,12 @@ pub async fn is_linked(
 }
 
 pub async fn link(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     user_id: UserId,
 ) -> sqlx::Result<()> {
     sqlx::query(
-        "INSERT INTO patient_staff (patient_id, user_id, created_at) VALUES (?, ?, ?) \
+        "INSERT INTO patient_staff (patient_id, user_id, created_at) VALUES ($1, $2, $3) \
          ON CONFLICT (patient_id, user_id) DO NOTHING",
     )
     .bind(patient_id)
@@ -162,11 +162,11 @@ pub async fn link(
 }
 
 pub async fn unlink(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     user_id: UserId,
 ) -> sqlx::Result<bool> {
-    let done = sqlx::query("DELETE FROM patient_staff WHERE patient_id = ? AND user_id = ?")
+    let done = sqlx::query("DELETE FROM patient_staff WHERE patient_id = $1 AND user_id = $2")
         .bind(patient_id)
         .bind(user_id)
         .execute(conn)
@@ -185,12 +185,12 @@ pub struct LinkedStaff {
 }
 
 pub async fn list_staff(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Vec<LinkedStaff>> {
     sqlx::query_as(
         "SELECT u.id AS user_id, u.username, u.display_name, u.role, l.created_at AS linked_at \
-         FROM patient_staff l JOIN users u ON u.id = l.user_id WHERE l.patient_id = ? \
+         FROM patient_staff l JOIN users u ON u.id = l.user_id WHERE l.patient_id = $1 \
          ORDER BY u.role, u.username",
     )
     .bind(patient_id)
@@ -207,7 +207,7 @@ pub struct StaffLink {
 }
 
 /// Every link between patients and staff, by patient then user.
-pub async fn list_all_links(conn: &mut SqliteConnection) -> sqlx::Result<Vec<StaffLink>> {
+pub async fn list_all_links(conn: &mut AnyConnection) -> sqlx::Result<Vec<StaffLink>> {
     sqlx::query_as(
         "SELECT patient_id, user_id, created_at AS linked_at FROM patient_staff \
          ORDER BY patient_id, user_id",

@@ -1,16 +1,16 @@
 //! Published plan versions and what robots last fetched.
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{GoalId, PatientId, RobotId, Timestamp};
 
 /// The newest published plan of a patient: `(version, content_hash)` (not its JSON: every poll
 /// asks this).
 pub async fn latest(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Option<(i64, String)>> {
     sqlx::query_as(
-        "SELECT version, content_hash FROM plan_versions WHERE patient_id = ? \
+        "SELECT version, content_hash FROM plan_versions WHERE patient_id = $1 \
          ORDER BY version DESC LIMIT 1",
     )
     .bind(patient_id)
@@ -19,7 +19,7 @@ pub async fn latest(
 }
 
 /// The newest published plan version of every patient that has one.
-pub async fn latest_versions(conn: &mut SqliteConnection) -> sqlx::Result<Vec<(PatientId, i64)>> {
+pub async fn latest_versions(conn: &mut AnyConnection) -> sqlx::Result<Vec<(PatientId, i64)>> {
     sqlx::query_as("SELECT patient_id, MAX(version) FROM plan_versions GROUP BY patient_id")
         .fetch_all(conn)
         .await
@@ -36,10 +36,10 @@ pub struct NewPlan<'a> {
 }
 
 /// Store a new version; false when another request stored this version number first.
-pub async fn insert(conn: &mut SqliteConnection, p: &NewPlan<'_>) -> sqlx::Result<bool> {
+pub async fn insert(conn: &mut AnyConnection, p: &NewPlan<'_>) -> sqlx::Result<bool> {
     let done = sqlx::query(
         "INSERT INTO plan_versions (patient_id, version, content_hash, goal_id, goal_version, \
-         model_version, plan_json, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT DO NOTHING",
+         model_version, plan_json, created_at) VALUES ($1, $2, $3, $4, $5, $6, $7, $8) ON CONFLICT DO NOTHING",
     )
     .bind(p.patient_id)
     .bind(p.version)
@@ -56,11 +56,11 @@ pub async fn insert(conn: &mut SqliteConnection, p: &NewPlan<'_>) -> sqlx::Resul
 
 /// Sessions stored under a goal that started at or after `since` (RFC 3339, UTC).
 pub async fn sessions_since(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     goal_id: GoalId,
     since: &str,
 ) -> sqlx::Result<i64> {
-    sqlx::query_scalar("SELECT COUNT(*) FROM session_logs WHERE goal_id = ? AND started_at >= ?")
+    sqlx::query_scalar("SELECT COUNT(*) FROM session_logs WHERE goal_id = $1 AND started_at >= $2")
         .bind(goal_id)
         .bind(since)
         .fetch_one(conn)
@@ -81,13 +81,13 @@ pub fn fetch_unrecorded(
 
 /// Remember which plan version a robot fetched at `now`; returns the time as stored.
 pub async fn record_fetch(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     robot: RobotId,
     version: i64,
     now: time::OffsetDateTime,
 ) -> sqlx::Result<Timestamp> {
     let at = Timestamp(now);
-    sqlx::query("UPDATE robots SET plan_fetched_version = ?, plan_fetched_at = ? WHERE id = ?")
+    sqlx::query("UPDATE robots SET plan_fetched_version = $1, plan_fetched_at = $2 WHERE id = $3")
         .bind(version)
         .bind(at)
         .bind(robot)
@@ -99,12 +99,12 @@ pub async fn record_fetch(
 /// The live robots of a patient with the plan version each fetched and runs:
 /// `(robot_id, name, fetched_version, fetched_at, running_version)`.
 pub async fn robot_fetches(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Vec<(RobotId, String, Option<i64>, Option<Timestamp>, Option<i64>)>> {
     sqlx::query_as(
         "SELECT id, name, plan_fetched_version, plan_fetched_at, plan_version FROM robots \
-         WHERE patient_id = ? AND revoked_at IS NULL ORDER BY created_at, id",
+         WHERE patient_id = $1 AND revoked_at IS NULL ORDER BY created_at, id",
     )
     .bind(patient_id)
     .fetch_all(conn)

@@ -1,6 +1,6 @@
 //! Robots registered to patients.
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{PatientId, RobotId, Timestamp};
 
@@ -28,7 +28,7 @@ const COLUMNS: &str = "id, patient_id, name, created_at, revoked_at, last_seen_a
      plan_version, queued_sessions, plan_fetched_version, plan_fetched_at";
 
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     name: &str,
     token_hash: &str,
@@ -47,7 +47,7 @@ pub async fn insert(
         plan_fetched_at: None,
     };
     sqlx::query(
-        "INSERT INTO robots (id, patient_id, name, token_hash, created_at) VALUES (?, ?, ?, ?, ?)",
+        "INSERT INTO robots (id, patient_id, name, token_hash, created_at) VALUES ($1, $2, $3, $4, $5)",
     )
     .bind(robot.id)
     .bind(robot.patient_id)
@@ -74,11 +74,11 @@ pub fn seen_is_stale(at: Option<Timestamp>, now: time::OffsetDateTime) -> bool {
 /// The live robot holding this token, its `last_seen_at` refreshed when stale. A read first:
 /// most requests then take no write lock at all.
 pub async fn authenticate(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     token_hash: &str,
 ) -> sqlx::Result<Option<Robot>> {
     let found: Option<Robot> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM robots WHERE token_hash = ? AND revoked_at IS NULL"
+        "SELECT {COLUMNS} FROM robots WHERE token_hash = $1 AND revoked_at IS NULL"
     )))
     .bind(token_hash)
     .fetch_optional(&mut *conn)
@@ -95,12 +95,12 @@ pub async fn authenticate(
 
 /// Records that the robot was seen at `now`; returns the time as stored.
 pub async fn mark_seen(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: RobotId,
     now: time::OffsetDateTime,
 ) -> sqlx::Result<Timestamp> {
     let at = Timestamp(now);
-    sqlx::query("UPDATE robots SET last_seen_at = ? WHERE id = ?")
+    sqlx::query("UPDATE robots SET last_seen_at = $1 WHERE id = $2")
         .bind(at)
         .bind(id)
         .execute(conn)
@@ -108,9 +108,9 @@ pub async fn mark_seen(
     Ok(at)
 }
 
-pub async fn get(conn: &mut SqliteConnection, id: RobotId) -> sqlx::Result<Option<Robot>> {
+pub async fn get(conn: &mut AnyConnection, id: RobotId) -> sqlx::Result<Option<Robot>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM robots WHERE id = ?"
+        "SELECT {COLUMNS} FROM robots WHERE id = $1"
     )))
     .bind(id)
     .fetch_optional(conn)
@@ -118,18 +118,18 @@ pub async fn get(conn: &mut SqliteConnection, id: RobotId) -> sqlx::Result<Optio
 }
 
 pub async fn list_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> sqlx::Result<Vec<Robot>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM robots WHERE patient_id = ? ORDER BY created_at, id"
+        "SELECT {COLUMNS} FROM robots WHERE patient_id = $1 ORDER BY created_at, id"
     )))
     .bind(patient_id)
     .fetch_all(conn)
     .await
 }
 
-pub async fn list_all(conn: &mut SqliteConnection) -> sqlx::Result<Vec<Robot>> {
+pub async fn list_all(conn: &mut AnyConnection) -> sqlx::Result<Vec<Robot>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM robots ORDER BY created_at, id"
     )))
@@ -138,23 +138,24 @@ pub async fn list_all(conn: &mut SqliteConnection) -> sqlx::Result<Vec<Robot>> {
 }
 
 /// Revokes a robot's token; true if it was live.
-pub async fn revoke(conn: &mut SqliteConnection, id: RobotId) -> sqlx::Result<bool> {
-    let done = sqlx::query("UPDATE robots SET revoked_at = ? WHERE id = ? AND revoked_at IS NULL")
-        .bind(super::now())
-        .bind(id)
-        .execute(conn)
-        .await?;
+pub async fn revoke(conn: &mut AnyConnection, id: RobotId) -> sqlx::Result<bool> {
+    let done =
+        sqlx::query("UPDATE robots SET revoked_at = $1 WHERE id = $2 AND revoked_at IS NULL")
+            .bind(super::now())
+            .bind(id)
+            .execute(conn)
+            .await?;
     Ok(done.rows_affected() == 1)
 }
 
 pub async fn record_heartbeat(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: RobotId,
     beat: &protocol::Heartbeat,
 ) -> sqlx::Result<()> {
     sqlx::query(
-        "UPDATE robots SET last_seen_at = ?, agent_version = ?, plan_version = ?, \
-         queued_sessions = ? WHERE id = ?",
+        "UPDATE robots SET last_seen_at = $1, agent_version = $2, plan_version = $3, \
+         queued_sessions = $4 WHERE id = $5",
     )
     .bind(super::now())
     .bind(&beat.agent_version)

@@ -4,7 +4,7 @@ use std::collections::HashMap;
 use anyhow::Context;
 use protocol::{ActivityRecord, EndReason, EventKind, SessionEvent, SessionLog};
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{GoalId, PatientId, RobotId, SessionId, Timestamp};
 
@@ -46,7 +46,7 @@ pub struct SessionSummary {
 /// Stores a validated log; false (and nothing written) when its id is already stored.
 /// Run it inside a transaction so the header, activities and events land together.
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     robot_id: RobotId,
     advice_set: &str,
@@ -57,7 +57,7 @@ pub async fn insert(
     let done = sqlx::query(
         "INSERT INTO session_logs (id, upload_seq, patient_id, robot_id, goal_id, goal_version, \
          advice_set, plan_version, started_at, ended_at, end_reason, received_at) \
-         SELECT ?, COALESCE(MAX(upload_seq), 0) + 1, ?, ?, ?, ?, ?, ?, ?, ?, ?, ? FROM session_logs \
+         SELECT $1, COALESCE(MAX(upload_seq), 0) + 1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11 FROM session_logs \
          WHERE TRUE \
          ON CONFLICT (id) DO NOTHING",
     )
@@ -80,7 +80,7 @@ pub async fn insert(
     for (i, a) in log.activities.iter().enumerate() {
         sqlx::query(
             "INSERT INTO session_activities (session_id, idx, option_id, started_at, duration_s) \
-             VALUES (?, ?, ?, ?, ?)",
+             VALUES ($1, $2, $3, $4, $5)",
         )
         .bind(&id)
         .bind(i as i64)
@@ -91,13 +91,15 @@ pub async fn insert(
         .await?;
     }
     for (i, e) in log.events.iter().enumerate() {
-        sqlx::query("INSERT INTO session_events (session_id, idx, kind, at) VALUES (?, ?, ?, ?)")
-            .bind(&id)
-            .bind(i as i64)
-            .bind(event_kind_name(e.kind))
-            .bind(timestamp(e.at))
-            .execute(&mut *conn)
-            .await?;
+        sqlx::query(
+            "INSERT INTO session_events (session_id, idx, kind, at) VALUES ($1, $2, $3, $4)",
+        )
+        .bind(&id)
+        .bind(i as i64)
+        .bind(event_kind_name(e.kind))
+        .bind(timestamp(e.at))
+        .execute(&mut *conn)
+        .await?;
     }
     Ok(true)
 }
@@ -111,7 +113,7 @@ fn event_kind_name(kind: EventKind) -> String {
 
 /// Session headers of a patient, newest first.
 pub async fn list_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     limit: i64,
 ) -> sqlx::Result<Vec<SessionSummary>> {
@@ -121,7 +123,7 @@ pub async fn list_for_patient(
          (SELECT COUNT(*) FROM session_activities a WHERE a.session_id = s.id) AS activity_count, \
          (SELECT COALESCE(SUM(a.duration_s), 0.0) FROM session_activities a \
             WHERE a.session_id = s.id) AS active_seconds \
-         FROM session_logs s WHERE s.patient_id = ? ORDER BY s.upload_seq DESC LIMIT ?",
+         FROM session_logs s WHERE s.patient_id = $1 ORDER BY s.upload_seq DESC LIMIT $2",
     )
     .bind(patient_id)
     .bind(limit)
@@ -212,18 +214,18 @@ fn assemble(
 
 /// Every stored session of a patient, in upload order (oldest first), for inference.
 pub async fn list_stored_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> anyhow::Result<Vec<StoredSession>> {
     let headers: Vec<HeaderRow> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {HEADER_COLUMNS} FROM session_logs WHERE patient_id = ? ORDER BY upload_seq"
+        "SELECT {HEADER_COLUMNS} FROM session_logs WHERE patient_id = $1 ORDER BY upload_seq"
     )))
     .bind(patient_id)
     .fetch_all(&mut *conn)
     .await?;
     let activities: Vec<ActivityRow> = sqlx::query_as(
         "SELECT a.session_id, a.option_id, a.started_at, a.duration_s FROM session_activities a \
-         JOIN session_logs s ON s.id = a.session_id WHERE s.patient_id = ? \
+         JOIN session_logs s ON s.id = a.session_id WHERE s.patient_id = $1 \
          ORDER BY a.session_id, a.idx",
     )
     .bind(patient_id)
@@ -231,7 +233,7 @@ pub async fn list_stored_for_patient(
     .await?;
     let events: Vec<EventRow> = sqlx::query_as(
         "SELECT e.session_id, e.kind, e.at FROM session_events e \
-         JOIN session_logs s ON s.id = e.session_id WHERE s.patient_id = ? \
+         JOIN session_logs s ON s.id = e.session_id WHERE s.patient_id = $1 \
          ORDER BY e.session_id, e.idx",
     )
     .bind(patient_id)
@@ -242,7 +244,7 @@ pub async fn list_stored_for_patient(
 
 /// Every session log of a patient, in upload order (oldest first).
 pub async fn list_logs_for_patient(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> anyhow::Result<Vec<SessionLog>> {
     Ok(list_stored_for_patient(conn, patient_id)
@@ -254,11 +256,11 @@ pub async fn list_logs_for_patient(
 
 /// One stored session.
 pub async fn get(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     session_id: SessionId,
 ) -> anyhow::Result<Option<StoredSession>> {
     let headers: Vec<HeaderRow> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {HEADER_COLUMNS} FROM session_logs WHERE id = ?"
+        "SELECT {HEADER_COLUMNS} FROM session_logs WHERE id = $1"
     )))
     .bind(session_id)
     .fetch_all(&mut *conn)
@@ -268,13 +270,13 @@ pub async fn get(
     }
     let activities: Vec<ActivityRow> = sqlx::query_as(
         "SELECT session_id, option_id, started_at, duration_s FROM session_activities \
-         WHERE session_id = ? ORDER BY idx",
+         WHERE session_id = $1 ORDER BY idx",
     )
     .bind(session_id)
     .fetch_all(&mut *conn)
     .await?;
     let events: Vec<EventRow> = sqlx::query_as(
-        "SELECT session_id, kind, at FROM session_events WHERE session_id = ? ORDER BY idx",
+        "SELECT session_id, kind, at FROM session_events WHERE session_id = $1 ORDER BY idx",
     )
     .bind(session_id)
     .fetch_all(&mut *conn)
@@ -284,12 +286,12 @@ pub async fn get(
 
 /// The goal and start of each of a patient's sessions that started at or after `since`.
 pub async fn starts_since(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     since: Timestamp,
 ) -> sqlx::Result<Vec<(GoalId, Timestamp)>> {
     sqlx::query_as(
-        "SELECT goal_id, started_at FROM session_logs WHERE patient_id = ? AND started_at >= ? \
+        "SELECT goal_id, started_at FROM session_logs WHERE patient_id = $1 AND started_at >= $2 \
          ORDER BY started_at",
     )
     .bind(patient_id)

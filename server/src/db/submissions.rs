@@ -1,5 +1,5 @@
 //! One-time submission keys of forms: which goal (and version) a key's first submission saved.
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{GoalId, PatientId, SubmissionKey, UserId};
 
@@ -13,12 +13,12 @@ pub struct Submitted {
 
 /// The goal a user's key already saved, if any.
 pub async fn find(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     user_id: UserId,
     key: SubmissionKey,
 ) -> sqlx::Result<Option<Submitted>> {
     sqlx::query_as(
-        "SELECT patient_id, goal_id, goal_version FROM submission_keys WHERE user_id = ? AND key = ?",
+        "SELECT patient_id, goal_id, goal_version FROM submission_keys WHERE user_id = $1 AND key = $2",
     )
     .bind(user_id)
     .bind(key)
@@ -28,14 +28,14 @@ pub async fn find(
 
 /// Records the key's first submission (inside the transaction that saved the goal).
 pub async fn record(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     user_id: UserId,
     key: SubmissionKey,
     saved: &Submitted,
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO submission_keys (user_id, key, patient_id, goal_id, goal_version, created_at) \
-         VALUES (?, ?, ?, ?, ?, ?)",
+         VALUES ($1, $2, $3, $4, $5, $6)",
     )
     .bind(user_id)
     .bind(key)

@@ -1,5 +1,5 @@
 //! Personal API tokens of staff users (stored as SHA-256 hashes).
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::users::User;
 use crate::domain::{Timestamp, TokenId, UserId};
@@ -16,7 +16,7 @@ pub struct ApiToken {
 }
 
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     user_id: UserId,
     name: &str,
     token_hash: &str,
@@ -30,7 +30,7 @@ pub async fn insert(
         revoked_at: None,
     };
     sqlx::query(
-        "INSERT INTO api_tokens (id, user_id, name, token_hash, created_at) VALUES (?, ?, ?, ?, ?)",
+        "INSERT INTO api_tokens (id, user_id, name, token_hash, created_at) VALUES ($1, $2, $3, $4, $5)",
     )
     .bind(token.id)
     .bind(token.user_id)
@@ -44,19 +44,20 @@ pub async fn insert(
 
 /// The enabled user owning a live token, marking the token used.
 pub async fn authenticate(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     token_hash: &str,
 ) -> sqlx::Result<Option<User>> {
     let user: Option<User> = sqlx::query_as(
-        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, u.created_at, \
-         u.must_change_password FROM api_tokens t JOIN users u ON u.id = t.user_id \
-         WHERE t.token_hash = ? AND t.revoked_at IS NULL AND NOT u.disabled",
+        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, \
+         CAST(u.disabled AS INTEGER) AS disabled, u.created_at, \
+         CAST(u.must_change_password AS INTEGER) AS must_change_password FROM api_tokens t JOIN users u ON u.id = t.user_id \
+         WHERE t.token_hash = $1 AND t.revoked_at IS NULL AND NOT u.disabled",
     )
     .bind(token_hash)
     .fetch_optional(&mut *conn)
     .await?;
     if user.is_some() {
-        sqlx::query("UPDATE api_tokens SET last_used_at = ? WHERE token_hash = ?")
+        sqlx::query("UPDATE api_tokens SET last_used_at = $1 WHERE token_hash = $2")
             .bind(super::now())
             .bind(token_hash)
             .execute(conn)
@@ -66,12 +67,12 @@ pub async fn authenticate(
 }
 
 pub async fn list_for_user(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     user_id: UserId,
 ) -> sqlx::Result<Vec<ApiToken>> {
     sqlx::query_as(
         "SELECT id, user_id, name, created_at, last_used_at, revoked_at FROM api_tokens \
-         WHERE user_id = ? ORDER BY created_at",
+         WHERE user_id = $1 ORDER BY created_at",
     )
     .bind(user_id)
     .fetch_all(conn)
@@ -79,13 +80,9 @@ pub async fn list_for_user(
 }
 
 /// Revokes one of the user's tokens; false when there is no such live token.
-pub async fn revoke(
-    conn: &mut SqliteConnection,
-    user_id: UserId,
-    id: TokenId,
-) -> sqlx::Result<bool> {
+pub async fn revoke(conn: &mut AnyConnection, user_id: UserId, id: TokenId) -> sqlx::Result<bool> {
     let done = sqlx::query(
-        "UPDATE api_tokens SET revoked_at = ? WHERE id = ? AND user_id = ? AND revoked_at IS NULL",
+        "UPDATE api_tokens SET revoked_at = $1 WHERE id = $2 AND user_id = $3 AND revoked_at IS NULL",
     )
     .bind(super::now())
     .bind(id)
@@ -96,12 +93,9 @@ pub async fn revoke(
 }
 
 /// Revokes every live token of the user (when they are disabled); returns how many.
-pub async fn revoke_all_for_user(
-    conn: &mut SqliteConnection,
-    user_id: UserId,
-) -> sqlx::Result<u64> {
+pub async fn revoke_all_for_user(conn: &mut AnyConnection, user_id: UserId) -> sqlx::Result<u64> {
     let done = sqlx::query(
-        "UPDATE api_tokens SET revoked_at = ? WHERE user_id = ? AND revoked_at IS NULL",
+        "UPDATE api_tokens SET revoked_at = $1 WHERE user_id = $2 AND revoked_at IS NULL",
     )
     .bind(super::now())
     .bind(user_id)

@@ -1,5 +1,5 @@
 //! Staff users.
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::{Role, Timestamp, UserId};
 
@@ -11,10 +11,12 @@ pub struct User {
     pub display_name: String,
     pub role: Role,
     pub password_hash: String,
+    #[sqlx(try_from = "super::Flag")]
     pub disabled: bool,
     pub created_at: Timestamp,
     /// The password was shown to someone else (a one-time password): the user must set their
     /// own before anything else.
+    #[sqlx(try_from = "super::Flag")]
     pub must_change_password: bool,
 }
 
@@ -25,11 +27,12 @@ impl User {
     }
 }
 
-const COLUMNS: &str =
-    "id, username, display_name, role, password_hash, disabled, created_at, must_change_password";
+const COLUMNS: &str = "id, username, display_name, role, password_hash, \
+     CAST(disabled AS INTEGER) AS disabled, created_at, \
+     CAST(must_change_password AS INTEGER) AS must_change_password";
 
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     username: &str,
     display_name: &str,
     role: Role,
@@ -48,7 +51,7 @@ pub async fn insert(
     };
     sqlx::query(
         "INSERT INTO users (id, username, display_name, role, password_hash, disabled, created_at, \
-         must_change_password) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+         must_change_password) VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
     )
     .bind(user.id)
     .bind(&user.username)
@@ -64,27 +67,27 @@ pub async fn insert(
 }
 
 pub async fn find_by_username(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     username: &str,
 ) -> sqlx::Result<Option<User>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM users WHERE username = ?"
+        "SELECT {COLUMNS} FROM users WHERE username = $1"
     )))
     .bind(username)
     .fetch_optional(conn)
     .await
 }
 
-pub async fn find_by_id(conn: &mut SqliteConnection, id: UserId) -> sqlx::Result<Option<User>> {
+pub async fn find_by_id(conn: &mut AnyConnection, id: UserId) -> sqlx::Result<Option<User>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
-        "SELECT {COLUMNS} FROM users WHERE id = ?"
+        "SELECT {COLUMNS} FROM users WHERE id = $1"
     )))
     .bind(id)
     .fetch_optional(conn)
     .await
 }
 
-pub async fn list(conn: &mut SqliteConnection) -> sqlx::Result<Vec<User>> {
+pub async fn list(conn: &mut AnyConnection) -> sqlx::Result<Vec<User>> {
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM users ORDER BY username"
     )))
@@ -92,21 +95,21 @@ pub async fn list(conn: &mut SqliteConnection) -> sqlx::Result<Vec<User>> {
     .await
 }
 
-pub async fn count(conn: &mut SqliteConnection) -> sqlx::Result<i64> {
+pub async fn count(conn: &mut AnyConnection) -> sqlx::Result<i64> {
     sqlx::query_scalar("SELECT COUNT(*) FROM users")
         .fetch_one(conn)
         .await
 }
 
 pub async fn update(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: UserId,
     display_name: Option<&str>,
     disabled: Option<bool>,
 ) -> sqlx::Result<u64> {
     let done = sqlx::query(
-        "UPDATE users SET display_name = COALESCE(?, display_name), \
-         disabled = COALESCE(?, disabled) WHERE id = ?",
+        "UPDATE users SET display_name = COALESCE($1, display_name), \
+         disabled = COALESCE($2, disabled) WHERE id = $3",
     )
     .bind(display_name)
     .bind(disabled)
@@ -118,11 +121,11 @@ pub async fn update(
 
 /// Stores the user's own new password, which is no longer one anyone else was shown.
 pub async fn set_password_hash(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: UserId,
     password_hash: &str,
 ) -> sqlx::Result<()> {
-    sqlx::query("UPDATE users SET password_hash = ?, must_change_password = FALSE WHERE id = ?")
+    sqlx::query("UPDATE users SET password_hash = $1, must_change_password = FALSE WHERE id = $2")
         .bind(password_hash)
         .bind(id)
         .execute(conn)
@@ -132,15 +135,16 @@ pub async fn set_password_hash(
 
 /// Stores a one-time password an admin was shown: the user must replace it at sign-in.
 pub async fn set_one_time_password(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     id: UserId,
     password_hash: &str,
 ) -> sqlx::Result<u64> {
-    let done =
-        sqlx::query("UPDATE users SET password_hash = ?, must_change_password = TRUE WHERE id = ?")
-            .bind(password_hash)
-            .bind(id)
-            .execute(conn)
-            .await?;
+    let done = sqlx::query(
+        "UPDATE users SET password_hash = $1, must_change_password = TRUE WHERE id = $2",
+    )
+    .bind(password_hash)
+    .bind(id)
+    .execute(conn)
+    .await?;
     Ok(done.rows_affected())
 }

@@ -1,12 +1,12 @@
 //! Browser sessions behind the login cookie.
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::domain::UserId;
 
 use super::users::User;
 
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     token_hash: &str,
     user_id: UserId,
     csrf_token: &str,
@@ -14,7 +14,7 @@ pub async fn insert(
 ) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO web_sessions (token_hash, user_id, csrf_token, created_at, expires_at) \
-         VALUES (?, ?, ?, ?, ?)",
+         VALUES ($1, $2, $3, $4, $5)",
     )
     .bind(token_hash)
     .bind(user_id)
@@ -28,7 +28,7 @@ pub async fn insert(
 
 /// The user and CSRF token of a live session.
 pub async fn find(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     token_hash: &str,
 ) -> sqlx::Result<Option<(User, String)>> {
     #[derive(sqlx::FromRow)]
@@ -38,10 +38,11 @@ pub async fn find(
         csrf_token: String,
     }
     let row: Option<Row> = sqlx::query_as(
-        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, u.disabled, \
-         u.created_at, u.must_change_password, s.csrf_token \
+        "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, \
+         CAST(u.disabled AS INTEGER) AS disabled, u.created_at, \
+         CAST(u.must_change_password AS INTEGER) AS must_change_password, s.csrf_token \
          FROM web_sessions s JOIN users u ON u.id = s.user_id \
-         WHERE s.token_hash = ? AND s.expires_at > ? AND NOT u.disabled",
+         WHERE s.token_hash = $1 AND s.expires_at > $2 AND NOT u.disabled",
     )
     .bind(token_hash)
     .bind(super::now())
@@ -50,8 +51,8 @@ pub async fn find(
     Ok(row.map(|r| (r.user, r.csrf_token)))
 }
 
-pub async fn delete(conn: &mut SqliteConnection, token_hash: &str) -> sqlx::Result<()> {
-    sqlx::query("DELETE FROM web_sessions WHERE token_hash = ? OR expires_at <= ?")
+pub async fn delete(conn: &mut AnyConnection, token_hash: &str) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM web_sessions WHERE token_hash = $1 OR expires_at <= $2")
         .bind(token_hash)
         .bind(super::now())
         .execute(conn)
@@ -62,11 +63,11 @@ pub async fn delete(conn: &mut SqliteConnection, token_hash: &str) -> sqlx::Resu
 /// Ends every browser session of the user but the one holding the CSRF token `keep` (each
 /// session has its own): a password change signs out everywhere else.
 pub async fn delete_others_of_user(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     user_id: UserId,
     keep: &str,
 ) -> sqlx::Result<()> {
-    sqlx::query("DELETE FROM web_sessions WHERE user_id = ? AND csrf_token <> ?")
+    sqlx::query("DELETE FROM web_sessions WHERE user_id = $1 AND csrf_token <> $2")
         .bind(user_id)
         .bind(keep)
         .execute(conn)
@@ -75,8 +76,8 @@ pub async fn delete_others_of_user(
 }
 
 /// Ends every browser session of the user (when they are disabled).
-pub async fn delete_for_user(conn: &mut SqliteConnection, user_id: UserId) -> sqlx::Result<()> {
-    sqlx::query("DELETE FROM web_sessions WHERE user_id = ?")
+pub async fn delete_for_user(conn: &mut AnyConnection, user_id: UserId) -> sqlx::Result<()> {
+    sqlx::query("DELETE FROM web_sessions WHERE user_id = $1")
         .bind(user_id)
         .execute(conn)
         .await?;

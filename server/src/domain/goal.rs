@@ -3,11 +3,8 @@ use serde::{Deserialize, Serialize};
 use time::Date;
 
 /// Where a goal stands.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, sqlx::Type, utoipa::ToSchema,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
-#[sqlx(rename_all = "snake_case")]
 pub enum GoalStatus {
     /// The robot runs it.
     Active,
@@ -52,11 +49,8 @@ impl GoalStatus {
 
 /// How a goal's advice weighs in the robot's rankings (SPEC §5); the rule itself is
 /// [`protocol::steer`], shared with the agent. Stored with each goal version.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, sqlx::Type, utoipa::ToSchema,
-)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
-#[sqlx(rename_all = "snake_case")]
 pub enum Steering {
     /// The best option of each target group among the first three (the default).
     #[default]

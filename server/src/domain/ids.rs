@@ -9,11 +9,7 @@ use std::str::FromStr;
 
 use orirl::features::{Group, Variant};
 
-use sqlx::encode::IsNull;
-use sqlx::error::BoxDynError;
-use sqlx::sqlite::{Sqlite, SqliteArgumentsBuffer, SqliteTypeInfo, SqliteValueRef};
 use uuid::Uuid;
-use uuid::fmt::Hyphenated;
 
 /// Declares a UUID newtype that serialises, binds and parses as hyphenated text.
 macro_rules! record_id {
@@ -58,29 +54,11 @@ macro_rules! record_id {
             }
         }
 
-        impl sqlx::Type<Sqlite> for $name {
-            fn type_info() -> SqliteTypeInfo {
-                <Hyphenated as sqlx::Type<Sqlite>>::type_info()
-            }
-            fn compatible(ty: &SqliteTypeInfo) -> bool {
-                <Hyphenated as sqlx::Type<Sqlite>>::compatible(ty)
-            }
-        }
-
-        impl sqlx::Encode<'_, Sqlite> for $name {
-            fn encode_by_ref(
-                &self,
-                buf: &mut SqliteArgumentsBuffer,
-            ) -> Result<IsNull, BoxDynError> {
-                <Hyphenated as sqlx::Encode<Sqlite>>::encode(self.0.hyphenated(), buf)
-            }
-        }
-
-        impl sqlx::Decode<'_, Sqlite> for $name {
-            fn decode(value: SqliteValueRef<'_>) -> Result<Self, BoxDynError> {
-                <Hyphenated as sqlx::Decode<Sqlite>>::decode(value).map(|h| $name(h.into_uuid()))
-            }
-        }
+        $crate::domain::stored::stored_as_text!(
+            $name,
+            |id| id.0.hyphenated().to_string(),
+            |s: &str| s.parse::<$name>()
+        );
     };
 }
 

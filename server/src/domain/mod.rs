@@ -4,6 +4,7 @@ mod goal;
 mod ids;
 mod job;
 mod role;
+mod stored;
 pub mod text;
 pub mod timestamp;
 

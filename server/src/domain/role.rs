@@ -2,11 +2,8 @@
 use serde::{Deserialize, Serialize};
 
 /// What a staff user may do (SPEC §2).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, sqlx::Type, utoipa::ToSchema,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
-#[sqlx(rename_all = "snake_case")]
 pub enum Role {
     /// Manages users and robots.
     Admin,

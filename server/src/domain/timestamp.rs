@@ -4,9 +4,6 @@
 use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-use sqlx::encode::IsNull;
-use sqlx::error::BoxDynError;
-use sqlx::sqlite::{Sqlite, SqliteArgumentsBuffer, SqliteTypeInfo, SqliteValueRef};
 use time::OffsetDateTime;
 use time::format_description::BorrowedFormatItem;
 use time::format_description::well_known::Rfc3339;
@@ -123,27 +120,7 @@ impl<'de> Deserialize<'de> for Timestamp {
     }
 }
 
-impl sqlx::Type<Sqlite> for Timestamp {
-    fn type_info() -> SqliteTypeInfo {
-        <String as sqlx::Type<Sqlite>>::type_info()
-    }
-    fn compatible(ty: &SqliteTypeInfo) -> bool {
-        <String as sqlx::Type<Sqlite>>::compatible(ty)
-    }
-}
-
-impl sqlx::Encode<'_, Sqlite> for Timestamp {
-    fn encode_by_ref(&self, buf: &mut SqliteArgumentsBuffer) -> Result<IsNull, BoxDynError> {
-        <String as sqlx::Encode<Sqlite>>::encode(self.stored(), buf)
-    }
-}
-
-impl sqlx::Decode<'_, Sqlite> for Timestamp {
-    fn decode(value: SqliteValueRef<'_>) -> Result<Self, BoxDynError> {
-        let s = <&str as sqlx::Decode<Sqlite>>::decode(value)?;
-        Ok(Timestamp::parse(s)?)
-    }
-}
+super::stored::stored_as_text!(Timestamp, |t| t.stored(), Timestamp::parse);
 
 #[cfg(test)]
 mod tests {

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use orirl::drift::{DriftCheck, DriftSettings};
 use orirl::inference::{InferenceResult, Observation, Settings};
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::engine::EngineInput;
 use crate::db;
@@ -88,10 +88,7 @@ impl RankingTheta {
 
 /// The ranking θ of a stored version (reads its drift check; a version without one ranks with
 /// its own θ).
-pub async fn ranking_theta(
-    conn: &mut SqliteConnection,
-    row: &ModelRow,
-) -> sqlx::Result<RankingTheta> {
+pub async fn ranking_theta(conn: &mut AnyConnection, row: &ModelRow) -> sqlx::Result<RankingTheta> {
     let drift = db::drift::get(conn, row.patient_id, row.summary.version).await?;
     let whole: &InferenceResult = &row.result;
     let untested = DriftCheck::untested(DriftSettings::default(), String::new());

@@ -11,7 +11,7 @@ use orirl::inference::{InferenceResult, Observation, Settings, infer, infer_from
 use orirl::prediction::{PredictionPoint, prediction_experiment_chained};
 use orirl::task::Task;
 use serde::{Deserialize, Serialize};
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::JobSettings;
 use crate::db;
@@ -65,7 +65,7 @@ pub struct ShadowCheck {
 
 /// Load a patient's sessions, tasks and catalogue.
 pub async fn load_input(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> anyhow::Result<EngineInput> {
     let entries = db::catalogue::list_options(conn, CATALOGUE).await?;
@@ -329,9 +329,9 @@ fn prediction_experiment(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::db::Json;
     use orirl::simulator::{SimulatedPatient, Traits};
     use orirl::trajectory::Trajectory;
-    use sqlx::types::Json;
 
     fn observations(preset: &str, n: usize, seed: u64) -> Vec<(SessionId, Observation)> {
         let catalogue = Catalogue::prehab_rsi();

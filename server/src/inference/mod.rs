@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Context;
-use sqlx::SqlitePool;
+use sqlx::AnyPool;
 use tokio::sync::Notify;
 
 use crate::db;
@@ -57,7 +57,7 @@ impl Default for JobSettings {
 /// Re-queue jobs a stop cut off, then start `workers` workers. With 0 workers the server only
 /// queues jobs (an API-only process beside one that runs them) and leaves running ones alone.
 pub async fn start(
-    pool: SqlitePool,
+    pool: AnyPool,
     queue: JobQueue,
     settings: JobSettings,
     workers: usize,
@@ -78,7 +78,7 @@ pub async fn start(
     Ok(())
 }
 
-async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: usize) {
+async fn work(pool: AnyPool, queue: JobQueue, settings: JobSettings, worker: usize) {
     loop {
         let claimed = async {
             let mut tx = db::begin_write(&pool).await?;
@@ -133,7 +133,7 @@ async fn work(pool: SqlitePool, queue: JobQueue, settings: JobSettings, worker: 
     }
 }
 
-async fn mark_failed(pool: &SqlitePool, id: JobId, error: &str) -> sqlx::Result<()> {
+async fn mark_failed(pool: &AnyPool, id: JobId, error: &str) -> sqlx::Result<()> {
     let mut conn = pool.acquire().await?;
     db::jobs::fail(&mut conn, id, error).await
 }
@@ -152,11 +152,7 @@ fn nothing_new(newest: &ModelRow, input: &engine::EngineInput, settings: &JobSet
 }
 
 /// Load the patient's data, run the engine off the runtime, store the result atomically.
-async fn run_job(
-    pool: &SqlitePool,
-    settings: &JobSettings,
-    job: Job,
-) -> anyhow::Result<JobOutcome> {
+async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Result<JobOutcome> {
     let mut conn = pool.acquire().await?;
     let input = engine::load_input(&mut conn, job.patient_id).await?;
     let newest = db::models::newest(&mut conn, job.patient_id).await?;

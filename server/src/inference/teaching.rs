@@ -9,7 +9,7 @@ use anyhow::Context;
 use orirl::features::Group;
 use orirl::inference::{InferenceResult, Observation, Settings};
 use orirl::task::Task;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::engine::EngineInput;
 use crate::db;
@@ -17,7 +17,7 @@ use crate::domain::{GoalStatus, PatientId};
 
 /// The advice sets of the patient's running or paused goals that no session has used yet.
 pub async fn untried_tasks(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient: PatientId,
     input: &EngineInput,
 ) -> anyhow::Result<Vec<Task>> {

@@ -4,7 +4,7 @@
 use axum::extract::FromRequestParts;
 use axum::http::request::Parts;
 use serde::de::DeserializeOwned;
-use sqlx::Sqlite;
+use sqlx::Any;
 use sqlx::pool::PoolConnection;
 
 use super::PageError;
@@ -117,6 +117,6 @@ pub async fn open(
     state: &AppState,
     user: &PageUser,
     patient: PatientId,
-) -> Result<(PoolConnection<Sqlite>, PatientGuard), PageError> {
+) -> Result<(PoolConnection<Any>, PatientGuard), PageError> {
     Ok(PatientGuard::open(&state.db, &user.user, patient).await?)
 }

@@ -87,7 +87,7 @@ struct ListQuery {
 
 /// The robots of a patient with online/stale badges (reads no clinical data).
 async fn robot_badges(
-    conn: &mut sqlx::SqliteConnection,
+    conn: &mut sqlx::AnyConnection,
     guard: &PatientGuard,
     now: time::OffsetDateTime,
 ) -> Result<Vec<RobotBadge>, PageError> {

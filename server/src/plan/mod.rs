@@ -12,7 +12,7 @@ pub mod today;
 use anyhow::Context;
 use protocol::{Plan, PlanGoal, PlanModel, SessionState};
 use sha2::{Digest, Sha256};
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 use time::OffsetDateTime;
 
 use crate::db;
@@ -30,7 +30,7 @@ pub struct PublishedPlan {
 
 /// The current plan of a patient, publishing a new version when its content changed.
 pub async fn current_plan(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> anyhow::Result<PublishedPlan> {
     current_plan_at(conn, patient_id, OffsetDateTime::now_utc()).await
@@ -38,7 +38,7 @@ pub async fn current_plan(
 
 /// [`current_plan`] at `now`.
 pub async fn current_plan_at(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     now: OffsetDateTime,
 ) -> anyhow::Result<PublishedPlan> {
@@ -171,7 +171,7 @@ pub fn date_holds(
 /// The plan's content at `now` (version 0: `current_plan` numbers it) and the patient's local
 /// day it holds for.
 async fn compute(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     now: OffsetDateTime,
 ) -> anyhow::Result<(Plan, std::ops::Range<OffsetDateTime>)> {

@@ -1,6 +1,6 @@
 //! Adherence: per day of the patient's calendar, what the goals in force planned and what was
 //! done (see [`crate::reports::adherence`] for the rules).
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 use time::OffsetDateTime;
 
 use super::PatientGuard;
@@ -16,7 +16,7 @@ pub const MAX_DAYS: u32 = 366;
 
 /// Adherence over the `days` days ending today (1–366).
 pub async fn days(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     days: u32,
     now: OffsetDateTime,

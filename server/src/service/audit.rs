@@ -1,7 +1,7 @@
 //! Writing and reading the audit log. Rows come only from here (and, for reads and changes of
 //! one patient's data, from [`super::guard::PatientGuard::audit`]), built from typed actors and
 //! the [`Action`]/[`Entity`] enums, so no caller can misname one.
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use crate::auth::access::require_role;
 use crate::db;
@@ -30,7 +30,7 @@ impl Actor {
 
 /// Records that `actor` did `action` to `entity` (of `patient`, when it is one patient's data).
 pub async fn record(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     actor: Actor,
     action: Action,
     patient: Option<PatientId>,
@@ -111,7 +111,7 @@ impl AuditSearch {
 /// Entries matching `search`, newest first (admins only, checked before the search is parsed;
 /// `limit` is clamped to 1–5000).
 pub async fn list(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     search: &AuditSearch,
     limit: Option<i64>,

@@ -10,7 +10,7 @@ use orirl::catalogue::Catalogue;
 use orirl::features::{Group, Variant};
 use protocol::CatalogueEntry;
 use serde::Deserialize;
-use sqlx::{SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool};
 
 use super::audit::{self, Actor};
 use crate::auth::access::require_role;
@@ -23,14 +23,14 @@ use crate::domain::{Action, AdviceSetKey, CatalogueName, Entity, OptionId, Role,
 use crate::error::{ApiError, Result};
 
 /// The catalogues' names.
-pub async fn catalogues(conn: &mut SqliteConnection) -> Result<Vec<String>> {
+pub async fn catalogues(conn: &mut AnyConnection) -> Result<Vec<String>> {
     Ok(db::catalogue::list_catalogues(conn).await?)
 }
 
 /// A catalogue's options, retired ones with the time they were retired (404 for an unknown
 /// catalogue).
 pub async fn options(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     catalogue: &CatalogueName,
 ) -> Result<Vec<StoredOption>> {
     let options = db::catalogue::list_stored(conn, catalogue.as_str()).await?;
@@ -111,7 +111,7 @@ pub fn parse_option(req: CreateOption) -> Result<CatalogueEntry> {
 
 /// Adds an option to a catalogue (admins).
 pub async fn create_option(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     catalogue: &CatalogueName,
     req: CreateOption,
@@ -150,7 +150,7 @@ pub async fn create_option(
 /// Retires an option (admins): it stays for history and old logs but is no longer offered.
 /// Retiring a retired option changes nothing; see [`check_retire`] for what stays (409).
 pub async fn retire_option(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     catalogue: &CatalogueName,
     option_id: &str,
@@ -191,7 +191,7 @@ pub async fn retire_option(
 /// The audit row of a catalogue change by `caller`: the catalogue serves every patient, so a
 /// change names no patient.
 async fn record(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     action: Action,
     entity: Entity,
@@ -228,12 +228,12 @@ pub fn engine_catalogue(entries: &[CatalogueEntry]) -> anyhow::Result<Catalogue>
 }
 
 /// Every advice set.
-pub async fn advice_sets(conn: &mut SqliteConnection) -> Result<Vec<AdviceSet>> {
+pub async fn advice_sets(conn: &mut AnyConnection) -> Result<Vec<AdviceSet>> {
     Ok(db::advice_sets::list(conn).await?)
 }
 
 /// One advice set.
-pub async fn advice_set(conn: &mut SqliteConnection, key: &AdviceSetKey) -> Result<AdviceSet> {
+pub async fn advice_set(conn: &mut AnyConnection, key: &AdviceSetKey) -> Result<AdviceSet> {
     db::advice_sets::get(conn, key.as_str())
         .await?
         .ok_or(ApiError::NotFound)
@@ -256,7 +256,7 @@ pub struct CreateAdviceSet {
 
 /// Adds an advice set (therapists).
 pub async fn create_advice_set(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     req: CreateAdviceSet,
 ) -> Result<AdviceSet> {

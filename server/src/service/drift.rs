@@ -1,7 +1,7 @@
 //! Whether the patient's choices changed recently (the current model's drift check), as the
 //! patient page and the report show it: plain words for everyone who reads the care report,
 //! the evidence in numbers for those who read the model's diagnostics (therapists).
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
@@ -12,10 +12,7 @@ use crate::reports::drift::{DriftFlag, flag};
 
 /// The current model's drift flag (`None`: no model, a version from before drift checks, or
 /// nothing to tell this reader). A clinical read, audited as the `drift` report.
-pub async fn current(
-    conn: &mut SqliteConnection,
-    guard: &PatientGuard,
-) -> Result<Option<DriftFlag>> {
+pub async fn current(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Option<DriftFlag>> {
     guard
         .read(
             conn,

@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 
 use serde_json::Value;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
@@ -16,7 +16,7 @@ use crate::inference::engine::{CATALOGUE, stored_result};
 use crate::reports::preference::model_preference_report;
 
 /// The patient's record as a FHIR R4 `Bundle` (type `collection`).
-pub async fn fhir_bundle(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Value> {
+pub async fn fhir_bundle(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Value> {
     guard
         .read(
             conn,

@@ -7,7 +7,7 @@
 //! saved; and a second *active* goal with an advice set already in use needs the caller's
 //! explicit `confirm_duplicate`.
 use serde::{Deserialize, Serialize};
-use sqlx::{SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool};
 use time::Date;
 
 use super::PatientGuard;
@@ -293,7 +293,7 @@ fn parse_date(s: &str) -> Result<Date, &'static str> {
 }
 
 /// The goal, if it belongs to the guarded patient (else 404).
-async fn goal_of(conn: &mut SqliteConnection, patient: PatientId, id: GoalId) -> Result<Goal> {
+async fn goal_of(conn: &mut AnyConnection, patient: PatientId, id: GoalId) -> Result<Goal> {
     db::goals::get(conn, id)
         .await?
         .filter(|g| g.patient_id == patient)
@@ -301,7 +301,7 @@ async fn goal_of(conn: &mut SqliteConnection, patient: PatientId, id: GoalId) ->
 }
 
 /// The patient's goals with their current versions.
-pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Vec<Goal>> {
+pub async fn list(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Vec<Goal>> {
     guard
         .read(
             conn,
@@ -315,7 +315,7 @@ pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<V
 }
 
 /// One goal.
-pub async fn get(conn: &mut SqliteConnection, guard: &PatientGuard, id: GoalId) -> Result<Goal> {
+pub async fn get(conn: &mut AnyConnection, guard: &PatientGuard, id: GoalId) -> Result<Goal> {
     guard.allow(PatientAction::ReadClinical)?;
     let goal = goal_of(conn, guard.patient_id(), id).await?;
     guard
@@ -326,7 +326,7 @@ pub async fn get(conn: &mut SqliteConnection, guard: &PatientGuard, id: GoalId) 
 
 /// Every version of a goal, oldest first, with who saved it.
 pub async fn versions(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     id: GoalId,
 ) -> Result<Vec<VersionView>> {
@@ -356,7 +356,7 @@ fn view(v: db::goals::AuthoredVersion) -> VersionView {
 
 /// One version of a goal, with who saved it.
 pub async fn version(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     id: GoalId,
     version: i64,
@@ -382,7 +382,7 @@ pub async fn version(
 /// What a submission key saved before, as the goal to show again (`None`: a fresh key). A key
 /// used for another patient or goal is refused.
 async fn resubmitted(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     patient: PatientId,
     goal: Option<GoalId>,
@@ -406,7 +406,7 @@ async fn resubmitted(
 
 /// Stores what a key's first submission saved.
 async fn remember(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     key: Option<SubmissionKey>,
     goal: &Goal,
@@ -425,7 +425,7 @@ async fn remember(
 /// Another active goal of the patient with the advice set, unless `confirmed` (or the goal will
 /// not be active).
 async fn duplicate_of(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient: PatientId,
     advice_set: &str,
     except: Option<GoalId>,
@@ -446,7 +446,7 @@ async fn duplicate_of(
 
 /// Adds a goal at version 1 (linked therapists).
 pub async fn create(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     patient: PatientId,
     req: CreateGoal,
@@ -522,7 +522,7 @@ pub async fn create(
 
 /// Edits a goal: a new version, unless nothing changes (linked therapists).
 pub async fn update(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     patient: PatientId,
     id: GoalId,
@@ -568,7 +568,7 @@ pub async fn update(
 /// Changes a goal's status: a new version unless it already has it (linked therapists). Making
 /// it active beside another active goal with its advice set needs `confirm_duplicate`.
 pub async fn set_status(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     patient: PatientId,
     id: GoalId,

@@ -8,7 +8,7 @@
 //! ([`PatientGuard::allow`], 403) and write the audit row themselves
 //! ([`PatientGuard::audit`]), so no handler or page can forget or misname one.
 use sqlx::pool::PoolConnection;
-use sqlx::{Sqlite, SqliteConnection, SqlitePool, Transaction};
+use sqlx::{Any, AnyConnection, AnyPool, Transaction};
 
 use super::audit::{self, Actor};
 use crate::auth::access::{PatientAction, role_allows};
@@ -34,7 +34,7 @@ impl PatientGuard {
     /// A staff user's access: 404 when the patient is unknown, or (for a therapist or
     /// caregiver) not linked to them.
     pub async fn staff(
-        conn: &mut SqliteConnection,
+        conn: &mut AnyConnection,
         user: &User,
         patient_id: PatientId,
     ) -> Result<PatientGuard> {
@@ -55,10 +55,10 @@ impl PatientGuard {
     /// The opening of a read of a patient's data: a connection and the staff guard, obtained on
     /// it (API handlers and pages both start here).
     pub async fn open(
-        pool: &SqlitePool,
+        pool: &AnyPool,
         user: &User,
         patient_id: PatientId,
-    ) -> Result<(PoolConnection<Sqlite>, PatientGuard)> {
+    ) -> Result<(PoolConnection<Any>, PatientGuard)> {
         let mut conn = pool.acquire().await?;
         let guard = PatientGuard::staff(&mut conn, user, patient_id).await?;
         Ok((conn, guard))
@@ -67,11 +67,11 @@ impl PatientGuard {
     /// The opening of a change to a patient's data: a write transaction (`BEGIN IMMEDIATE`), the
     /// staff guard obtained inside it, and the role rule for `action` (403).
     pub async fn write(
-        pool: &SqlitePool,
+        pool: &AnyPool,
         user: &User,
         patient_id: PatientId,
         action: PatientAction,
-    ) -> Result<(Transaction<'static, Sqlite>, PatientGuard)> {
+    ) -> Result<(Transaction<'static, Any>, PatientGuard)> {
         let mut tx = db::begin_write(pool).await?;
         let guard = PatientGuard::staff(&mut tx, user, patient_id).await?;
         guard.allow(action)?;
@@ -126,7 +126,7 @@ impl PatientGuard {
 
     /// 409 when the patient is archived: an archived record takes no new sessions and no goal
     /// changes (its data stays readable). Call it inside the write transaction.
-    pub async fn require_not_archived(&self, conn: &mut SqliteConnection) -> Result<()> {
+    pub async fn require_not_archived(&self, conn: &mut AnyConnection) -> Result<()> {
         let archived = match &self.patient {
             Some(p) => p.archived_at.is_some(),
             None => db::patients::get(conn, self.patient_id)
@@ -147,7 +147,7 @@ impl PatientGuard {
     /// Writes the audit row for `action` on `entity` of this patient.
     pub async fn audit(
         &self,
-        conn: &mut SqliteConnection,
+        conn: &mut AnyConnection,
         action: Action,
         entity: Entity,
         entity_id: Option<String>,
@@ -166,7 +166,7 @@ impl PatientGuard {
     /// The opening of a read: the role rule, then the audit row.
     pub async fn read(
         &self,
-        conn: &mut SqliteConnection,
+        conn: &mut AnyConnection,
         need: PatientAction,
         action: Action,
         entity: Entity,

@@ -1,7 +1,7 @@
 //! Inference jobs and model versions: therapists queue a job; linked staff follow its progress
 //! and read the model versions it stored.
 use serde::Serialize;
-use sqlx::{SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool};
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
@@ -71,14 +71,14 @@ fn view(row: ModelRow, current: Option<i64>) -> ModelView {
     }
 }
 
-async fn current_version(conn: &mut SqliteConnection, patient: PatientId) -> Result<Option<i64>> {
+async fn current_version(conn: &mut AnyConnection, patient: PatientId) -> Result<Option<i64>> {
     Ok(db::models::current(conn, patient)
         .await?
         .map(|m| m.summary.version))
 }
 
 /// Queues an inference job for the patient (coalesced with one already queued; therapists).
-pub async fn request_job(pool: &SqlitePool, caller: &User, patient: PatientId) -> Result<Job> {
+pub async fn request_job(pool: &AnyPool, caller: &User, patient: PatientId) -> Result<Job> {
     let (mut tx, guard) =
         PatientGuard::write(pool, caller, patient, PatientAction::EditGoals).await?;
     let job = db::jobs::enqueue(&mut tx, patient, JobReason::OnDemand, Some(caller.id)).await?;
@@ -95,14 +95,14 @@ pub async fn request_job(pool: &SqlitePool, caller: &User, patient: PatientId) -
 }
 
 /// A job's state and progress (its patient's linked staff).
-pub async fn job(conn: &mut SqliteConnection, caller: &User, id: JobId) -> Result<Job> {
+pub async fn job(conn: &mut AnyConnection, caller: &User, id: JobId) -> Result<Job> {
     Ok(job_and_guard(conn, caller, id).await?.0)
 }
 
 /// A job and the guard of its patient (a page that also shows the patient needs no second
 /// authorisation).
 pub async fn job_and_guard(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     id: JobId,
 ) -> Result<(Job, PatientGuard)> {
@@ -121,11 +121,7 @@ pub async fn job_and_guard(
 }
 
 /// The patient's latest jobs, newest first.
-pub async fn jobs(
-    conn: &mut SqliteConnection,
-    guard: &PatientGuard,
-    limit: i64,
-) -> Result<Vec<Job>> {
+pub async fn jobs(conn: &mut AnyConnection, guard: &PatientGuard, limit: i64) -> Result<Vec<Job>> {
     guard
         .read(
             conn,
@@ -139,7 +135,7 @@ pub async fn jobs(
 }
 
 /// Every model version of the patient, newest first.
-pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Vec<ModelSummary>> {
+pub async fn list(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Vec<ModelSummary>> {
     guard
         .read(
             conn,
@@ -155,7 +151,7 @@ pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<V
 }
 
 /// The model rankings and reports use now; 404 before the first.
-pub async fn current(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<ModelView> {
+pub async fn current(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<ModelView> {
     guard.allow(PatientAction::ReadDiagnostics)?;
     let row = db::models::current(conn, guard.patient_id())
         .await?
@@ -174,7 +170,7 @@ pub async fn current(conn: &mut SqliteConnection, guard: &PatientGuard) -> Resul
 
 /// One model version.
 pub async fn get(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     version: i64,
 ) -> Result<ModelView> {

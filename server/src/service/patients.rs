@@ -1,6 +1,6 @@
 //! Patient records (create, read, edit, archive; never deleted) and their links to staff.
 use serde::Deserialize;
-use sqlx::{SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool};
 
 use super::PatientGuard;
 use super::audit::{self, Actor};
@@ -109,7 +109,7 @@ impl CreatePatient {
 
 /// The caller's patients (admins: all; others: linked), archived ones only when asked.
 pub async fn list(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     include_archived: bool,
 ) -> Result<Vec<Patient>> {
@@ -136,7 +136,7 @@ pub fn may_create(caller: &User) -> bool {
 }
 
 /// Adds a patient; a therapist who adds one is linked to it.
-pub async fn create(pool: &SqlitePool, caller: &User, req: CreatePatient) -> Result<Patient> {
+pub async fn create(pool: &AnyPool, caller: &User, req: CreatePatient) -> Result<Patient> {
     if !may_create(caller) {
         return Err(ApiError::forbidden(
             "only admins and therapists add patients",
@@ -162,7 +162,7 @@ pub async fn create(pool: &SqlitePool, caller: &User, req: CreatePatient) -> Res
 }
 
 /// The patient record.
-pub async fn get(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Patient> {
+pub async fn get(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Patient> {
     let id = guard.patient_id();
     guard
         .read(
@@ -178,7 +178,7 @@ pub async fn get(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Pa
 
 /// Edits the record (admins and linked therapists).
 pub async fn update(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     id: PatientId,
     req: UpdatePatient,
@@ -212,7 +212,7 @@ pub async fn update(
 }
 
 /// Archives the record (its data is kept; admins and linked therapists).
-pub async fn archive(pool: &SqlitePool, caller: &User, id: PatientId) -> Result<Patient> {
+pub async fn archive(pool: &AnyPool, caller: &User, id: PatientId) -> Result<Patient> {
     let (mut tx, guard) = PatientGuard::write(pool, caller, id, PatientAction::EditRecord).await?;
     db::patients::archive(&mut tx, id).await?;
     guard
@@ -231,7 +231,7 @@ pub async fn archive(pool: &SqlitePool, caller: &User, id: PatientId) -> Result<
 }
 
 /// The staff linked to the patient.
-pub async fn staff(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Vec<LinkedStaff>> {
+pub async fn staff(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Vec<LinkedStaff>> {
     guard
         .read(
             conn,
@@ -248,7 +248,7 @@ pub async fn staff(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<
 /// (created, edited, password changed) of every user ever linked. This is how a patient's
 /// therapists see that an admin made an account and gave it access (admins, linked staff).
 pub async fn staff_history(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
 ) -> Result<Vec<audit::AuditEntry>> {
     guard
@@ -265,7 +265,7 @@ pub async fn staff_history(
 
 /// Links a therapist or caregiver to the patient (admins); returns the links.
 pub async fn link(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     id: PatientId,
     user_id: UserId,
@@ -295,12 +295,7 @@ pub async fn link(
 }
 
 /// Unlinks a staff member (admins); 404 when they were not linked.
-pub async fn unlink(
-    pool: &SqlitePool,
-    caller: &User,
-    id: PatientId,
-    user_id: UserId,
-) -> Result<()> {
+pub async fn unlink(pool: &AnyPool, caller: &User, id: PatientId, user_id: UserId) -> Result<()> {
     let (mut tx, guard) = PatientGuard::write(pool, caller, id, PatientAction::ManageLinks).await?;
     if !db::patients::unlink(&mut tx, id, user_id).await? {
         return Err(ApiError::NotFound);

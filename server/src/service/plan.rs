@@ -5,7 +5,7 @@ use protocol::{Plan, RankRequest, RankResponse};
 use serde::Serialize;
 use std::sync::Arc;
 
-use sqlx::{SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool};
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
@@ -41,7 +41,7 @@ pub struct PatientPlan {
 }
 
 /// The plan served now and the version each of the patient's robots fetched (linked staff).
-pub async fn for_staff(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<PatientPlan> {
+pub async fn for_staff(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<PatientPlan> {
     guard
         .read(
             conn,
@@ -87,7 +87,7 @@ pub enum Poll {
 /// `If-None-Match` named its ETag). Records the version fetched and audits a sent plan (see
 /// [`delivered`]). A poll that changes nothing takes no database connection.
 pub async fn poll(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caches: &Caches,
     robot: &Robot,
     has: impl Fn(&str) -> bool,
@@ -102,7 +102,7 @@ pub async fn poll(
 
 /// A robot's poll of the plan in full (the XML tree is drawn from it): computed, not cached.
 pub async fn poll_plan(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caches: &Caches,
     robot: &Robot,
     has: impl Fn(&str) -> bool,
@@ -138,7 +138,7 @@ pub async fn poll_plan(
 /// reading the same plan again within seconds is the same read, and an audit row (a write) per
 /// download made the 200 poll a queue on SQLite's write lock (issue 14).
 async fn delivered(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caches: &Caches,
     guard: &PatientGuard,
     robot: &Robot,
@@ -170,7 +170,7 @@ async fn delivered(
 
 /// The ranking for a session state under the current plan's goal and model.
 pub async fn rank(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     robot: &Robot,
     req: &RankRequest,
 ) -> Result<RankResponse> {
@@ -215,10 +215,7 @@ pub async fn rank(
 
 /// The newest published plan version of the guarded patient (robot badges compare the
 /// version each robot fetched with it); reads no clinical data.
-pub async fn latest_version(
-    conn: &mut SqliteConnection,
-    guard: &PatientGuard,
-) -> Result<Option<i64>> {
+pub async fn latest_version(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Option<i64>> {
     guard.allow(PatientAction::ReadRobots)?;
     Ok(db::plans::latest(conn, guard.patient_id())
         .await?

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
@@ -24,7 +24,7 @@ const STRONGEST: usize = 4;
 
 /// The role rule and the audit row of reading one report: the care reports are clinical reads,
 /// the model's quality a diagnostic one (therapists).
-async fn open(conn: &mut SqliteConnection, guard: &PatientGuard, report: &str) -> Result<()> {
+async fn open(conn: &mut AnyConnection, guard: &PatientGuard, report: &str) -> Result<()> {
     let action = if report == "quality" {
         PatientAction::ReadDiagnostics
     } else {
@@ -52,7 +52,7 @@ pub struct PreferencesView {
 
 /// The preference report of the current model.
 pub async fn preferences(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
 ) -> Result<PreferencesView> {
     open(conn, guard, "preferences").await?;
@@ -104,10 +104,7 @@ fn motivation_words(k: Option<f64>) -> String {
 }
 
 /// Motivation per goal under the current model.
-pub async fn motivation(
-    conn: &mut SqliteConnection,
-    guard: &PatientGuard,
-) -> Result<MotivationView> {
+pub async fn motivation(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<MotivationView> {
     open(conn, guard, "motivation").await?;
     let patient = guard.patient_id();
     let row = db::models::current(conn, patient).await?;
@@ -153,7 +150,7 @@ pub async fn motivation(
 
 /// The capability report: activity per body-part group and week, with trends and flags.
 pub async fn capability(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
 ) -> Result<CapabilityReport> {
     open(conn, guard, "capability").await?;
@@ -162,7 +159,7 @@ pub async fn capability(
 }
 
 async fn capability_of(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
     timezone: &str,
 ) -> anyhow::Result<CapabilityReport> {
@@ -222,13 +219,13 @@ pub struct QualityView {
 }
 
 /// The quality series of the current model.
-pub async fn quality(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<QualityView> {
+pub async fn quality(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<QualityView> {
     open(conn, guard, "quality").await?;
     Ok(quality_of(conn, guard.patient_id()).await?)
 }
 
 async fn quality_of(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient_id: PatientId,
 ) -> anyhow::Result<QualityView> {
     let Some(row) = db::models::current(conn, patient_id).await? else {

@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 
 use serde::Serialize;
-use sqlx::{SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool};
 
 use super::PatientGuard;
 use crate::auth::access::{PatientAction, require_role};
@@ -24,7 +24,7 @@ pub struct RegisteredRobot {
 }
 
 /// The patient's robots.
-pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<Vec<Robot>> {
+pub async fn list(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<Vec<Robot>> {
     guard
         .read(
             conn,
@@ -38,7 +38,7 @@ pub async fn list(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<V
 }
 
 /// Every robot of the clinic (admins).
-pub async fn list_all(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<Robot>> {
+pub async fn list_all(conn: &mut AnyConnection, caller: &User) -> Result<Vec<Robot>> {
     require_role(caller, Role::Admin)?;
     Ok(db::robots::list_all(conn).await?)
 }
@@ -53,7 +53,7 @@ pub struct ClinicRobot {
 
 /// Every robot of the clinic with its patient (archived ones too) and the newest plan version
 /// it should run (admins).
-pub async fn clinic(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<ClinicRobot>> {
+pub async fn clinic(conn: &mut AnyConnection, caller: &User) -> Result<Vec<ClinicRobot>> {
     let robots = list_all(conn, caller).await?;
     let patients: HashMap<PatientId, Patient> = db::patients::list_all(conn, true)
         .await?
@@ -79,7 +79,7 @@ pub async fn clinic(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<Cl
 /// Registers a robot to a patient inside the caller's transaction (no access check: the
 /// admin API and the demo seed decide that); returns the robot and its token.
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     patient: PatientId,
     name: &str,
 ) -> Result<RegisteredRobot> {
@@ -101,7 +101,7 @@ pub async fn insert(
 
 /// Registers a robot to a live patient (admins).
 pub async fn register(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     patient: PatientId,
     name: &str,
@@ -129,7 +129,7 @@ pub async fn register(
 
 /// A robot and the guard of its patient, for `action` (404 when unknown or not visible).
 async fn robot_for(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     id: RobotId,
     action: PatientAction,
@@ -142,7 +142,7 @@ async fn robot_for(
 
 /// One robot. A robot record says when someone at the patient's home last used it: audited
 /// like the patient's robot list.
-pub async fn get(conn: &mut SqliteConnection, caller: &User, id: RobotId) -> Result<Robot> {
+pub async fn get(conn: &mut AnyConnection, caller: &User, id: RobotId) -> Result<Robot> {
     let (robot, guard) = robot_for(conn, caller, id, PatientAction::ReadRobots).await?;
     guard
         .audit(conn, Action::Read, Entity::Robot, Some(id.to_string()))
@@ -151,7 +151,7 @@ pub async fn get(conn: &mut SqliteConnection, caller: &User, id: RobotId) -> Res
 }
 
 /// Revokes a robot's token; it stops working at once, also where it is remembered (admins).
-pub async fn revoke(pool: &SqlitePool, caller: &User, id: RobotId) -> Result<Robot> {
+pub async fn revoke(pool: &AnyPool, caller: &User, id: RobotId) -> Result<Robot> {
     let mut tx = db::begin_write(pool).await?;
     let (_, guard) = robot_for(&mut tx, caller, id, PatientAction::ManageRobots).await?;
     db::robots::revoke(&mut tx, id).await?;
@@ -168,7 +168,7 @@ pub async fn revoke(pool: &SqlitePool, caller: &User, id: RobotId) -> Result<Rob
 /// Records a robot's heartbeat and returns its refreshed record (also what its token's next
 /// request is authenticated as).
 pub async fn heartbeat(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caches: &Caches,
     robot: &Robot,
     beat: &protocol::Heartbeat,

@@ -6,7 +6,7 @@ use std::collections::{HashMap, HashSet};
 use orirl::trajectory::SessionRecord;
 use protocol::{ActivityRecord, CatalogueEntry, EndReason, EventKind, SessionLog};
 use serde::Serialize;
-use sqlx::{SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool};
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
@@ -19,7 +19,7 @@ use crate::error::{ApiError, Result};
 
 /// The patient's session headers, newest first (`limit` clamped to 1–1000, default 100).
 pub async fn list(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     limit: Option<i64>,
 ) -> Result<Vec<SessionSummary>> {
@@ -47,7 +47,7 @@ pub struct SessionView {
 
 /// One stored session of the patient.
 pub async fn get(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     id: SessionId,
 ) -> Result<SessionView> {
@@ -115,7 +115,7 @@ struct Describer {
 }
 
 impl Describer {
-    async fn load(conn: &mut SqliteConnection, advice_set: &str) -> Result<Describer> {
+    async fn load(conn: &mut AnyConnection, advice_set: &str) -> Result<Describer> {
         let set = db::advice_sets::get(conn, advice_set)
             .await?
             .ok_or_else(|| anyhow::anyhow!("a session names a missing advice set"))?;
@@ -164,7 +164,7 @@ pub struct SessionDetail {
 /// One stored session of the patient with its activities described (audited as a read of the
 /// session, like [`get`]).
 pub async fn detail(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     id: SessionId,
 ) -> Result<SessionDetail> {
@@ -216,7 +216,7 @@ pub const EXPORT_COLUMNS: [&str; 15] = [
 /// Every session of the patient as CSV (RFC 4180, a header row), one row per activity, oldest
 /// session first; a session without activities is one row with the activity columns empty, so
 /// that no session is missing from the file. Audited as one export of the patient's sessions.
-pub async fn export_csv(conn: &mut SqliteConnection, guard: &PatientGuard) -> Result<String> {
+pub async fn export_csv(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<String> {
     guard
         .read(
             conn,
@@ -313,7 +313,7 @@ pub enum Upload {
 
 /// Stores a robot's session log for its patient and queues (or joins) the patient's inference
 /// job in the same transaction.
-pub async fn upload(pool: &SqlitePool, guard: &PatientGuard, log: &SessionLog) -> Result<Upload> {
+pub async fn upload(pool: &AnyPool, guard: &PatientGuard, log: &SessionLog) -> Result<Upload> {
     guard.allow(PatientAction::RunSessions)?;
     let patient = guard.patient_id();
     let session_id = SessionId(log.session_id);
@@ -377,7 +377,7 @@ pub async fn upload(pool: &SqlitePool, guard: &PatientGuard, log: &SessionLog) -
 /// patient (a retry), 409 naming `session_id` for another patient's or different content
 /// (nothing is dropped silently); `None` when the id is new.
 async fn stored_already(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     guard: &PatientGuard,
     log: &SessionLog,
 ) -> Result<Option<Upload>> {

@@ -3,7 +3,7 @@
 //! session under it, and the suggestion in words. A read of the model's workings: therapists.
 use orirl::uncertainty::{NextSession, QuantityChange};
 use serde::Serialize;
-use sqlx::SqliteConnection;
+use sqlx::AnyConnection;
 
 use super::PatientGuard;
 use crate::auth::access::PatientAction;
@@ -89,10 +89,7 @@ pub fn suggestion_words(best: Option<&AdviceTeaching>, advice: &[AdviceTeaching]
 }
 
 /// The figures of the patient's current model.
-pub async fn next_advice(
-    conn: &mut SqliteConnection,
-    guard: &PatientGuard,
-) -> Result<NextAdviceView> {
+pub async fn next_advice(conn: &mut AnyConnection, guard: &PatientGuard) -> Result<NextAdviceView> {
     guard.allow(PatientAction::ReadDiagnostics)?;
     let patient = guard.patient_id();
     let row = db::models::current(conn, patient).await?;

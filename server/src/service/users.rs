@@ -1,7 +1,7 @@
 //! Staff accounts and their personal API tokens: created by admins (API), by the command line
 //! and by the demo seed; each user manages their own tokens.
 use serde::{Deserialize, Serialize};
-use sqlx::{Connection, SqliteConnection, SqlitePool};
+use sqlx::{AnyConnection, AnyPool, Connection};
 
 use super::audit::{self, Actor};
 use crate::auth::access::require_role;
@@ -64,7 +64,7 @@ pub struct NewToken {
 /// seed, whose credentials file is the point, and test fixtures); returns the user and the
 /// password.
 pub async fn insert(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     username: &str,
     display_name: Option<&str>,
     role: Role,
@@ -75,7 +75,7 @@ pub async fn insert(
 /// Creates a user with a one-time password (no access check: the command line's
 /// `create-user`); the user must replace it at their first sign-in.
 pub async fn insert_one_time(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     username: &str,
     display_name: Option<&str>,
     role: Role,
@@ -84,7 +84,7 @@ pub async fn insert_one_time(
 }
 
 async fn insert_with(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     username: &str,
     display_name: Option<&str>,
     role: Role,
@@ -118,7 +118,7 @@ async fn insert_with(
 /// replace it at their first sign-in. The creation is an audit row, which the therapists of
 /// every patient the user is later linked to see ([`super::patients::staff_history`]).
 pub async fn create(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     caller: &User,
     username: &str,
     display_name: Option<&str>,
@@ -173,7 +173,7 @@ pub fn check_new_password(username: &str, new: &str) -> std::result::Result<(), 
 /// password is signed out everywhere but `keep` (the CSRF token of the session making the
 /// change; `None` from the API, which runs on tokens, ends them all).
 async fn replace_password(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     user: &User,
     old: &str,
     new: &str,
@@ -207,7 +207,7 @@ async fn replace_password(
 /// Sets a new password at sign-in: `user` has just signed in with `old` (the login check
 /// verified it), and `new` replaces it (422 naming `new_password` when it breaks the rules).
 pub async fn set_password_at_sign_in(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     user: &User,
     old: &str,
     new: &str,
@@ -222,7 +222,7 @@ pub async fn set_password_at_sign_in(
 /// faster than at the sign-in. The caller's other browser sessions end; `keep` names the one
 /// making the change by its CSRF token (`None` from the API).
 pub async fn change_password(
-    pool: &SqlitePool,
+    pool: &AnyPool,
     limiter: &LoginLimiter,
     client: &str,
     caller: &User,
@@ -245,14 +245,14 @@ pub async fn change_password(
 }
 
 /// Every staff user (admins).
-pub async fn list(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<User>> {
+pub async fn list(conn: &mut AnyConnection, caller: &User) -> Result<Vec<User>> {
     require_role(caller, Role::Admin)?;
     Ok(db::users::list(conn).await?)
 }
 
 /// Renames or disables a user (admins; nobody disables themselves).
 pub async fn update(
-    conn: &mut SqliteConnection,
+    conn: &mut AnyConnection,
     caller: &User,
     id: UserId,
     req: &UpdateUser,
@@ -308,11 +308,7 @@ pub async fn update(
 /// on the password page). The user must replace it at their next sign-in, their page sessions
 /// end at once, and until then their API tokens answer `password_change_required`. Returns the
 /// user and the password, shown this once.
-pub async fn reset_password(
-    pool: &SqlitePool,
-    caller: &User,
-    id: UserId,
-) -> Result<(User, String)> {
+pub async fn reset_password(pool: &AnyPool, caller: &User, id: UserId) -> Result<(User, String)> {
     require_role(caller, Role::Admin)?;
     if id == caller.id {
         return Err(ApiError::invalid(
@@ -344,7 +340,7 @@ pub async fn reset_password(
 }
 
 /// Every link between a patient and a therapist or caregiver (admins, who manage them).
-pub async fn links(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<StaffLink>> {
+pub async fn links(conn: &mut AnyConnection, caller: &User) -> Result<Vec<StaffLink>> {
     require_role(caller, Role::Admin)?;
     audit::record(
         conn,
@@ -360,11 +356,7 @@ pub async fn links(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<Sta
 
 /// Creates a personal API token for a user; returns it with its record (the only time the
 /// token is shown).
-pub async fn issue_token(
-    conn: &mut SqliteConnection,
-    user: UserId,
-    name: &str,
-) -> Result<NewToken> {
+pub async fn issue_token(conn: &mut AnyConnection, user: UserId, name: &str) -> Result<NewToken> {
     let name = name.trim();
     text::no_nul(name).map_err(|m| ApiError::invalid("name", m))?;
     if name.is_empty() || name.len() > 100 {
@@ -382,12 +374,12 @@ pub async fn issue_token(
 }
 
 /// The caller's tokens.
-pub async fn tokens(conn: &mut SqliteConnection, caller: &User) -> Result<Vec<ApiToken>> {
+pub async fn tokens(conn: &mut AnyConnection, caller: &User) -> Result<Vec<ApiToken>> {
     Ok(db::tokens::list_for_user(conn, caller.id).await?)
 }
 
 /// Revokes one of the caller's tokens (404 when there is no such live token).
-pub async fn revoke_token(conn: &mut SqliteConnection, caller: &User, id: TokenId) -> Result<()> {
+pub async fn revoke_token(conn: &mut AnyConnection, caller: &User, id: TokenId) -> Result<()> {
     if db::tokens::revoke(conn, caller.id, id).await? {
         Ok(())
     } else {
