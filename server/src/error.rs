@@ -55,7 +55,27 @@ pub enum ApiError {
     #[error(transparent)]
     Internal(#[from] anyhow::Error),
     #[error(transparent)]
-    Sqlx(#[from] sqlx::Error),
+    Sqlx(sqlx::Error),
+}
+
+impl From<sqlx::Error> for ApiError {
+    /// A text PostgreSQL cannot hold (a NUL byte) that got past the checks is the client's
+    /// input, not our failure: 422, and the transaction it was in rolls back. SQLite never
+    /// answers this; lookups avoid it (`db::storable`), so the two backends answer alike.
+    fn from(e: sqlx::Error) -> Self {
+        let unholdable = matches!(
+            &e,
+            sqlx::Error::Database(d) if d.code().is_some_and(|c| c == "22021" || c == "22P05")
+        );
+        if unholdable {
+            ApiError::Validation {
+                message: "text must not contain NUL bytes".into(),
+                field: None,
+            }
+        } else {
+            ApiError::Sqlx(e)
+        }
+    }
 }
 
 impl ApiError {

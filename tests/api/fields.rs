@@ -188,3 +188,35 @@ async fn media_links_are_https_or_site_relative_only() {
         assert_error(r, 409, "id").await;
     }
 }
+
+/// Text that is only looked up, never stored, may hold a NUL too: SQLite finds nothing, and
+/// PostgreSQL (whose text cannot hold one) must answer the same, not fail the request.
+#[tokio::test]
+async fn a_nul_byte_in_looked_up_text_finds_nothing_on_either_backend() {
+    let app = spawn_app().await;
+    let r = app
+        .client
+        .post(app.url("/api/v1/auth/login"))
+        .json(&json!({ "username": "admin\u{0}", "password": "x" }))
+        .send()
+        .await
+        .unwrap();
+    assert_error(r, 401, None).await;
+    let r = app
+        .get(
+            "/api/v1/catalogues/prehab%00rsi/options",
+            &app.therapist.token,
+        )
+        .await;
+    assert_error(r, 404, None).await;
+    let r = app
+        .get("/api/v1/advice-sets/pelvic%00tilt", &app.therapist.token)
+        .await;
+    assert_error(r, 404, None).await;
+    let r = app
+        .get("/api/v1/audit?action=upload%00", &app.admin.token)
+        .await;
+    assert!(r.status().is_client_error(), "{}", r.status());
+    let r = app.get("/api/v1/health", "").await;
+    assert_eq!(r.status(), 200);
+}

@@ -58,6 +58,9 @@ pub async fn list(conn: &mut AnyConnection) -> sqlx::Result<Vec<AdviceSet>> {
 }
 
 pub async fn get(conn: &mut AnyConnection, key: &str) -> sqlx::Result<Option<AdviceSet>> {
+    if !super::storable(key) {
+        return Ok(None);
+    }
     let row: Option<Row> = sqlx::query_as(
         "SELECT key, catalogue, title, advice_text, CAST(builtin AS INTEGER) AS builtin \
          FROM advice_sets WHERE key = $1",
@@ -109,6 +112,9 @@ pub async fn catalogue_groups(
     conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<String>> {
+    if !super::storable(catalogue) {
+        return Ok(Vec::new());
+    }
     sqlx::query_scalar(
         "SELECT DISTINCT body_group FROM catalogue_options WHERE catalogue = $1 ORDER BY body_group",
     )

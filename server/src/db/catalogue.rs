@@ -47,6 +47,9 @@ pub async fn list_options(
     conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<CatalogueEntry>> {
+    if !super::storable(catalogue) {
+        return Ok(Vec::new());
+    }
     let rows: Vec<OptionRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url FROM catalogue_options \
          WHERE catalogue = $1 ORDER BY created_at, rowid",
@@ -62,6 +65,9 @@ pub async fn get_option(
     catalogue: &str,
     id: &str,
 ) -> sqlx::Result<Option<CatalogueEntry>> {
+    if !super::storable(catalogue) || !super::storable(id) {
+        return Ok(None);
+    }
     let row: Option<OptionRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url FROM catalogue_options \
          WHERE catalogue = $1 AND id = $2",
@@ -78,6 +84,9 @@ pub async fn list_offered(
     conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<CatalogueEntry>> {
+    if !super::storable(catalogue) {
+        return Ok(Vec::new());
+    }
     let rows: Vec<OptionRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url FROM catalogue_options \
          WHERE catalogue = $1 AND retired_at IS NULL ORDER BY created_at, rowid",
@@ -93,6 +102,9 @@ pub async fn list_stored(
     conn: &mut AnyConnection,
     catalogue: &str,
 ) -> sqlx::Result<Vec<StoredOption>> {
+    if !super::storable(catalogue) {
+        return Ok(Vec::new());
+    }
     let rows: Vec<StoredRow> = sqlx::query_as(
         "SELECT id, body_group, variant, title, instructions, media_url, retired_at \
          FROM catalogue_options WHERE catalogue = $1 ORDER BY created_at, rowid",

@@ -52,6 +52,13 @@ pub mod web_sessions;
 pub use open::{Backend, Location, backend, backup, begin_write, connect};
 pub use values::{Flag, Json};
 
+/// Whether `text` can equal a stored text. No stored text holds a NUL (`domain::text::no_nul`
+/// refuses one before every write), and PostgreSQL, whose text cannot hold one, fails a query
+/// that binds it; so a lookup by such text answers "none" before asking, as SQLite would.
+pub fn storable(text: &str) -> bool {
+    !text.contains('\0')
+}
+
 /// Now, as stored.
 pub fn now() -> crate::domain::Timestamp {
     crate::domain::Timestamp::now()

@@ -70,6 +70,9 @@ pub async fn find_by_username(
     conn: &mut AnyConnection,
     username: &str,
 ) -> sqlx::Result<Option<User>> {
+    if !super::storable(username) {
+        return Ok(None);
+    }
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "SELECT {COLUMNS} FROM users WHERE username = $1"
     )))

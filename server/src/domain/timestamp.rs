@@ -1,6 +1,6 @@
 //! [`Timestamp`]: a moment in UTC as rows, views and the wire carry it. Stored and sent as
 //! fixed-width RFC 3339 (nine fraction digits, `Z`), so every stored time has one width and
-//! text order is time order (`ORDER BY created_at`, `started_at >= ?`).
+//! text order is time order (`ORDER BY created_at`, `started_at >= $1`).
 use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
