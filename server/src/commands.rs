@@ -42,6 +42,7 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{}", token.token);
             Ok(())
         }
+        Some(Command::Worker) => work(cli.config).await,
         Some(Command::Backup { file }) => {
             let pool = db::connect(&cli.config.db).await?;
             let mut conn = pool.acquire().await?;
@@ -50,6 +51,23 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `server worker`: the job workers alone, until Ctrl-C or SIGTERM. A job cut off by the stop
+/// runs again (SQLite: at the next start; PostgreSQL: on any worker once its lease runs out).
+async fn work(config: Config) -> anyhow::Result<()> {
+    let workers = config.worker_count();
+    anyhow::ensure!(workers > 0, "`server worker` needs --workers of at least 1");
+    let pool = db::connect(&config.db).await?;
+    let settings = crate::inference::JobSettings::from_config(&config);
+    crate::inference::start(pool.clone(), Default::default(), settings, workers).await?;
+    tracing::info!(db = %config.db, workers, "inference workers running");
+    // Scripts and tests read this line to know the workers run.
+    println!("working with {workers} workers");
+    std::io::stdout().flush().ok();
+    crate::startup::shutdown_signal().await;
+    pool.close().await;
+    Ok(())
 }
 
 async fn serve(config: Config) -> anyhow::Result<()> {

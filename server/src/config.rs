@@ -40,6 +40,9 @@ pub enum Command {
         #[arg(long, default_value = "cli")]
         name: String,
     },
+    /// Run the inference workers (`--workers`, at least one) without the HTTP listener, beside
+    /// servers that only queue jobs (`--workers 0`) on the same PostgreSQL database.
+    Worker,
     /// Write a consistent copy of the database to FILE (SQLite `VACUUM INTO`).
     Backup {
         /// Destination file; must not exist.
@@ -124,6 +127,12 @@ pub struct Config {
 
 impl Config {
     /// Defaults for a server on `127.0.0.1:0` over the given database file (tests use this).
+    /// `--workers`, or one per core.
+    pub fn worker_count(&self) -> usize {
+        self.workers
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    }
+
     pub fn for_db(db: impl Into<Location>) -> Self {
         let cli = Cli::parse_from(["server"]);
         Config {

@@ -49,13 +49,8 @@ impl Application {
             .await
             .with_context(|| format!("binding {}", config.listen))?;
         let port = listener.local_addr()?.port();
-        let workers = config
-            .workers
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-        let job_settings = crate::inference::JobSettings {
-            solver_max_iter: config.solver_max_iter,
-            prediction_points: config.prediction_points,
-        };
+        let workers = config.worker_count();
+        let job_settings = crate::inference::JobSettings::from_config(&config);
         let state = AppState::new(config, pool);
         crate::inference::start(state.db.clone(), state.jobs.clone(), job_settings, workers)
             .await?;
@@ -218,7 +213,8 @@ fn warn_if_near_file_limit(max_connections: usize) {
     }
 }
 
-async fn shutdown_signal() {
+/// Ctrl-C or SIGTERM (also how `server worker` is stopped).
+pub(crate) async fn shutdown_signal() {
     let ctrl_c = async {
         let _ = tokio::signal::ctrl_c().await;
     };

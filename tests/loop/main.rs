@@ -3,4 +3,5 @@
 mod harness;
 mod jobs;
 mod plan;
+mod replicas;
 mod reports;

@@ -2,8 +2,12 @@
 //!
 //! At most one job per patient is `queued` (a partial unique index enforces it), so a burst of
 //! uploads makes one job; an upload that arrives while a job runs queues exactly one more, which
-//! will see the new sessions. A job found `running` at start-up was cut off by a stop and goes
-//! back to `queued`.
+//! will see the new sessions.
+//!
+//! A running job holds a lease (`lease_until`) that its worker renews. On SQLite one process
+//! owns the queue: a job found `running` at start-up was cut off by a stop and goes back to
+//! `queued`. On PostgreSQL replicas share it: workers claim with `FOR UPDATE SKIP LOCKED`, and
+//! only a job whose lease ran out (its worker died) goes back to `queued`.
 use serde::Serialize;
 use sqlx::AnyConnection;
 
@@ -69,35 +73,89 @@ pub async fn enqueue(
 /// so a job queued by a transaction that held the lock first is never "started" before it was
 /// queued. The later of now and `created_at` keeps the order even if the wall clock steps back (a
 /// `CASE`: SQLite's two-argument `MAX` is PostgreSQL's `GREATEST`, and neither has the other).
-pub async fn claim_next(conn: &mut AnyConnection) -> sqlx::Result<Option<Job>> {
+///
+/// On PostgreSQL it may run in a plain transaction beside other workers': `SKIP LOCKED` passes
+/// over a row another worker is claiming. A second job of that patient cannot slip through the
+/// "none running" test meanwhile: the unique index allows one queued job per patient, and it is
+/// the locked one. (SQLite has no `FOR UPDATE`; there the write lock orders the claims.)
+pub async fn claim_next(
+    conn: &mut AnyConnection,
+    lease_until: Timestamp,
+) -> sqlx::Result<Option<Job>> {
+    let lock = if conn.backend_name().eq_ignore_ascii_case("postgres") {
+        " FOR UPDATE SKIP LOCKED"
+    } else {
+        ""
+    };
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "UPDATE inference_jobs SET state = 'running', attempts = attempts + 1, \
          started_at = CASE WHEN $1 > created_at THEN $1 ELSE created_at END, \
-         iteration = 0 WHERE id = (SELECT q.id FROM inference_jobs q WHERE q.state = 'queued' \
-         AND NOT EXISTS (SELECT 1 FROM inference_jobs r WHERE r.patient_id = q.patient_id \
-         AND r.state = 'running') ORDER BY q.created_at, q.id LIMIT 1) RETURNING {COLUMNS}"
+         iteration = 0, lease_until = $2 WHERE id = (SELECT q.id FROM inference_jobs q \
+         WHERE q.state = 'queued' AND NOT EXISTS (SELECT 1 FROM inference_jobs r \
+         WHERE r.patient_id = q.patient_id AND r.state = 'running') \
+         ORDER BY q.created_at, q.id LIMIT 1{lock}) RETURNING {COLUMNS}"
     )))
     .bind(super::now())
+    .bind(lease_until)
     .fetch_optional(conn)
     .await
 }
 
-/// Put jobs cut off by a stop back in the queue. If the patient already has a queued job, the
-/// cut-off one is failed with a note instead: the queued one will cover its sessions.
-pub async fn requeue_interrupted(conn: &mut AnyConnection) -> sqlx::Result<u64> {
-    let covered = sqlx::query(
-        "UPDATE inference_jobs SET state = 'failed', outcome = 'superseded', finished_at = $1, \
-         error = 'interrupted by a server stop; superseded by a queued job' \
-         WHERE state = 'running' AND patient_id IN \
-         (SELECT patient_id FROM inference_jobs WHERE state = 'queued')",
+/// Moves a running job's lease on; false when the job no longer runs (finished, or queued
+/// again after its lease ran out).
+pub async fn renew_lease(
+    conn: &mut AnyConnection,
+    id: JobId,
+    lease_until: Timestamp,
+) -> sqlx::Result<bool> {
+    let done = sqlx::query(
+        "UPDATE inference_jobs SET lease_until = $1 WHERE id = $2 AND state = 'running'",
     )
+    .bind(lease_until)
+    .bind(id)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected() > 0)
+}
+
+/// Running jobs whose lease ran out before `now` (none held one: every claim sets it).
+pub async fn count_lapsed(conn: &mut AnyConnection, now: Timestamp) -> sqlx::Result<i64> {
+    sqlx::query_scalar(
+        "SELECT COUNT(*) FROM inference_jobs WHERE state = 'running' \
+         AND (lease_until IS NULL OR lease_until < $1)",
+    )
+    .bind(now)
+    .fetch_one(conn)
+    .await
+}
+
+/// Put jobs cut off by a stop back in the queue: every running one (`lapsed_before` None: the
+/// one process owning a SQLite queue, at start-up), or those whose lease ran out before it. If
+/// the patient already has a queued job, the cut-off one is failed with a note instead: the
+/// queued one will cover its sessions. Run it in a write transaction.
+pub async fn requeue_interrupted(
+    conn: &mut AnyConnection,
+    lapsed_before: Option<Timestamp>,
+) -> sqlx::Result<u64> {
+    // `$1 IS NULL`: every running job; else those whose lease lapsed before `$1`.
+    const CUT_OFF: &str =
+        "state = 'running' AND ($1 IS NULL OR lease_until IS NULL OR lease_until < $1)";
+    let covered = sqlx::query(sqlx::AssertSqlSafe(format!(
+        "UPDATE inference_jobs SET state = 'failed', outcome = 'superseded', finished_at = $2, \
+         error = 'interrupted by a server stop; superseded by a queued job' \
+         WHERE {CUT_OFF} AND patient_id IN \
+         (SELECT patient_id FROM inference_jobs WHERE state = 'queued')"
+    )))
+    .bind(lapsed_before)
     .bind(super::now())
     .execute(&mut *conn)
     .await?;
-    let requeued =
-        sqlx::query("UPDATE inference_jobs SET state = 'queued' WHERE state = 'running'")
-            .execute(conn)
-            .await?;
+    let requeued = sqlx::query(sqlx::AssertSqlSafe(format!(
+        "UPDATE inference_jobs SET state = 'queued', lease_until = NULL WHERE {CUT_OFF}"
+    )))
+    .bind(lapsed_before)
+    .execute(conn)
+    .await?;
     Ok(covered.rows_affected() + requeued.rows_affected())
 }
 
@@ -141,7 +199,7 @@ pub async fn fail(conn: &mut AnyConnection, id: JobId, error: &str) -> sqlx::Res
     sqlx::query(
         "UPDATE inference_jobs SET state = 'failed', error = $1, \
          finished_at = CASE WHEN $2 > COALESCE(started_at, created_at) THEN $2 \
-         ELSE COALESCE(started_at, created_at) END WHERE id = $3",
+         ELSE COALESCE(started_at, created_at) END WHERE id = $3 AND state = 'running'",
     )
     .bind(error)
     .bind(super::now())

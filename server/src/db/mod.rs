@@ -1,17 +1,17 @@
 //! The database: opening it, migrations, and one module of SQL per entity.
 //!
-//! Every query is a free async function over `&mut AnyConnection`; the caller (a handler) owns the
-//! transaction. Queries are checked at run time (`query_as` + `FromRow`) so a clean clone builds
-//! without a database or offline query data.
+//! Every query is a free async function over `&mut AnyConnection`; the caller (a handler) owns
+//! the transaction. Queries are checked at run time (`query_as` + `FromRow`) so a clean clone
+//! builds without a database or offline query data.
 //!
 //! # One SQL text for SQLite and PostgreSQL
 //!
 //! `--db` names a SQLite file (the default, embedded) or a `postgres://` URL (several replicas
-//! sharing one store). Both run through sqlx's `Any` driver (`AnyPool`, `AnyConnection`): each query is
-//! written once, with numbered `$1` placeholders, which SQLite reads as well. The alternatives
-//! were worse: functions generic over `sqlx::Database` need bounds for every bound and decoded
-//! type on every function up through the services and handlers, and an enum over two pools
-//! means writing each of the ~100 queries twice or a dialect layer of our own.
+//! sharing one store). Both run through sqlx's `Any` driver (`AnyPool`, `AnyConnection`): each
+//! query is written once, with numbered `$1` placeholders, which SQLite reads as well. The
+//! alternatives were worse: functions generic over `sqlx::Database` need bounds for every bound
+//! and decoded type on every function up through the services and handlers, and an enum over
+//! two pools means writing each of the ~100 queries twice or a dialect layer of our own.
 //!
 //! What `Any` costs, and how it is met:
 //! - It binds and reads only booleans, integers, floats, text and bytes. Ids, times, enums and
@@ -23,7 +23,13 @@
 //! - Where the SQL truly differs it is written once per backend, nowhere else: the migrations
 //!   (`migrations/` for SQLite, `migrations/postgres/` with the same versions and the same
 //!   tables and columns, `BIGINT`, `DOUBLE PRECISION`, real `BOOLEAN`s; the e2e suite checks
-//!   they agree), [`begin_write`], and [`backup`] (SQLite only).
+//!   they agree), [`begin_write`], [`backup`] (SQLite only) and the row lock of
+//!   [`jobs::claim_next`] (`FOR UPDATE SKIP LOCKED`, which SQLite lacks and does not need).
+//! - The rest is SQL both accept: SQLite's implicit `rowid` (the insertion order of audit
+//!   entries and catalogue options) is a real identity column named `rowid` on PostgreSQL;
+//!   "the later of two times" is a `CASE`, not SQLite's two-argument `MAX`; upserts are
+//!   `ON CONFLICT`; a lookup by text holding a NUL answers "none" before PostgreSQL is asked
+//!   ([`storable`]).
 //!
 //! Both backends keep text order as SQLite's byte order only if PostgreSQL's collation is `C`:
 //! create the database with `LC_COLLATE 'C'` (the e2e harness does), or ordering by name

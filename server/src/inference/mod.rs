@@ -4,7 +4,9 @@
 //! blocking threads (one worker per core by default), never on the async request path. A job
 //! stores its model, its outcome and its `succeeded` state in one transaction, so a stop at any
 //! moment leaves either no trace of the model or the whole of it; a job cut off by a stop is
-//! queued again at start-up and runs once more.
+//! queued again and runs once more: at start-up on SQLite (one process owns the queue), on
+//! PostgreSQL by any replica's worker once the job's lease ([`LEASE`]) has run out, since
+//! replicas share the queue and a running job may be another one's.
 pub mod drift;
 pub mod engine;
 pub mod teaching;
@@ -20,6 +22,15 @@ use crate::db;
 use crate::db::jobs::Job;
 use crate::db::models::ModelRow;
 use crate::domain::{JobId, JobOutcome};
+
+/// How long a claimed job stays its worker's without a renewal; the worker renews it every
+/// third of this while the job runs.
+pub const LEASE: Duration = Duration::from_secs(60);
+
+fn lease_end() -> crate::domain::Timestamp {
+    let now = db::now();
+    crate::domain::Timestamp(now.0 + LEASE)
+}
 
 /// Handle to wake the workers when a job is queued. Cheap to clone.
 #[derive(Clone, Default)]
@@ -45,6 +56,16 @@ pub struct JobSettings {
     pub prediction_points: usize,
 }
 
+impl JobSettings {
+    /// The settings `config` asks for.
+    pub fn from_config(config: &crate::config::Config) -> Self {
+        JobSettings {
+            solver_max_iter: config.solver_max_iter,
+            prediction_points: config.prediction_points,
+        }
+    }
+}
+
 impl Default for JobSettings {
     fn default() -> Self {
         JobSettings {
@@ -65,12 +86,18 @@ pub async fn start(
     if workers == 0 {
         return Ok(());
     }
-    let mut conn = pool.acquire().await?;
-    let requeued = db::jobs::requeue_interrupted(&mut conn).await?;
+    // SQLite: this process owns the queue, so every running job was cut off by its stop.
+    // PostgreSQL: other replicas' jobs run on; only lapsed leases are taken back.
+    let lapsed_before = match db::backend(&pool) {
+        db::Backend::Sqlite => None,
+        db::Backend::Postgres => Some(db::now()),
+    };
+    let mut tx = db::begin_write(&pool).await?;
+    let requeued = db::jobs::requeue_interrupted(&mut tx, lapsed_before).await?;
+    tx.commit().await?;
     if requeued > 0 {
         tracing::info!(requeued, "re-queued inference jobs cut off by a stop");
     }
-    drop(conn);
     for worker in 0..workers {
         tokio::spawn(work(pool.clone(), queue.clone(), settings.clone(), worker));
     }
@@ -80,18 +107,14 @@ pub async fn start(
 
 async fn work(pool: AnyPool, queue: JobQueue, settings: JobSettings, worker: usize) {
     loop {
-        let claimed = async {
-            let mut tx = db::begin_write(&pool).await?;
-            let job = db::jobs::claim_next(&mut tx).await?;
-            tx.commit().await?;
-            Ok::<_, sqlx::Error>(job)
-        }
-        .await;
+        let claimed = claim(&pool).await;
         match claimed {
             Ok(Some(job)) => {
                 let started = std::time::Instant::now();
                 let id = job.id;
+                let renewing = tokio::spawn(renew_lease(pool.clone(), id));
                 let result = run_job(&pool, &settings, job).await;
+                renewing.abort();
                 crate::ops::recorder::job_finished(
                     result.as_ref().map_or("failed", |o| o.as_str()),
                     started.elapsed(),
@@ -129,6 +152,53 @@ async fn work(pool: AnyPool, queue: JobQueue, settings: JobSettings, worker: usi
         }
         if pool.is_closed() {
             return;
+        }
+    }
+}
+
+/// Claims the next job. On SQLite inside the one write lock; on PostgreSQL in a plain
+/// transaction (`claim_next` skips rows other workers hold), after taking back jobs whose
+/// worker stopped renewing their lease.
+async fn claim(pool: &AnyPool) -> sqlx::Result<Option<Job>> {
+    let mut tx = match db::backend(pool) {
+        db::Backend::Sqlite => db::begin_write(pool).await?,
+        db::Backend::Postgres => {
+            let mut conn = pool.acquire().await?;
+            if db::jobs::count_lapsed(&mut conn, db::now()).await? > 0 {
+                drop(conn);
+                let mut tx = db::begin_write(pool).await?;
+                let requeued = db::jobs::requeue_interrupted(&mut tx, Some(db::now())).await?;
+                tx.commit().await?;
+                tracing::warn!(
+                    requeued,
+                    "re-queued inference jobs whose worker stopped renewing them"
+                );
+            }
+            pool.begin().await?
+        }
+    };
+    let job = db::jobs::claim_next(&mut tx, lease_end()).await?;
+    tx.commit().await?;
+    Ok(job)
+}
+
+/// Renews the lease of running job `id` every third of [`LEASE`] until aborted or the job no
+/// longer runs. A failed renewal is retried at the next tick; the lease covers two misses.
+async fn renew_lease(pool: AnyPool, id: JobId) {
+    loop {
+        tokio::time::sleep(LEASE / 3).await;
+        let renewed = async {
+            let mut conn = pool.acquire().await?;
+            db::jobs::renew_lease(&mut conn, id, lease_end()).await
+        }
+        .await;
+        match renewed {
+            Ok(false) => return,
+            Ok(true) => {}
+            Err(e) if !pool.is_closed() => {
+                tracing::warn!(job = %id, error = %e, "renewing an inference job's lease")
+            }
+            Err(_) => return,
         }
     }
 }

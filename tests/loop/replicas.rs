@@ -1,0 +1,125 @@
+//! Jobs on a shared queue (issue 15): servers that only queue jobs (`--workers 0`) beside
+//! `server worker` processes that run them. On PostgreSQL two workers claim side by side
+//! (`FOR UPDATE SKIP LOCKED`) and a job whose worker died is taken back once its lease lapses,
+//! while another worker's live job is left alone.
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use robota_e2e::testdb::{TestBackend, test_backend};
+use robota_e2e::{TestApp, server_binary, spawn_app_with};
+use server::db::Location;
+use tokio::io::{AsyncBufReadExt, BufReader};
+use tokio::process::Child;
+
+use crate::harness::{simulated_logs, upload_all, wait_for_jobs};
+
+/// `server worker --workers 1` over `db`, once it says it works; killed when dropped.
+async fn worker(db: &Location) -> Child {
+    let mut child = tokio::process::Command::new(server_binary())
+        .arg("--db")
+        .arg(db.to_arg())
+        .args(["--workers", "1", "worker"])
+        .env("ROBOTA_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .expect("spawn server worker");
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let said = tokio::time::timeout(Duration::from_secs(60), async {
+        while let Some(line) = lines.next_line().await.unwrap() {
+            if line.starts_with("working with") {
+                return true;
+            }
+        }
+        false
+    })
+    .await;
+    assert_eq!(said.ok(), Some(true), "server worker did not start");
+    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    child
+}
+
+/// (state, attempts) of a patient's jobs, oldest first.
+async fn jobs_of(app: &TestApp, patient: &str) -> Vec<(String, i64)> {
+    sqlx::query_as(
+        "SELECT state, attempts FROM inference_jobs WHERE patient_id = $1 ORDER BY created_at",
+    )
+    .bind(patient)
+    .fetch_all(&app.pool)
+    .await
+    .unwrap()
+}
+
+#[tokio::test]
+async fn jobs_queued_by_an_api_only_server_run_once_each_on_worker_processes() {
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
+    // SQLite: one process owns the queue (a starting worker takes back every running job).
+    let n = match test_backend() {
+        TestBackend::Sqlite => 1,
+        TestBackend::Postgres => 2,
+    };
+    let mut workers = Vec::new();
+    for _ in 0..n {
+        workers.push(worker(&app.db).await);
+    }
+    for (fixture, seed) in [(&app.a, 1), (&app.b, 2)] {
+        let logs = simulated_logs("back_lover", &fixture.goal_id, 8, seed);
+        upload_all(&app, &fixture.robot.token, &logs).await;
+    }
+    for fixture in [&app.a, &app.b] {
+        let jobs = wait_for_jobs(&app.pool, &fixture.patient_id).await;
+        assert!(
+            !jobs.is_empty() && jobs.iter().all(|j| j.1 == "succeeded"),
+            "{jobs:?}"
+        );
+        // Every job was started once: no two workers claimed the same one.
+        let attempts = jobs_of(&app, &fixture.patient_id).await;
+        assert!(attempts.iter().all(|j| j.1 == 1), "{attempts:?}");
+    }
+}
+
+#[tokio::test]
+async fn a_job_whose_worker_died_runs_again_once_its_lease_lapses_and_a_live_one_is_left_alone() {
+    if test_backend() != TestBackend::Postgres {
+        // On SQLite one process owns the queue; a start takes back every running job
+        // (tests/loop/jobs.rs).
+        return;
+    }
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
+    for (fixture, seed) in [(&app.a, 3), (&app.b, 4)] {
+        let logs = simulated_logs("back_lover", &fixture.goal_id, 6, seed);
+        upload_all(&app, &fixture.robot.token, &logs).await;
+    }
+    // As if two workers had claimed them: a's died an hour ago, b's renews its lease.
+    for (fixture, lease) in [
+        (&app.a, "2000-01-01T00:00:00.000000000Z"),
+        (&app.b, "2999-01-01T00:00:00.000000000Z"),
+    ] {
+        sqlx::query(
+            "UPDATE inference_jobs SET state = 'running', attempts = 1, started_at = created_at, \
+             lease_until = $1 WHERE patient_id = $2",
+        )
+        .bind(lease)
+        .bind(&fixture.patient_id)
+        .execute(&app.pool)
+        .await
+        .unwrap();
+    }
+    let _worker = worker(&app.db).await;
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
+    assert_eq!(
+        jobs_of(&app, &app.a.patient_id).await,
+        [("succeeded".into(), 2)]
+    );
+    // b's job is another worker's: still running, never started again.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < deadline {
+        assert_eq!(
+            jobs_of(&app, &app.b.patient_id).await,
+            [("running".into(), 1)]
+        );
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+}
