@@ -62,6 +62,12 @@ pub fn credentials_path(db: &crate::db::Location) -> PathBuf {
 /// Writes the credentials file, readable by the owner only.
 pub fn write_credentials(path: &Path, creds: &DemoCredentials) -> anyhow::Result<()> {
     let json = serde_json::to_vec_pretty(creds)?;
+    // Beside a PostgreSQL database there is no directory of ours yet: `./data`, owner-only.
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        crate::db::private_dir(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    // Created owner-only before the secrets go in.
+    crate::db::private_file(path).with_context(|| format!("creating {}", path.display()))?;
     std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
     #[cfg(unix)]
     {

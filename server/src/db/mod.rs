@@ -56,6 +56,7 @@ mod values;
 pub mod web_sessions;
 
 pub use open::{Backend, Location, backend, backup, begin_write, connect};
+pub(crate) use open::{private_dir, private_file};
 pub use values::{Flag, Json};
 
 /// Whether `text` can equal a stored text. No stored text holds a NUL (`domain::text::no_nul`

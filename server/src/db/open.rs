@@ -198,7 +198,7 @@ async fn connect_sqlite(path: &Path) -> anyhow::Result<AnyPool> {
 }
 
 /// Creates `dir` and its missing parents, owner-only (0700).
-fn private_dir(dir: &Path) -> std::io::Result<()> {
+pub(crate) fn private_dir(dir: &Path) -> std::io::Result<()> {
     let mut builder = std::fs::DirBuilder::new();
     builder.recursive(true);
     #[cfg(unix)]
@@ -207,7 +207,7 @@ fn private_dir(dir: &Path) -> std::io::Result<()> {
 }
 
 /// Creates `path` empty and owner-only (0600) if missing, else makes it owner-only.
-fn private_file(path: &Path) -> std::io::Result<()> {
+pub(crate) fn private_file(path: &Path) -> std::io::Result<()> {
     let mut options = std::fs::OpenOptions::new();
     options.write(true).create(true).truncate(false);
     #[cfg(unix)]
