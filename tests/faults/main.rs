@@ -128,7 +128,7 @@ async fn kill_nine_campaign_loses_nothing() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let dir = tempfile::tempdir().unwrap();
     let port = free_port();
-    let mut server = Server::start_on(dir.path(), port).await;
+    let mut server = Server::start_on_sqlite(dir.path(), port).await;
     let db_path = dir.path().join("robota.db");
     let robots: Vec<Robot> = (0..4).map(|i| Robot::new(&server, i, dir.path())).collect();
     let patients: Vec<String> = robots.iter().map(|r| r.patient.clone()).collect();
@@ -174,7 +174,7 @@ async fn kill_nine_campaign_loses_nothing() {
             pool.close().await;
             checks += 1;
             tokio::time::sleep(Duration::from_millis(rng.random_range(100..2000))).await;
-            server = Server::start_on(dir.path(), port).await;
+            server = Server::start_on_sqlite(dir.path(), port).await;
         } else {
             let i = rng.random_range(0..agents.len());
             if let Some(mut c) = agents[i].take() {

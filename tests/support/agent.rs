@@ -10,6 +10,8 @@ use std::time::Duration;
 use serde_json::Value;
 use tokio::process::Command;
 
+use server::db::Location;
+
 use crate::process::{ServerProcess, agent_binary};
 
 /// A free loopback port (bound and released; the server binds it right after).
@@ -37,15 +39,28 @@ impl Server {
         Server::start_on(dir, free_port()).await
     }
 
-    /// Start (or restart) the demo server over `dir`'s database on `port`.
+    /// Start (or restart) the demo server over `dir`'s database ([`crate::testdb::db_for_dir`])
+    /// on `port`.
     pub async fn start_on(dir: &Path, port: u16) -> Server {
+        let db = crate::testdb::db_for_dir(dir).await;
+        Server::start_over(dir, db, port).await
+    }
+
+    /// [`Server::start_on`] over `dir/robota.db` whatever `ROBOTA_TEST_DB` says (tests of
+    /// SQLite's own file: crashes, integrity).
+    pub async fn start_on_sqlite(dir: &Path, port: u16) -> Server {
+        Server::start_over(dir, Location::Sqlite(dir.join("robota.db")), port).await
+    }
+
+    async fn start_over(dir: &Path, db: Location, port: u16) -> Server {
         let log_path = dir.join("server.log");
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&log_path)
             .unwrap();
-        let process = ServerProcess::command(dir.join("robota.db"))
+        let process = ServerProcess::command(&db)
+            .current_dir(dir)
             .port(port)
             .arg("--demo")
             .stderr(log)
@@ -60,7 +75,9 @@ impl Server {
             });
         let http = reqwest::Client::new();
         let creds: Value = serde_json::from_slice(
-            &std::fs::read(dir.join("demo-credentials.json")).expect("demo-credentials.json"),
+            // Beside the SQLite file; under the working directory for PostgreSQL.
+            &std::fs::read(dir.join(server::demo::credentials_path(&db)))
+                .expect("demo-credentials.json"),
         )
         .unwrap();
         let mut server = Server {

@@ -136,6 +136,7 @@ pub struct ServerCommand {
     env: Vec<(OsString, OsString)>,
     stderr: Option<Stdio>,
     timeout: Duration,
+    current_dir: Option<PathBuf>,
 }
 
 impl ServerCommand {
@@ -149,6 +150,7 @@ impl ServerCommand {
             env: vec![("ROBOTA_LOG".into(), "warn".into())],
             stderr: None,
             timeout: Duration::from_secs(60),
+            current_dir: None,
         }
     }
 
@@ -183,6 +185,12 @@ impl ServerCommand {
         self
     }
 
+    /// The server's working directory (where `--demo` on PostgreSQL writes `data/`).
+    pub fn current_dir(mut self, dir: impl Into<PathBuf>) -> Self {
+        self.current_dir = Some(dir.into());
+        self
+    }
+
     /// How long to wait for the `listening on` line.
     pub fn timeout(mut self, limit: Duration) -> Self {
         self.timeout = limit;
@@ -202,6 +210,9 @@ impl ServerCommand {
             .stdout(Stdio::piped())
             .stderr(self.stderr.unwrap_or_else(Stdio::inherit))
             .kill_on_drop(true);
+        if let Some(dir) = &self.current_dir {
+            cmd.current_dir(dir);
+        }
         let mut child = cmd
             .spawn()
             .with_context(|| format!("spawn {}", self.binary.to_string_lossy()))?;

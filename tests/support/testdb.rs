@@ -38,6 +38,24 @@ pub async fn fresh_db(dir: &Path) -> Location {
     }
 }
 
+/// The database of `dir`, the same at every call (a server restarted over `dir` finds its
+/// data): `dir/robota.db`, or a PostgreSQL database made at the first call and named in
+/// `dir/postgres-url`.
+pub async fn db_for_dir(dir: &Path) -> Location {
+    if test_backend() == TestBackend::Sqlite {
+        return Location::Sqlite(dir.join("robota.db"));
+    }
+    let named = dir.join("postgres-url");
+    if let Ok(url) = std::fs::read_to_string(&named) {
+        return Location::Postgres(url);
+    }
+    let db = cluster().create_database().await;
+    if let Location::Postgres(url) = &db {
+        std::fs::write(&named, url).expect("postgres-url");
+    }
+    db
+}
+
 /// A running PostgreSQL cluster owned by this test process.
 pub struct Cluster {
     port: u16,
