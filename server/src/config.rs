@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
+use crate::db::Location;
+
 /// The `server` command line.
 #[derive(Debug, Parser)]
 #[command(name = "server", version, about = "RobOTA care server")]
@@ -38,6 +40,9 @@ pub enum Command {
         #[arg(long, default_value = "cli")]
         name: String,
     },
+    /// Run the inference workers (`--workers`, at least one) without the HTTP listener, beside
+    /// servers that only queue jobs (`--workers 0`) on the same PostgreSQL database.
+    Worker,
     /// Write a consistent copy of the database to FILE (SQLite `VACUUM INTO`).
     Backup {
         /// Destination file; must not exist.
@@ -51,9 +56,10 @@ pub struct Config {
     /// Address to listen on; port 0 picks a free port.
     #[arg(long, env = "ROBOTA_LISTEN", default_value = "127.0.0.1:8080")]
     pub listen: SocketAddr,
-    /// SQLite database file (created with its directory when missing).
+    /// SQLite database file (created with its directory when missing), or a PostgreSQL URL
+    /// (`postgres://user:password@host/database`; its password is never logged).
     #[arg(long, env = "ROBOTA_DB", default_value = "./data/robota.db")]
-    pub db: PathBuf,
+    pub db: Location,
     /// Seed demo data into an empty database and write `demo-credentials.json` beside it.
     #[arg(long, env = "ROBOTA_DEMO", default_value_t = false)]
     pub demo: bool,
@@ -121,7 +127,13 @@ pub struct Config {
 
 impl Config {
     /// Defaults for a server on `127.0.0.1:0` over the given database file (tests use this).
-    pub fn for_db(db: impl Into<PathBuf>) -> Self {
+    /// `--workers`, or one per core.
+    pub fn worker_count(&self) -> usize {
+        self.workers
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    }
+
+    pub fn for_db(db: impl Into<Location>) -> Self {
         let cli = Cli::parse_from(["server"]);
         Config {
             listen: "127.0.0.1:0".parse().expect("valid address"),

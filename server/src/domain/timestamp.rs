@@ -1,12 +1,9 @@
 //! [`Timestamp`]: a moment in UTC as rows, views and the wire carry it. Stored and sent as
 //! fixed-width RFC 3339 (nine fraction digits, `Z`), so every stored time has one width and
-//! text order is time order (`ORDER BY created_at`, `started_at >= ?`).
+//! text order is time order (`ORDER BY created_at`, `started_at >= $1`).
 use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-use sqlx::encode::IsNull;
-use sqlx::error::BoxDynError;
-use sqlx::sqlite::{Sqlite, SqliteArgumentsBuffer, SqliteTypeInfo, SqliteValueRef};
 use time::OffsetDateTime;
 use time::format_description::BorrowedFormatItem;
 use time::format_description::well_known::Rfc3339;
@@ -123,27 +120,7 @@ impl<'de> Deserialize<'de> for Timestamp {
     }
 }
 
-impl sqlx::Type<Sqlite> for Timestamp {
-    fn type_info() -> SqliteTypeInfo {
-        <String as sqlx::Type<Sqlite>>::type_info()
-    }
-    fn compatible(ty: &SqliteTypeInfo) -> bool {
-        <String as sqlx::Type<Sqlite>>::compatible(ty)
-    }
-}
-
-impl sqlx::Encode<'_, Sqlite> for Timestamp {
-    fn encode_by_ref(&self, buf: &mut SqliteArgumentsBuffer) -> Result<IsNull, BoxDynError> {
-        <String as sqlx::Encode<Sqlite>>::encode(self.stored(), buf)
-    }
-}
-
-impl sqlx::Decode<'_, Sqlite> for Timestamp {
-    fn decode(value: SqliteValueRef<'_>) -> Result<Self, BoxDynError> {
-        let s = <&str as sqlx::Decode<Sqlite>>::decode(value)?;
-        Ok(Timestamp::parse(s)?)
-    }
-}
+super::stored::stored_as_text!(Timestamp, |t| t.stored(), Timestamp::parse);
 
 #[cfg(test)]
 mod tests {
