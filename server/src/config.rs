@@ -109,6 +109,11 @@ pub struct Config {
     /// Inference workers (blocking threads); default: one per core.
     #[arg(long, env = "ROBOTA_WORKERS")]
     pub workers: Option<usize>,
+    /// Seconds a running job stays its worker's without a renewal (renewed every third of it).
+    /// On PostgreSQL a job whose worker died runs again on another worker after this.
+    #[arg(long, env = "ROBOTA_JOB_LEASE_S", default_value_t = 60,
+          value_parser = clap::value_parser!(u64).range(1..=86_400))]
+    pub job_lease_s: u64,
     /// Diagnostics: cap the QP solver's iterations (1 makes every inference fail).
     #[arg(long, env = "ROBOTA_SOLVER_MAX_ITER", hide = true)]
     pub solver_max_iter: Option<u32>,

@@ -199,6 +199,10 @@ async fn staff_request_inference_on_demand_and_caregivers_may_not() {
     );
 }
 
+/// One worker, and a short lease: on PostgreSQL a job cut off by kill -9 runs again once its
+/// lease lapses (a start does not take back a job that may be another replica's).
+const SHORT_LEASE: &[&str] = &["--workers", "1", "--job-lease-s", "2"];
+
 #[tokio::test]
 async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
     // Seed through an in-process server with no workers, so only the real binary runs jobs.
@@ -206,7 +210,7 @@ async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
     let logs = simulated_logs("back_lover", &app.a.goal_id, 40, 2);
     upload_all(&app, &app.a.robot.token, &logs).await;
 
-    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, SHORT_LEASE).await;
     wait_until_running(&app).await;
     server.kill().await;
     assert_eq!(
@@ -215,7 +219,7 @@ async fn a_job_cut_off_by_kill_9_runs_again_and_stores_exactly_one_model() {
         "killed mid-job: no model yet"
     );
 
-    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, SHORT_LEASE).await;
     let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
     assert_eq!(jobs.len(), 1);
     assert_eq!(jobs[0].1, "succeeded", "{:?}", jobs[0].2);
@@ -252,13 +256,13 @@ async fn a_cut_off_job_with_a_newer_one_queued_is_closed_as_superseded_not_run_t
     let app = spawn_app_with(|c| c.workers = Some(0)).await;
     let logs = simulated_logs("back_lover", &app.a.goal_id, 41, 3);
     upload_all(&app, &app.a.robot.token, &logs[..40]).await;
-    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, SHORT_LEASE).await;
     wait_until_running(&app).await;
     // A new session while the job runs queues a second job, which covers every session.
     upload_all(&app, &app.a.robot.token, &logs[40..]).await;
     server.kill().await;
 
-    let server = ServerProcess::start(&app.db, &["--workers", "1"]).await;
+    let server = ServerProcess::start(&app.db, SHORT_LEASE).await;
     let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
     assert_eq!(jobs.len(), 2, "{jobs:?}");
     let states: Vec<(String, Option<String>, i64)> = sqlx::query_as(

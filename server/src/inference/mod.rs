@@ -5,7 +5,7 @@
 //! stores its model, its outcome and its `succeeded` state in one transaction, so a stop at any
 //! moment leaves either no trace of the model or the whole of it; a job cut off by a stop is
 //! queued again and runs once more: at start-up on SQLite (one process owns the queue), on
-//! PostgreSQL by any replica's worker once the job's lease ([`LEASE`]) has run out, since
+//! PostgreSQL by any replica's worker once the job's lease ([`JobSettings::lease`]) has run out, since
 //! replicas share the queue and a running job may be another one's.
 pub mod drift;
 pub mod engine;
@@ -23,13 +23,9 @@ use crate::db::jobs::Job;
 use crate::db::models::ModelRow;
 use crate::domain::{JobId, JobOutcome};
 
-/// How long a claimed job stays its worker's without a renewal; the worker renews it every
-/// third of this while the job runs.
-pub const LEASE: Duration = Duration::from_secs(60);
-
-fn lease_end() -> crate::domain::Timestamp {
+fn lease_end(lease: Duration) -> crate::domain::Timestamp {
     let now = db::now();
-    crate::domain::Timestamp(now.0 + LEASE)
+    crate::domain::Timestamp(now.0 + lease)
 }
 
 /// Handle to wake the workers when a job is queued. Cheap to clone.
@@ -54,6 +50,9 @@ pub struct JobSettings {
     /// Rungs of the prediction experiment's ladder (thesis Fig. 5.3; see `engine::ladder`):
     /// a fixed set of training sizes, so later jobs reuse earlier points.
     pub prediction_points: usize,
+    /// How long a claimed job stays its worker's without a renewal; the worker renews it every
+    /// third of this while the job runs (`--job-lease-s`).
+    pub lease: Duration,
 }
 
 impl JobSettings {
@@ -62,6 +61,7 @@ impl JobSettings {
         JobSettings {
             solver_max_iter: config.solver_max_iter,
             prediction_points: config.prediction_points,
+            lease: Duration::from_secs(config.job_lease_s),
         }
     }
 }
@@ -71,6 +71,7 @@ impl Default for JobSettings {
         JobSettings {
             solver_max_iter: None,
             prediction_points: 24,
+            lease: Duration::from_secs(60),
         }
     }
 }
@@ -107,12 +108,12 @@ pub async fn start(
 
 async fn work(pool: AnyPool, queue: JobQueue, settings: JobSettings, worker: usize) {
     loop {
-        let claimed = claim(&pool).await;
+        let claimed = claim(&pool, settings.lease).await;
         match claimed {
             Ok(Some(job)) => {
                 let started = std::time::Instant::now();
                 let id = job.id;
-                let renewing = tokio::spawn(renew_lease(pool.clone(), id));
+                let renewing = tokio::spawn(renew_lease(pool.clone(), id, settings.lease));
                 let result = run_job(&pool, &settings, job).await;
                 renewing.abort();
                 crate::ops::recorder::job_finished(
@@ -159,7 +160,7 @@ async fn work(pool: AnyPool, queue: JobQueue, settings: JobSettings, worker: usi
 /// Claims the next job. On SQLite inside the one write lock; on PostgreSQL in a plain
 /// transaction (`claim_next` skips rows other workers hold), after taking back jobs whose
 /// worker stopped renewing their lease.
-async fn claim(pool: &AnyPool) -> sqlx::Result<Option<Job>> {
+async fn claim(pool: &AnyPool, lease: Duration) -> sqlx::Result<Option<Job>> {
     let mut tx = match db::backend(pool) {
         db::Backend::Sqlite => db::begin_write(pool).await?,
         db::Backend::Postgres => {
@@ -177,19 +178,19 @@ async fn claim(pool: &AnyPool) -> sqlx::Result<Option<Job>> {
             pool.begin().await?
         }
     };
-    let job = db::jobs::claim_next(&mut tx, lease_end()).await?;
+    let job = db::jobs::claim_next(&mut tx, lease_end(lease)).await?;
     tx.commit().await?;
     Ok(job)
 }
 
-/// Renews the lease of running job `id` every third of [`LEASE`] until aborted or the job no
+/// Renews the lease of running job `id` every third of `lease` until aborted or the job no
 /// longer runs. A failed renewal is retried at the next tick; the lease covers two misses.
-async fn renew_lease(pool: AnyPool, id: JobId) {
+async fn renew_lease(pool: AnyPool, id: JobId, lease: Duration) {
     loop {
-        tokio::time::sleep(LEASE / 3).await;
+        tokio::time::sleep(lease / 3).await;
         let renewed = async {
             let mut conn = pool.acquire().await?;
-            db::jobs::renew_lease(&mut conn, id, lease_end()).await
+            db::jobs::renew_lease(&mut conn, id, lease_end(lease)).await
         }
         .await;
         match renewed {
