@@ -101,10 +101,37 @@ impl Server {
                     );
                 }
                 std::fs::write(&baseline, serde_json::to_vec(&all).unwrap()).unwrap();
+                // The seed's inference jobs publish new plans when they finish; a test that
+                // expects an unchanged plan (a 304) must not race them.
+                server.wait_for_seeded_jobs().await;
                 all
             }
         };
         server
+    }
+
+    /// Waits (at most 120 s) until no demo patient has a queued or running inference job.
+    async fn wait_for_seeded_jobs(&self) {
+        let deadline = std::time::Instant::now() + Duration::from_secs(120);
+        for p in self.creds["patients"].as_array().unwrap() {
+            let path = format!("/patients/{}/jobs", p["patient_id"].as_str().unwrap());
+            loop {
+                let jobs = self.get(&path).await;
+                let open = jobs
+                    .as_array()
+                    .expect("a JSON list of jobs")
+                    .iter()
+                    .any(|j| j["state"] == "queued" || j["state"] == "running");
+                if !open {
+                    break;
+                }
+                assert!(
+                    std::time::Instant::now() < deadline,
+                    "demo jobs still open: {jobs}"
+                );
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        }
     }
 
     /// Stop the server process (SIGKILL: the harshest way a server goes away).
