@@ -105,3 +105,28 @@ fn max_margin_and_a_start_that_is_not_finite_start_cold() {
     assert!(starts_at(&warm, &from_lik));
     assert!(!starts_at(&cold, &from_lik));
 }
+
+#[test]
+fn a_warm_fit_whose_first_refit_is_worse_goes_on_instead_of_keeping_its_start() {
+    // A first job starts its final fit from the prediction experiment's last rung, five
+    // sessions short of the history. Re-planning under the first refit can cost likelihood; the
+    // fit must then go on refitting, not stop and return the rung's model unchanged.
+    let cat = Catalogue::prehab_rsi();
+    let settings = Settings::default();
+    let mut worse_first = 0;
+    for seed in 30..36 {
+        let (tasks, obs) = sessions("short_activities", seed, 40, 600.0);
+        let rung = infer(&settings, &cat, &tasks, &obs[..35], &mut |_| {}).unwrap();
+        let warm = infer_from(&settings, &cat, &tasks, &obs, &rung, &mut |_| {}).unwrap();
+        let nll = |i: usize| warm.iterations[i].nll.total.mean_per_action;
+        if nll(1) > nll(0) {
+            worse_first += 1;
+            assert!(
+                warm.iterations.len() > 2,
+                "seed {seed}: stopped after a worse refit"
+            );
+            assert_ne!(warm.theta, rung.theta, "seed {seed}: kept its start");
+        }
+    }
+    eprintln!("{worse_first} of 6 warm fits had a worse first refit");
+}

@@ -90,11 +90,14 @@ pub(super) fn run(
             let rep = job.diagnostics(per_obs);
             let total = rep.total.sum;
             // Settled: the training NLL no longer improves by 0.001 per action.
-            // From an earlier model (already past the myopic start) one refit can settle it.
-            settled = best
-                .as_ref()
-                .is_some_and(|b| b.0 - total < 1e-3 * rep.total.actions.max(1) as f64)
-                && (round > 1 || job.warm);
+            // From an earlier model (already past the myopic start) one refit can settle it, but
+            // only one that did not make it worse: re-planning under the refitted ω can cost
+            // likelihood at first, and stopping there kept the start itself (a first job's
+            // model was then its 35-session prediction rung, blind to the last 5 sessions).
+            settled = best.as_ref().is_some_and(|b| {
+                b.0 - total < 1e-3 * rep.total.actions.max(1) as f64
+                    && (round > 1 || (job.warm && total <= b.0))
+            });
             if best.as_ref().is_none_or(|b| total < b.0) {
                 best = Some((total, th.clone(), kk.clone(), rep.alpha));
             }
