@@ -588,19 +588,23 @@ mod tests {
         assert!(out.accepted);
     }
 
-    #[test]
-    fn the_nightly_fit_starts_from_the_current_model_and_predicts_as_a_cold_fit() {
-        // A known patient's month (40 sessions), then one more; 6 later sessions held out.
-        let all = observations("short_activities", 47, 9);
+    /// A first job on the first `first` sessions, then the nightly job on the first `nightly`
+    /// with the first job's model as the current one: (first output, nightly input, nightly
+    /// output).
+    fn first_then_nightly(
+        all: &[(SessionId, Observation)],
+        first: usize,
+        nightly: usize,
+    ) -> (EngineOutput, EngineInput, EngineOutput) {
         let previous = run(
-            &input(all[..40].to_vec()),
+            &input(all[..first].to_vec()),
             None,
             None,
             &quick(),
             &mut |_, _| {},
         )
         .unwrap();
-        let nightly = input(all[..41].to_vec());
+        let nightly = input(all[..nightly].to_vec());
         let out = run(
             &nightly,
             Some(&row(1, &previous)),
@@ -609,6 +613,14 @@ mod tests {
             &mut |_, _| {},
         )
         .unwrap();
+        (previous, nightly, out)
+    }
+
+    #[test]
+    fn the_nightly_fit_starts_from_the_current_model_and_predicts_as_a_cold_fit() {
+        // A known patient's month (40 sessions), then one more; 6 later sessions held out.
+        let all = observations("short_activities", 47, 9);
+        let (previous, nightly, out) = first_then_nightly(&all, 40, 41);
         let prev = &previous.result;
         // It started at the current model (θ times its α, which the fit absorbs).
         let first = &out.result.iterations[0].theta;
@@ -649,27 +661,11 @@ mod tests {
     #[test]
     fn the_drift_check_judges_with_the_shadow_candidate_as_with_a_fit_of_its_own() {
         let all = observations("short_activities", 30, 4);
-        let previous = run(
-            &input(all[..29].to_vec()),
-            None,
-            None,
-            &quick(),
-            &mut |_, _| {},
-        )
-        .unwrap();
+        let (previous, nightly, out) = first_then_nightly(&all, 29, 30);
         assert!(
             previous.history_fit.is_none(),
             "a first job has no candidate"
         );
-        let nightly = input(all.clone());
-        let out = run(
-            &nightly,
-            Some(&row(1, &previous)),
-            None,
-            &quick(),
-            &mut |_, _| {},
-        )
-        .unwrap();
         let candidate = out
             .history_fit
             .as_ref()
