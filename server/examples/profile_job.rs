@@ -88,13 +88,7 @@ async fn main() -> anyhow::Result<()> {
     let untried = server::inference::teaching::untried_tasks(&mut conn, patient, &input).await?;
     let t = Instant::now();
     let mut out = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
-    let s = Instant::now();
-    server::inference::teaching::annotate(&input, &settings, &untried, &mut out.result);
-    out.phases.uncertainty = s.elapsed();
-    let s = Instant::now();
-    let history = out.history_fit.take();
-    server::inference::drift::run(&input, &starts, &settings, history.as_ref());
-    out.phases.drift = s.elapsed();
+    server::inference::after_fit(&input, &job, &starts, &untried, &mut out)?;
     println!(
         "whole job, one session later (from the previous version): {:.2?}: {:?}",
         t.elapsed(),

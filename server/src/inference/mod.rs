@@ -222,6 +222,27 @@ fn nothing_new(newest: &ModelRow, input: &engine::EngineInput, settings: &JobSet
             .all(|(a, (b, _))| a == b)
 }
 
+/// What a job computes after `engine::run`, timed into `output.phases`: the uncertainty and
+/// next-session figures, then the drift check on the same sessions (`orirl::drift`), judging
+/// with the job's own fit of the history when it has one. CPU-bound: off the async runtime.
+pub fn after_fit(
+    input: &engine::EngineInput,
+    settings: &JobSettings,
+    starts: &[(crate::domain::SessionId, crate::domain::Timestamp)],
+    untried: &[orirl::task::Task],
+    output: &mut engine::EngineOutput,
+) -> anyhow::Result<drift::DriftOutput> {
+    let engine_settings = engine::settings(settings)?;
+    let t = std::time::Instant::now();
+    teaching::annotate(input, &engine_settings, untried, &mut output.result);
+    output.phases.uncertainty = t.elapsed();
+    let t = std::time::Instant::now();
+    let history_fit = output.history_fit.take();
+    let drift = drift::run(input, starts, &engine_settings, history_fit.as_ref());
+    output.phases.drift = t.elapsed();
+    Ok(drift)
+}
+
 /// Load the patient's data, run the engine off the runtime, store the result atomically.
 async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Result<JobOutcome> {
     let mut conn = pool.acquire().await?;
@@ -261,15 +282,7 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
                 }
             },
         )?;
-        let engine_settings = engine::settings(&settings)?;
-        let t = std::time::Instant::now();
-        teaching::annotate(&input, &engine_settings, &untried, &mut output.result);
-        output.phases.uncertainty = t.elapsed();
-        // Drift is judged on the same sessions, after the fit (orirl::drift).
-        let t = std::time::Instant::now();
-        let history_fit = output.history_fit.take();
-        let drift = drift::run(&input, &starts, &engine_settings, history_fit.as_ref());
-        output.phases.drift = t.elapsed();
+        let drift = after_fit(&input, &settings, &starts, &untried, &mut output)?;
         anyhow::Ok((output, drift))
     })
     .await
