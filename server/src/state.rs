@@ -39,9 +39,12 @@ impl AppState {
             per_address: config.login_max_failures_per_address,
             window: Duration::from_secs(config.login_window_s),
         }));
+        let counters =
+            crate::cache::generation::Counters::for_server(crate::db::backend(&db), config.workers);
         let caches = Arc::new(crate::cache::Caches::new(
             !config.no_cache,
             config.plan_cache_entries,
+            counters,
         ));
         AppState(Arc::new(Shared {
             db,

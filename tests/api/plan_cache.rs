@@ -4,9 +4,13 @@
 //! database: a missing invalidation leaves the caching server answering the plan from before
 //! the change. And a revoked robot token is refused on its very next request although its
 //! robot was authenticated from memory just before.
+//!
+//! The same holds for a replica (issue 15): another server process over the same database,
+//! which keeps its own caches, serves the changed plan on its next poll whichever process made
+//! the change, and refuses a token another process revoked.
 use reqwest::Client;
 use robota_e2e::simulate::{fixture_logs, wait_for_jobs};
-use robota_e2e::{TestApp, client, session_log, spawn_app, spawn_app_with};
+use robota_e2e::{ServerProcess, TestApp, client, session_log, spawn_app, spawn_app_with};
 use serde_json::{Value, json};
 use server::config::Config;
 use server::startup::Application;
@@ -55,17 +59,19 @@ async fn poll(client: &Client, base: &str, token: &str) -> Served {
     }
 }
 
-/// Polls the caching server, then the uncached one, and compares; `changes`: the change must
-/// have given a new plan (so that a stale cache could not pass unnoticed).
+/// Polls the caching server at `cached`, then the uncached one, and compares; `changes`: the
+/// change must have given a new plan (so that a stale cache could not pass unnoticed).
 async fn same_as_computed(
     app: &TestApp,
+    cached: &str,
     fresh: &Uncached,
     before: &mut Served,
     what: &str,
     changes: bool,
 ) {
+    let base = cached;
     let token = &app.a.robot.token;
-    let cached = poll(&app.client, &app.base, token).await;
+    let cached = poll(&app.client, base, token).await;
     let computed = poll(&app.client, &fresh.base, token).await;
     assert_eq!(cached.status, 200, "{what}");
     assert_eq!(cached.etag, computed.etag, "{what}: the ETag");
@@ -81,7 +87,7 @@ async fn same_as_computed(
     // The robot holding the new ETag gets its 304 from memory.
     let r = app
         .client
-        .get(app.url("/api/v1/robot/plan"))
+        .get(format!("{base}/api/v1/robot/plan"))
         .bearer_auth(token)
         .header("if-none-match", &cached.etag)
         .send()
@@ -100,23 +106,47 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
     // No workers here: the model arrives when a worker server is started below, after the
     // caching server has kept the plan without it.
     let app = spawn_app_with(|c| c.workers = Some(0)).await;
-    let fresh = uncached(&app, 0).await;
+    every_kind_of_change(&app, &app.base).await;
+}
+
+#[tokio::test]
+async fn a_replica_serves_the_plan_another_process_changed_on_its_next_poll() {
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
+    // Its own process, so its caches share no memory with the test app's: only the database
+    // tells it of the changes the test app (and its worker) commit.
+    let replica = ServerProcess::start(&app.db, &["--workers", "0"]).await;
+    every_kind_of_change(&app, &replica.base).await;
+}
+
+/// Every kind of change to what a plan is computed from, made through the test app (the
+/// model through a worker server), each followed by a poll of the caching server at `cached`
+/// compared with a fresh computation.
+async fn every_kind_of_change(app: &TestApp, cached: &str) {
+    let fresh = uncached(app, 0).await;
     let (p, therapist, admin) = (&app.a.patient_id, &app.therapist.token, &app.admin.token);
     let goal = format!("/api/v1/patients/{p}/goals/{}", app.a.goal_id);
-    let mut before = poll(&app.client, &app.base, &app.a.robot.token).await;
-    same_as_computed(&app, &fresh, &mut before, "nothing", false).await;
+    let mut before = poll(&app.client, cached, &app.a.robot.token).await;
+    same_as_computed(app, cached, &fresh, &mut before, "nothing", false).await;
 
     // A new current model, stored by an inference worker.
     for log in fixture_logs("wrist_avoider", &app.a.goal_id, 24, 5) {
         assert_eq!(app.upload(&app.a.robot.token, &log).await.status(), 201);
     }
-    before = poll(&app.client, &app.base, &app.a.robot.token).await;
+    before = poll(&app.client, cached, &app.a.robot.token).await;
     assert!(plan_json(&before)["model"].is_null());
-    let worker = uncached(&app, 1).await;
+    let worker = uncached(app, 1).await;
     let jobs = wait_for_jobs(&app.pool, p).await;
     assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
     drop(worker);
-    same_as_computed(&app, &fresh, &mut before, "a new current model", true).await;
+    same_as_computed(
+        app,
+        cached,
+        &fresh,
+        &mut before,
+        "a new current model",
+        true,
+    )
+    .await;
     assert!(plan_json(&before)["model"].is_object());
 
     // Goals: an edit, the steering, a new goal (today's: higher priority), its cancellation.
@@ -124,12 +154,12 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
         .patch(&goal, therapist, &json!({ "advice_text": "Tilt gently" }))
         .await;
     assert_eq!(r.status(), 200);
-    same_as_computed(&app, &fresh, &mut before, "a goal edit", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "a goal edit", true).await;
     let r = app
         .patch(&goal, therapist, &json!({ "steering": "preference" }))
         .await;
     assert_eq!(r.status(), 200);
-    same_as_computed(&app, &fresh, &mut before, "a steering change", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "a steering change", true).await;
     let r = app
         .post(
             &format!("/api/v1/patients/{p}/goals"),
@@ -139,7 +169,7 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
         .await;
     assert_eq!(r.status(), 201);
     let wrists: Value = r.json().await.unwrap();
-    same_as_computed(&app, &fresh, &mut before, "a new goal", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "a new goal", true).await;
     assert_eq!(plan_json(&before)["goal"]["advice_set"], "wrist_tension");
     let r = app
         .post(
@@ -152,7 +182,7 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
         )
         .await;
     assert_eq!(r.status(), 200);
-    same_as_computed(&app, &fresh, &mut before, "a cancelled goal", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "a cancelled goal", true).await;
 
     // A session today: one more of today's sessions done.
     let now = time::OffsetDateTime::now_utc();
@@ -169,7 +199,7 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
     log["events"] = json!([]);
     let r = app.upload(&app.a.robot.token, &log).await;
     assert_eq!(r.status(), 201, "{}", r.text().await.unwrap());
-    same_as_computed(&app, &fresh, &mut before, "a session today", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "a session today", true).await;
     assert_eq!(plan_json(&before)["goal"]["sessions_done_today"], 1);
 
     // The catalogue: an option added and retired, an advice set created (no plan shows it).
@@ -177,10 +207,10 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
     let wall = json!({ "id": "back.standing.wall", "group": "back", "variant": "standing",
         "title": "Wall slide", "instructions": "Slide slowly down a wall and back up." });
     assert_eq!(app.post(options, admin, &wall).await.status(), 201);
-    same_as_computed(&app, &fresh, &mut before, "an option added", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "an option added", true).await;
     let retire = format!("{options}/back.standing.wall/retire");
     assert_eq!(app.post(&retire, admin, &json!({})).await.status(), 200);
-    same_as_computed(&app, &fresh, &mut before, "an option retired", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "an option retired", true).await;
     let set = json!({ "key": "desk_worker", "title": "Desk worker", "advice_text": "Move every hour.",
         "target_groups": ["wrists", "neck"] });
     assert_eq!(
@@ -189,7 +219,7 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
             .status(),
         201
     );
-    same_as_computed(&app, &fresh, &mut before, "an advice set", false).await;
+    same_as_computed(app, cached, &fresh, &mut before, "an advice set", false).await;
 
     // The patient's record: the name the robot greets, the time zone, archiving.
     let patient = format!("/api/v1/patients/{p}");
@@ -201,7 +231,7 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
         )
         .await;
     assert_eq!(r.status(), 200);
-    same_as_computed(&app, &fresh, &mut before, "a new name", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "a new name", true).await;
     let r = app
         .patch(
             &patient,
@@ -210,23 +240,43 @@ async fn the_cached_plan_is_the_computed_plan_after_every_kind_of_change() {
         )
         .await;
     assert_eq!(r.status(), 200);
-    same_as_computed(&app, &fresh, &mut before, "a new time zone", false).await;
+    same_as_computed(app, cached, &fresh, &mut before, "a new time zone", false).await;
     let r = app
         .post(&format!("{patient}/archive"), therapist, &json!({}))
         .await;
     assert_eq!(r.status(), 200);
-    same_as_computed(&app, &fresh, &mut before, "archiving", true).await;
+    same_as_computed(app, cached, &fresh, &mut before, "archiving", true).await;
     assert!(plan_json(&before)["goal"].is_null());
 }
 
 #[tokio::test]
 async fn a_revoked_robot_token_is_refused_on_its_very_next_request() {
     let app = spawn_app().await;
+    refused_after_revocation(&app, &app.base).await;
+}
+
+#[tokio::test]
+async fn a_replica_refuses_a_token_another_process_revoked_on_its_very_next_request() {
+    let app = spawn_app().await;
+    let replica = ServerProcess::start(&app.db, &["--workers", "0"]).await;
+    refused_after_revocation(&app, &replica.base).await;
+}
+
+/// A's robot token, authenticated from memory by the server at `base`, then revoked through
+/// the test app: refused by `base` on its next request; B's token still works.
+async fn refused_after_revocation(app: &TestApp, base: &str) {
     let token = &app.a.robot.token;
+    let get = |path: &str, token: &str| {
+        app.client
+            .get(format!("{base}{path}"))
+            .bearer_auth(token)
+            .send()
+    };
+    let status = |r: reqwest::Result<reqwest::Response>| r.expect("request").status().as_u16();
     // Authenticated from the database once, then from memory.
     for _ in 0..3 {
-        assert_eq!(app.get("/api/v1/robot/me", token).await.status(), 200);
-        assert_eq!(app.get("/api/v1/robot/plan", token).await.status(), 200);
+        assert_eq!(status(get("/api/v1/robot/me", token).await), 200);
+        assert_eq!(status(get("/api/v1/robot/plan", token).await), 200);
     }
     let r = app
         .post(
@@ -236,13 +286,11 @@ async fn a_revoked_robot_token_is_refused_on_its_very_next_request() {
         )
         .await;
     assert_eq!(r.status(), 200);
-    assert_eq!(app.get("/api/v1/robot/me", token).await.status(), 401);
-    assert_eq!(app.get("/api/v1/robot/plan", token).await.status(), 401);
+    assert_eq!(status(get("/api/v1/robot/me", token).await), 401);
+    assert_eq!(status(get("/api/v1/robot/plan", token).await), 401);
     // Another patient's robot is not affected.
     assert_eq!(
-        app.get("/api/v1/robot/me", &app.b.robot.token)
-            .await
-            .status(),
+        status(get("/api/v1/robot/me", &app.b.robot.token).await),
         200
     );
 }

@@ -15,11 +15,12 @@ pub struct Caches {
 
 impl Caches {
     /// `enabled: false` computes every plan and reads every token from the database (the
-    /// tests compare the two); `plans` caps the patients whose plan is kept.
-    pub fn new(enabled: bool, plans: usize) -> Self {
+    /// tests compare the two); `plans` caps the patients whose plan is kept; `counters` says
+    /// whether other processes write the database too (see [`generation`]).
+    pub fn new(enabled: bool, plans: usize, counters: generation::Counters) -> Self {
         Caches {
-            plans: plans::PlanCache::new(enabled, plans),
-            robots: robots::RobotCache::new(enabled),
+            plans: plans::PlanCache::new(enabled, plans, counters),
+            robots: robots::RobotCache::new(enabled, counters),
         }
     }
 }

@@ -10,15 +10,15 @@ use std::sync::RwLock;
 
 use sqlx::AnyPool;
 
-use super::generation;
+use super::generation::{self, Access, Counters};
 use crate::db;
 use crate::db::robots::Robot;
 use crate::domain::RobotId;
 
 struct Entry {
     robot: Robot,
-    /// The revocation counter when it was read.
-    access: u64,
+    /// The revocation counters when it was read.
+    access: Access,
 }
 
 #[derive(Default)]
@@ -30,14 +30,16 @@ struct Entries {
 /// The authenticated robots, by token hash.
 pub struct RobotCache {
     enabled: bool,
+    counters: Counters,
     entries: RwLock<Entries>,
 }
 
 impl RobotCache {
-    /// A disabled cache reads the database on every request.
-    pub fn new(enabled: bool) -> Self {
+    /// A cache checked against `counters`; a disabled one reads the database on every request.
+    pub fn new(enabled: bool, counters: Counters) -> Self {
         RobotCache {
             enabled,
+            counters,
             entries: RwLock::default(),
         }
     }
@@ -50,7 +52,12 @@ impl RobotCache {
         token_hash: &str,
     ) -> sqlx::Result<Option<Robot>> {
         // Read before the database: a revocation committed meanwhile makes this entry stale.
-        let access = generation::access();
+        let counters = if self.enabled {
+            self.counters
+        } else {
+            Counters::Process
+        };
+        let access = generation::access_now(pool, counters).await?;
         if let Some(mut robot) = self.lookup(token_hash, access) {
             let now = time::OffsetDateTime::now_utc();
             if db::robots::seen_is_stale(robot.last_seen_at, now) {
@@ -78,7 +85,7 @@ impl RobotCache {
         Ok(found)
     }
 
-    fn lookup(&self, token_hash: &str, access: u64) -> Option<Robot> {
+    fn lookup(&self, token_hash: &str, access: Access) -> Option<Robot> {
         if !self.enabled {
             return None;
         }

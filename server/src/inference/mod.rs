@@ -329,7 +329,7 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
         JobOutcome::KeptPrevious
     };
     db::jobs::succeed(&mut tx, job.id, version, outcome).await?;
-    tx.commit().await?;
-    crate::cache::generation::patient_changed(job.patient_id); // its plan shows the current model
+    // Every replica's plan of the patient shows the current model.
+    crate::cache::generation::commit_patient(tx, job.patient_id).await?;
     Ok(outcome)
 }
