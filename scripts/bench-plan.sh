@@ -33,35 +33,17 @@ cleanup() {
     rm -rf "$tmp"
 }
 trap cleanup EXIT
+# shellcheck source=scripts/lib/bench.sh
+. scripts/lib/bench.sh
 
-# The server: port 0, the chosen port read from its "listening on" line.
-"$bin/server" --demo --db "$tmp/data/robota.db" --listen 127.0.0.1:0 >"$tmp/server.out" 2>"$tmp/server.log" &
-pids+=("$!")
-server_pid="$!"
-for _ in $(seq 600); do
-    grep -q '^listening on ' "$tmp/server.out" 2>/dev/null && break
-    sleep 0.1
-done
-base="$(sed -n 's/^listening on //p' "$tmp/server.out")"
-[ -n "$base" ] || { echo "bench-plan: the server did not start" >&2; cat "$tmp/server.log" >&2; exit 1; }
+# The server with demo data on its own SQLite file; the demo's jobs drain first.
+start_server server "$bin/server" --demo --db "$tmp/data/robota.db"
+server_pid="$started_pid"
+base="$started_base"
 creds="$tmp/data/demo-credentials.json"
 robot="$(jq -r '.robots[0].token' "$creds")"
-therapist="$(jq -r '.staff[] | select(.role == "therapist") | .api_token' "$creds")"
 patient="$(jq -r '.robots[0].patient_id' "$creds")"
-
-# The demo queues a job per patient: wait until every one has finished, so the plan (with its
-# model) stays the same and no worker competes for the CPU.
-for _ in $(seq 1200); do
-    open=0
-    for p in $(jq -r '.patients[].patient_id' "$creds"); do
-        n="$(curl -fsS -H "Authorization: Bearer $therapist" "$base/api/v1/patients/$p/jobs" \
-            | jq '[.[] | select(.state == "queued" or .state == "running")] | length')"
-        open=$((open + n))
-    done
-    [ "$open" -eq 0 ] && break
-    sleep 0.5
-done
-[ "$open" -eq 0 ] || { echo "bench-plan: inference jobs did not finish" >&2; exit 1; }
+wait_for_jobs "$base" "$creds"
 
 # The plan once: its bytes and ETag, for the bare route.
 curl -fsS -D "$tmp/plan.headers" -o "$tmp/plan.json" -H "Authorization: Bearer $robot" "$base/api/v1/robot/plan"
@@ -76,29 +58,19 @@ bare="http://127.0.0.1:$bare_port"
 for _ in $(seq 100); do curl -fsS -o /dev/null "$bare/api/v1/robot/plan" 2>/dev/null && break; sleep 0.1; done
 echo "plan: $(wc -c <"$tmp/plan.json") bytes, ETag $etag; server $base, bare $bare; wrk -t1 -c32 -d${secs}s"
 
-# CPU nanoseconds of process $1 so far, all its threads (ended ones too): utime + stime of
-# /proc/PID/stat, in clock ticks.
-tick_ns=$((1000000000 / $(getconf CLK_TCK)))
-cpu_ns() { awk -v t="$tick_ns" '{ printf "%.0f", ($14 + $15) * t }' /proc/"$1"/stat; }
-
 # One wrk run against the process $1: prints its lines and leaves "req/s p50 p99 cpu-µs/req" in
 # $result.
 run() {
     local pid="$1" name="$2" url="$3"
     shift 3
-    local out before after
+    local out before after rps p50 p99 cpu codes
     before="$(cpu_ns "$pid")"
     out="$(wrk -t1 -c32 -d"${secs}s" --latency "$@" "$url")"
     after="$(cpu_ns "$pid")"
-    local rps p50 p99 codes n cpu
-    n="$(awk '/requests in/ {print $1}' <<<"$out")"
-    cpu="$(awk -v a="$after" -v b="$before" -v n="$n" 'BEGIN { printf "%.1f", (a - b) / 1000 / n }')"
-    rps="$(awk '/^Requests\/sec:/ {print $2}' <<<"$out")"
-    p50="$(awk '$1 == "50%" {print $2}' <<<"$out")"
-    p99="$(awk '$1 == "99%" {print $2}' <<<"$out")"
+    read -r rps p50 p99 cpu _ <<<"$(wrk_digest "$out" $((after - before)))"
     codes="$(awk '/Non-2xx or 3xx responses/ {print "  non-2xx/3xx: " $NF}' <<<"$out")"
     echo "== $name"
-    grep -E 'Latency|Req/Sec|requests in|Requests/sec|Transfer/sec|50%|99%|Socket errors|Non-2xx' <<<"$out" | sed 's/^/   /'
+    wrk_lines "$out"
     printf '   -> %s req/s, p50 %s, p99 %s, %s µs CPU per request%s\n' "$rps" "$p50" "$p99" "$cpu" "$codes"
     result="$rps $p50 $p99 $cpu"
 }

@@ -13,7 +13,12 @@
 //!
 //! It prints patients per minute for both and the server's peak RSS (VmHWM) in each phase,
 //! sampling VmRSS every 100 ms as well. `BENCH_JOBS_KEEP=FILE` keeps a copy of the database
-//! (for `server/examples/profile_job.rs`, which times one job phase by phase).
+//! (for `server/examples/profile_job.rs`, which times one job phase by phase; SQLite only).
+//!
+//! Issue 15: `BENCH_JOBS_DB=postgres` runs it on a database of a PostgreSQL cluster it starts
+//! itself (the tests' `robota_e2e::testdb`), and `BENCH_JOBS_WORKER_PROCESSES=K` drains with K
+//! `server worker --workers 1` processes beside an API-only server instead of one server
+//! with its workers (the peak RSS is then the largest of the worker processes').
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -25,7 +30,9 @@ use orirl::task::Task;
 use reqwest::Client;
 use robota_e2e::{ServerCommand, ServerProcess};
 use serde_json::{Value, json};
-use sqlx::SqlitePool;
+use server::db::Location;
+use sqlx::AnyPool;
+use tokio::io::{AsyncBufReadExt, BufReader};
 
 /// Sessions of the first jobs, per patient.
 const SESSIONS: usize = 40;
@@ -98,7 +105,7 @@ fn memory(pid: u32) -> Option<(u64, u64)> {
 }
 
 /// Inference jobs that are queued or running.
-async fn open_jobs(pool: &SqlitePool) -> anyhow::Result<i64> {
+async fn open_jobs(pool: &AnyPool) -> anyhow::Result<i64> {
     Ok(sqlx::query_scalar(
         "SELECT COUNT(*) FROM inference_jobs WHERE state IN ('queued', 'running')",
     )
@@ -106,17 +113,61 @@ async fn open_jobs(pool: &SqlitePool) -> anyhow::Result<i64> {
     .await?)
 }
 
-/// Starts the server with its workers, waits until no job is open; returns the seconds from the
-/// start and the peak RSS (MB, the larger of VmHWM and the sampled VmRSS).
-async fn drain(bin: &Path, db: &Path, pool: &SqlitePool) -> anyhow::Result<(f64, f64)> {
-    let t0 = Instant::now();
-    let server = ServerCommand::new(bin, db).try_start().await?;
-    let pid = server.pid().context("server pid")?;
-    let mut peak = 0;
-    loop {
-        if let Some((rss, hwm)) = memory(pid) {
-            peak = peak.max(rss).max(hwm);
+/// `server worker --workers 1` over `db`, once it says it works; killed when dropped.
+async fn worker_process(bin: &Path, db: &Location) -> anyhow::Result<tokio::process::Child> {
+    let mut child = tokio::process::Command::new(bin)
+        .arg("--db")
+        .arg(db.to_arg())
+        .args(["--workers", "1", "worker"])
+        .env("ROBOTA_LOG", "warn")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()?;
+    let mut lines = BufReader::new(child.stdout.take().context("stdout")?).lines();
+    while let Some(line) = lines.next_line().await? {
+        if line.starts_with("working with") {
+            tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+            return Ok(child);
         }
+    }
+    anyhow::bail!("server worker exited before working")
+}
+
+/// Starts the workers (the server with its own, or `worker_processes` worker processes beside
+/// an API-only server), waits until no job is open; returns the seconds from the start and the
+/// peak RSS (MB, the larger of VmHWM and the sampled VmRSS, of the largest process).
+async fn drain(
+    bin: &Path,
+    db: &Location,
+    pool: &AnyPool,
+    worker_processes: usize,
+) -> anyhow::Result<(f64, f64)> {
+    let t0 = Instant::now();
+    let mut workers = Vec::new();
+    let server = if worker_processes == 0 {
+        ServerCommand::new(bin, db).try_start().await?
+    } else {
+        for _ in 0..worker_processes {
+            workers.push(worker_process(bin, db).await?);
+        }
+        queued_only(bin, db).await?
+    };
+    let pids: Vec<u32> = if workers.is_empty() {
+        vec![server.pid().context("server pid")?]
+    } else {
+        workers.iter().filter_map(|w| w.id()).collect()
+    };
+    let mut peak = 0;
+    let sample = |peak: &mut u64| {
+        for pid in &pids {
+            if let Some((rss, hwm)) = memory(*pid) {
+                *peak = (*peak).max(rss).max(hwm);
+            }
+        }
+    };
+    loop {
+        sample(&mut peak);
         if open_jobs(pool).await? == 0 {
             break;
         }
@@ -124,10 +175,9 @@ async fn drain(bin: &Path, db: &Path, pool: &SqlitePool) -> anyhow::Result<(f64,
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let secs = t0.elapsed().as_secs_f64();
-    if let Some((rss, hwm)) = memory(pid) {
-        peak = peak.max(rss).max(hwm);
-    }
+    sample(&mut peak);
     server.stop_within(Duration::from_secs(20)).await;
+    drop(workers);
     let failed: i64 =
         sqlx::query_scalar("SELECT COUNT(*) FROM inference_jobs WHERE state = 'failed'")
             .fetch_one(pool)
@@ -162,7 +212,7 @@ async fn upload(
     Ok(())
 }
 
-async fn queued_only(bin: &Path, db: &Path) -> anyhow::Result<ServerProcess> {
+async fn queued_only(bin: &Path, db: &Location) -> anyhow::Result<ServerProcess> {
     ServerCommand::new(bin, db)
         .args(["--workers", "0"])
         .try_start()
@@ -179,23 +229,28 @@ async fn main() -> anyhow::Result<()> {
         |b| Ok(b.into()),
     )?;
     anyhow::ensure!(bin.exists(), "no server binary at {}", bin.display());
+    let worker_processes: usize = std::env::var("BENCH_JOBS_WORKER_PROCESSES")
+        .map_or(Ok(0), |k| k.parse())
+        .context("BENCH_JOBS_WORKER_PROCESSES")?;
     let dir = tempfile::tempdir()?;
-    let db = dir.path().join("robota.db");
-    let pool = SqlitePool::connect_with(
-        sqlx::sqlite::SqliteConnectOptions::new()
-            .filename(&db)
-            .create_if_missing(true),
-    )
-    .await?;
+    let db = match std::env::var("BENCH_JOBS_DB").as_deref() {
+        Ok("postgres") => robota_e2e::testdb::cluster().create_database().await,
+        Ok("sqlite") | Err(_) => Location::Sqlite(dir.path().join("robota.db")),
+        Ok(other) => anyhow::bail!("BENCH_JOBS_DB is sqlite or postgres, not {other}"),
+    };
 
-    // Staff from the demo seed; the demo patients' jobs drain first and do not count.
+    // Staff from the demo seed; the demo patients' jobs drain first and do not count. (The demo
+    // on PostgreSQL writes data/demo-credentials.json under the working directory.)
     let server = ServerCommand::new(&bin, &db)
         .arg("--demo")
+        .current_dir(dir.path())
         .timeout(Duration::from_secs(600))
         .try_start()
         .await?;
-    let creds: Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("demo-credentials.json"))?)?;
+    let pool = server::db::connect(db.clone()).await?;
+    let creds: Value = serde_json::from_slice(&std::fs::read(
+        dir.path().join(server::demo::credentials_path(&db)),
+    )?)?;
     while open_jobs(&pool).await? > 0 {
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
@@ -257,29 +312,50 @@ async fn main() -> anyhow::Result<()> {
         t.elapsed().as_secs_f64()
     );
     server.stop_within(Duration::from_secs(20)).await;
-    let (first_s, first_mb) = drain(&bin, &db, &pool).await?;
+    let (first_s, first_mb) = drain(&bin, &db, &pool, worker_processes).await?;
 
     let server = queued_only(&bin, &db).await?;
     upload(&http, &server.base, &patients, SESSIONS..SESSIONS + 1).await?;
     server.stop_within(Duration::from_secs(20)).await;
-    let (night_s, night_mb) = drain(&bin, &db, &pool).await?;
+    let (night_s, night_mb) = drain(&bin, &db, &pool, worker_processes).await?;
 
-    // Per model version of the bench patients: choices learned from, the final fit's time.
-    let rows: Vec<(i64, f64, f64)> = sqlx::query_as(
-        "SELECT m.version, CAST(json_extract(m.result_json, '$.choices') AS REAL), \
-         CAST(json_extract(m.result_json, '$.timings.total_ms') AS REAL) FROM model_versions m \
+    // Per model version of the bench patients: choices learned from, the final fit's time (read
+    // from the stored result here: SQLite's json_extract is not PostgreSQL's).
+    let stored: Vec<(i64, String)> = sqlx::query_as(
+        "SELECT m.version, m.result_json FROM model_versions m \
          WHERE m.patient_id IN (SELECT patient_id FROM robots WHERE name LIKE 'bench-%')",
     )
     .fetch_all(&pool)
     .await?;
+    let rows: Vec<(i64, f64, f64)> = stored
+        .iter()
+        .map(|(version, json)| {
+            let r: Value = serde_json::from_str(json)?;
+            let number = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
+            anyhow::Ok((
+                *version,
+                number(&r["choices"]),
+                number(&r["timings"]["total_ms"]),
+            ))
+        })
+        .collect::<anyhow::Result<_>>()?;
     let mean = |version: i64, f: fn(&(i64, f64, f64)) -> f64| {
         let v: Vec<f64> = rows.iter().filter(|r| r.0 == version).map(f).collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64
     };
     println!(
-        "bench-jobs: {n} patients, {SESSIONS} sessions over 6 advice sets each ({:.0} choices a patient); {} model versions stored",
+        "bench-jobs: {n} patients, {SESSIONS} sessions over 6 advice sets each ({:.0} choices a patient); {} model versions stored; {}, {}",
         mean(1, |r| r.1),
-        rows.len()
+        rows.len(),
+        match db {
+            Location::Sqlite(_) => "SQLite",
+            Location::Postgres(_) => "PostgreSQL",
+        },
+        if worker_processes == 0 {
+            "one server with its workers".to_string()
+        } else {
+            format!("{worker_processes} worker processes of one worker each")
+        }
     );
     println!(
         "final fit (engine timings, mean): first job {:.0} ms, nightly job {:.0} ms",
@@ -295,7 +371,7 @@ async fn main() -> anyhow::Result<()> {
         n as f64 * 60.0 / night_s
     );
     // For `server/examples/profile_job.rs`: the database, every job done, kept on request.
-    if let Ok(keep) = std::env::var("BENCH_JOBS_KEEP") {
+    if let (Ok(keep), Location::Sqlite(_)) = (std::env::var("BENCH_JOBS_KEEP"), &db) {
         sqlx::query("VACUUM INTO ?")
             .bind(&keep)
             .execute(&pool)

@@ -7,9 +7,16 @@
 //! prints (and writes as JSON to `--out`) errors, p50/p99/max latency per request kind and the
 //! sessions per second sustained, and checks that every accepted upload is stored.
 //!
+//! `--db postgres` runs it on a PostgreSQL database of a cluster it starts itself (the tests'
+//! `robota_e2e::testdb`: fsync off, so it measures the servers rather than the disk), and
+//! `--replicas N` starts N servers over the one database (the first seeds the demo; every one
+//! runs the same `--workers`), the robots spread over them in turn; CPU and RSS are then summed
+//! over the replicas, and on PostgreSQL the cluster's own CPU is printed beside them.
+//!
 //! ```sh
 //! scripts/load.sh                       # 2,000 robots for 10 minutes
 //! scripts/load.sh --robots 200 --secs 20
+//! scripts/load.sh --robots 200 --secs 20 --db postgres --replicas 2
 //! ```
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -20,6 +27,7 @@ use anyhow::{Context, bail};
 use reqwest::{Client, StatusCode};
 use robota_e2e::ServerCommand;
 use serde_json::{Value, json};
+use server::db::Location;
 
 struct Options {
     robots: usize,
@@ -29,6 +37,8 @@ struct Options {
     workers: Option<String>,
     server_bin: PathBuf,
     out: Option<PathBuf>,
+    postgres: bool,
+    replicas: usize,
 }
 
 fn options() -> anyhow::Result<Options> {
@@ -40,6 +50,8 @@ fn options() -> anyhow::Result<Options> {
         workers: None,
         server_bin: std::env::current_exe()?.with_file_name("server"),
         out: None,
+        postgres: false,
+        replicas: 1,
     };
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut it = args.iter();
@@ -53,12 +65,24 @@ fn options() -> anyhow::Result<Options> {
             "--workers" => o.workers = Some(value()?.clone()),
             "--server-bin" => o.server_bin = value()?.into(),
             "--out" => o.out = Some(value()?.into()),
+            "--db" => {
+                o.postgres = match value()?.as_str() {
+                    "sqlite" => false,
+                    "postgres" => true,
+                    other => bail!("--db is sqlite or postgres, not {other}"),
+                }
+            }
+            "--replicas" => o.replicas = value()?.parse()?,
             other => bail!("unknown flag {other}"),
         }
     }
     // Bounded: at most an hour, at most 10,000 robots.
     anyhow::ensure!(
-        o.secs <= 3600 && o.robots <= 10_000 && o.upload_every >= 1 && o.poll_secs > 0.0
+        o.secs <= 3600
+            && o.robots <= 10_000
+            && o.upload_every >= 1
+            && o.poll_secs > 0.0
+            && (1..=8).contains(&o.replicas)
     );
     Ok(o)
 }
@@ -106,6 +130,29 @@ fn proc_sample(pid: u32) -> Option<(u64, u64)> {
     let f: Vec<&str> = after.split_whitespace().collect();
     let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
     Some((rss, ticks))
+}
+
+/// RSS (kB, summed) and CPU ticks (summed) of several processes.
+fn procs_sample(pids: &[u32]) -> Option<(u64, u64)> {
+    pids.iter().try_fold((0, 0), |(rss, ticks), pid| {
+        let (r, t) = proc_sample(*pid)?;
+        Some((rss + r, ticks + t))
+    })
+}
+
+/// CPU ticks of every `postgres` process on the machine (the benchmark's own cluster: nothing
+/// else runs PostgreSQL here while it runs).
+fn postgres_ticks() -> u64 {
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return 0;
+    };
+    dir.filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/comm"))
+                .is_ok_and(|c| c.trim() == "postgres")
+        })
+        .filter_map(|pid| proc_sample(pid).map(|(_, t)| t))
+        .sum()
 }
 
 async fn post(http: &Client, url: String, token: &str, body: &Value) -> anyhow::Result<Value> {
@@ -246,18 +293,34 @@ async fn main() -> anyhow::Result<()> {
         o.server_bin.display()
     );
     let dir = tempfile::tempdir()?;
-    let db = dir.path().join("robota.db");
-    let mut cmd = ServerCommand::new(&o.server_bin, &db)
-        .arg("--demo")
-        .timeout(Duration::from_secs(600));
-    if let Some(w) = &o.workers {
-        cmd = cmd.args(["--workers", w]);
+    let db = if o.postgres {
+        robota_e2e::testdb::cluster().create_database().await
+    } else {
+        Location::Sqlite(dir.path().join("robota.db"))
+    };
+    let mut servers = Vec::new();
+    for i in 0..o.replicas {
+        // The demo on PostgreSQL writes data/demo-credentials.json under the working directory.
+        let mut cmd = ServerCommand::new(&o.server_bin, &db)
+            .current_dir(dir.path())
+            .timeout(Duration::from_secs(600));
+        if i == 0 {
+            cmd = cmd.arg("--demo");
+        }
+        if let Some(w) = &o.workers {
+            cmd = cmd.args(["--workers", w]);
+        }
+        servers.push(cmd.try_start().await?);
     }
-    let server = cmd.try_start().await?;
-    let pid = server.pid().context("server pid")?;
-    let base = server.base.clone();
-    let creds: Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("demo-credentials.json"))?)?;
+    let pids: Vec<u32> = servers
+        .iter()
+        .map(|s| s.pid().context("server pid"))
+        .collect::<anyhow::Result<_>>()?;
+    let bases: Vec<String> = servers.iter().map(|s| s.base.clone()).collect();
+    let base = bases[0].clone();
+    let creds: Value = serde_json::from_slice(&std::fs::read(
+        dir.path().join(server::demo::credentials_path(&db)),
+    )?)?;
     let staff = |role: &str| -> String {
         creds["staff"]
             .as_array()
@@ -329,16 +392,18 @@ async fn main() -> anyhow::Result<()> {
     let stats: Stats = Arc::default();
     let start = Instant::now();
     let deadline = start + Duration::from_secs(o.secs);
-    let (rss0, ticks0) = proc_sample(pid).context("reading /proc")?;
+    let (rss0, ticks0) = procs_sample(&pids).context("reading /proc")?;
+    let pg_ticks0 = postgres_ticks();
     let sampler = {
         let stop = deadline;
+        let pids = pids.clone();
         tokio::spawn(async move {
             let mut rss_max = rss0;
             let mut rss_sum = 0u64;
             let mut n = 0u64;
             while Instant::now() < stop {
                 tokio::time::sleep(Duration::from_secs(1)).await;
-                if let Some((rss, _)) = proc_sample(pid) {
+                if let Some((rss, _)) = procs_sample(&pids) {
                     rss_max = rss_max.max(rss);
                     rss_sum += rss;
                     n += 1;
@@ -353,7 +418,7 @@ async fn main() -> anyhow::Result<()> {
         .map(|(i, r)| {
             tokio::spawn(robot_loop(
                 http.clone(),
-                base.clone(),
+                bases[i % bases.len()].clone(),
                 r,
                 o.clone(),
                 deadline,
@@ -366,15 +431,16 @@ async fn main() -> anyhow::Result<()> {
         t.await?;
     }
     let wall = start.elapsed().as_secs_f64();
-    let (_, ticks1) = proc_sample(pid).context("reading /proc")?;
+    let (_, ticks1) = procs_sample(&pids).context("reading /proc")?;
+    let pg_cpu_s = postgres_ticks().saturating_sub(pg_ticks0) as f64 / 100.0;
     let (rss_max, rss_avg) = sampler.await?;
     let cpu_s = (ticks1 - ticks0) as f64 / 100.0; // USER_HZ is 100 on Linux
-    server.stop_within(Duration::from_secs(20)).await;
+    for server in servers {
+        server.stop_within(Duration::from_secs(20)).await;
+    }
 
     // Every accepted upload is stored (demo history excluded by goal).
-    let pool =
-        sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
-            .await?;
+    let pool = server::db::connect(db.clone()).await?;
     let stored: i64 = sqlx::query_scalar(
         "SELECT COUNT(*) FROM session_logs s JOIN robots r ON r.id = s.robot_id WHERE r.name LIKE 'load-%'",
     )
@@ -387,8 +453,14 @@ async fn main() -> anyhow::Result<()> {
     let total: usize = stats.values().map(|k| k.micros.len()).sum();
     let errors: u64 = stats.values().map(|k| k.errors).sum();
     println!(
-        "load: {} robots for {:.0} s against {} (poll every {} s, upload every {} polls)",
-        o.robots, wall, base, o.poll_secs, o.upload_every
+        "load: {} robots for {:.0} s against {} replica(s) on {} ({}; poll every {} s, upload every {} polls)",
+        o.robots,
+        wall,
+        o.replicas,
+        if o.postgres { "PostgreSQL" } else { "SQLite" },
+        bases.join(", "),
+        o.poll_secs,
+        o.upload_every
     );
     println!(
         "{:<18} {:>9} {:>7} {:>9} {:>9} {:>9}  statuses",
@@ -410,12 +482,20 @@ async fn main() -> anyhow::Result<()> {
     let sessions_per_s = uploads_ok as f64 / wall;
     println!(
         "total {total} requests ({:.0}/s), {errors} errors; {uploads_ok} sessions accepted ({sessions_per_s:.1}/s), {stored} stored; \
-         server RSS {:.0} MB at start, {:.0} MB mean, {:.0} MB max; server CPU {cpu_s:.0} s = {:.0} % of one core",
+         server RSS {:.0} MB at start, {:.0} MB mean, {:.0} MB max; server CPU {cpu_s:.0} s = {:.0} % of one core{}",
         total as f64 / wall,
         rss0 as f64 / 1024.0,
         rss_avg as f64 / 1024.0,
         rss_max as f64 / 1024.0,
-        100.0 * cpu_s / wall
+        100.0 * cpu_s / wall,
+        if o.postgres {
+            format!(
+                "; PostgreSQL CPU {pg_cpu_s:.0} s = {:.0} %",
+                100.0 * pg_cpu_s / wall
+            )
+        } else {
+            String::new()
+        }
     );
     let summary = json!({
         "robots": o.robots, "seconds": wall, "poll_secs": o.poll_secs, "upload_every": o.upload_every,
@@ -423,6 +503,8 @@ async fn main() -> anyhow::Result<()> {
         "sessions_accepted": uploads_ok, "sessions_stored": stored, "sessions_per_s": sessions_per_s,
         "rss_mb": { "start": rss0 / 1024, "mean": rss_avg / 1024, "max": rss_max / 1024 },
         "cpu_s": cpu_s, "cpu_percent_of_one_core": 100.0 * cpu_s / wall,
+        "replicas": o.replicas, "backend": if o.postgres { "postgres" } else { "sqlite" },
+        "postgres_cpu_s": pg_cpu_s,
     });
     if let Some(out) = &o.out {
         std::fs::write(out, serde_json::to_string_pretty(&summary)?)?;

@@ -1,17 +1,18 @@
 //! Jobs on a shared queue (issue 15): servers that only queue jobs (`--workers 0`) beside
 //! `server worker` processes that run them. On PostgreSQL two workers claim side by side
 //! (`FOR UPDATE SKIP LOCKED`) and a job whose worker died is taken back once its lease lapses,
-//! while another worker's live job is left alone.
+//! while another worker's live job is left alone. A worker that was only slow (its job was
+//! claimed again meanwhile) stores nothing of its late result.
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use robota_e2e::testdb::{TestBackend, test_backend};
-use robota_e2e::{TestApp, server_binary, spawn_app_with};
+use robota_e2e::{ServerProcess, TestApp, server_binary, spawn_app_with};
 use server::db::Location;
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::Child;
 
-use crate::harness::{simulated_logs, upload_all, wait_for_jobs};
+use crate::harness::{model_count, simulated_logs, upload_all, wait_for_jobs};
 
 /// `server worker --workers 1` over `db`, once it says it works; killed when dropped.
 async fn worker(db: &Location) -> Child {
@@ -122,4 +123,53 @@ async fn a_job_whose_worker_died_runs_again_once_its_lease_lapses_and_a_live_one
         );
         tokio::time::sleep(Duration::from_millis(250)).await;
     }
+}
+
+#[tokio::test]
+async fn a_worker_whose_job_was_claimed_again_stores_nothing_of_its_late_result() {
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
+    let logs = simulated_logs("back_lover", &app.a.goal_id, 24, 5);
+    upload_all(&app, &app.a.robot.token, &logs).await;
+    let mut server = ServerProcess::command(&app.db)
+        .args(["--workers", "1"])
+        .stderr(Stdio::piped())
+        .start()
+        .await;
+    let mut said = BufReader::new(server.take_stderr().unwrap()).lines();
+    // Once it runs, the job is claimed again behind the worker's back: as if its lease had
+    // lapsed while it was slow and another worker had taken the job over.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let claimed = sqlx::query(
+            "UPDATE inference_jobs SET attempts = attempts + 1, \
+             lease_until = '2999-01-01T00:00:00.000000000Z' \
+             WHERE patient_id = $1 AND state = 'running'",
+        )
+        .bind(&app.a.patient_id)
+        .execute(&app.pool)
+        .await
+        .unwrap();
+        if claimed.rows_affected() == 1 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the job never started");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    let discarded = tokio::time::timeout(Duration::from_secs(300), async {
+        while let Some(line) = said.next_line().await.unwrap() {
+            if line.contains("taken over by another worker") {
+                return true;
+            }
+        }
+        false
+    })
+    .await;
+    assert_eq!(discarded.ok(), Some(true), "the worker never finished");
+    // Its model was rolled back and the job is left to its new owner.
+    assert_eq!(model_count(&app.pool, &app.a.patient_id).await, 0);
+    assert_eq!(
+        jobs_of(&app, &app.a.patient_id).await,
+        [("running".into(), 2)]
+    );
+    server.kill().await;
 }

@@ -8,6 +8,11 @@
 //! owns the queue: a job found `running` at start-up was cut off by a stop and goes back to
 //! `queued`. On PostgreSQL replicas share it: workers claim with `FOR UPDATE SKIP LOCKED`, and
 //! only a job whose lease ran out (its worker died) goes back to `queued`.
+//!
+//! A claim is fenced by its attempt number: a worker's writes to its job (progress, lease,
+//! outcome) name the attempt it claimed and change nothing once the job was claimed again, so a
+//! worker that was only slow (its lease lapsed while it still ran) cannot store a second model
+//! or close a job another worker now runs.
 use serde::Serialize;
 use sqlx::AnyConnection;
 
@@ -101,18 +106,21 @@ pub async fn claim_next(
     .await
 }
 
-/// Moves a running job's lease on; false when the job no longer runs (finished, or queued
-/// again after its lease ran out).
+/// Moves a running job's lease on; false when the job no longer runs as this `attempt`
+/// (finished, or queued again after its lease ran out, or claimed again since).
 pub async fn renew_lease(
     conn: &mut AnyConnection,
     id: JobId,
+    attempt: i64,
     lease_until: Timestamp,
 ) -> sqlx::Result<bool> {
     let done = sqlx::query(
-        "UPDATE inference_jobs SET lease_until = $1 WHERE id = $2 AND state = 'running'",
+        "UPDATE inference_jobs SET lease_until = $1 \
+         WHERE id = $2 AND state = 'running' AND attempts = $3",
     )
     .bind(lease_until)
     .bind(id)
+    .bind(attempt)
     .execute(conn)
     .await?;
     Ok(done.rows_affected() > 0)
@@ -159,51 +167,69 @@ pub async fn requeue_interrupted(
     Ok(covered.rows_affected() + requeued.rows_affected())
 }
 
+/// Records a running job's progress (nothing once `attempt` is no longer the running one).
 pub async fn set_progress(
     conn: &mut AnyConnection,
     id: JobId,
+    attempt: i64,
     iteration: i64,
     max_iterations: i64,
 ) -> sqlx::Result<()> {
-    sqlx::query("UPDATE inference_jobs SET iteration = $1, max_iterations = $2 WHERE id = $3 AND state = 'running'")
-        .bind(iteration)
-        .bind(max_iterations)
-        .bind(id)
-        .execute(conn)
-        .await?;
-    Ok(())
-}
-
-/// Mark a running job succeeded (within the transaction that stores its model).
-pub async fn succeed(
-    conn: &mut AnyConnection,
-    id: JobId,
-    model_version: i64,
-    outcome: JobOutcome,
-) -> sqlx::Result<()> {
     sqlx::query(
-        "UPDATE inference_jobs SET state = 'succeeded', model_version = $1, outcome = $2, \
-         finished_at = CASE WHEN $3 > COALESCE(started_at, created_at) THEN $3 \
-         ELSE COALESCE(started_at, created_at) END, error = NULL WHERE id = $4",
+        "UPDATE inference_jobs SET iteration = $1, max_iterations = $2 \
+         WHERE id = $3 AND state = 'running' AND attempts = $4",
     )
-    .bind(model_version)
-    .bind(outcome)
-    .bind(super::now())
+    .bind(iteration)
+    .bind(max_iterations)
     .bind(id)
+    .bind(attempt)
     .execute(conn)
     .await?;
     Ok(())
 }
 
-pub async fn fail(conn: &mut AnyConnection, id: JobId, error: &str) -> sqlx::Result<()> {
+/// Marks a job running as `attempt` succeeded, within the transaction that stores its model;
+/// false when it no longer runs as that attempt (the caller then rolls the model back).
+pub async fn succeed(
+    conn: &mut AnyConnection,
+    id: JobId,
+    attempt: i64,
+    model_version: i64,
+    outcome: JobOutcome,
+) -> sqlx::Result<bool> {
+    let done = sqlx::query(
+        "UPDATE inference_jobs SET state = 'succeeded', model_version = $1, outcome = $2, \
+         finished_at = CASE WHEN $3 > COALESCE(started_at, created_at) THEN $3 \
+         ELSE COALESCE(started_at, created_at) END, error = NULL \
+         WHERE id = $4 AND state = 'running' AND attempts = $5",
+    )
+    .bind(model_version)
+    .bind(outcome)
+    .bind(super::now())
+    .bind(id)
+    .bind(attempt)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected() > 0)
+}
+
+/// Marks a job running as `attempt` failed (nothing once it no longer runs as that attempt).
+pub async fn fail(
+    conn: &mut AnyConnection,
+    id: JobId,
+    attempt: i64,
+    error: &str,
+) -> sqlx::Result<()> {
     sqlx::query(
         "UPDATE inference_jobs SET state = 'failed', error = $1, \
          finished_at = CASE WHEN $2 > COALESCE(started_at, created_at) THEN $2 \
-         ELSE COALESCE(started_at, created_at) END WHERE id = $3 AND state = 'running'",
+         ELSE COALESCE(started_at, created_at) END \
+         WHERE id = $3 AND state = 'running' AND attempts = $4",
     )
     .bind(error)
     .bind(super::now())
     .bind(id)
+    .bind(attempt)
     .execute(conn)
     .await?;
     Ok(())

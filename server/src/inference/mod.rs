@@ -112,8 +112,8 @@ async fn work(pool: AnyPool, queue: JobQueue, settings: JobSettings, worker: usi
         match claimed {
             Ok(Some(job)) => {
                 let started = std::time::Instant::now();
-                let id = job.id;
-                let renewing = tokio::spawn(renew_lease(pool.clone(), id, settings.lease));
+                let (id, attempt) = (job.id, job.attempts);
+                let renewing = tokio::spawn(renew_lease(pool.clone(), id, attempt, settings.lease));
                 let result = run_job(&pool, &settings, job).await;
                 renewing.abort();
                 crate::ops::recorder::job_finished(
@@ -131,9 +131,12 @@ async fn work(pool: AnyPool, queue: JobQueue, settings: JobSettings, worker: usi
                         tracing::info!(worker, job = %id, "server stopped mid-job; it runs again at the next start");
                         return;
                     }
+                    Err(e) if e.is::<TakenOver>() => {
+                        tracing::warn!(worker, job = %id, attempt, "{e}");
+                    }
                     Err(e) => {
                         tracing::warn!(worker, job = %id, error = %format!("{e:#}"), "inference job failed");
-                        if let Err(e) = mark_failed(&pool, id, &format!("{e:#}")).await {
+                        if let Err(e) = mark_failed(&pool, id, attempt, &format!("{e:#}")).await {
                             tracing::error!(job = %id, error = %e, "could not record job failure");
                         }
                     }
@@ -183,18 +186,24 @@ async fn claim(pool: &AnyPool, lease: Duration) -> sqlx::Result<Option<Job>> {
     Ok(job)
 }
 
-/// Renews the lease of running job `id` every third of `lease` until aborted or the job no
-/// longer runs. A failed renewal is retried at the next tick; the lease covers two misses.
-async fn renew_lease(pool: AnyPool, id: JobId, lease: Duration) {
+/// Renews the lease of job `id`, running as `attempt`, every third of `lease` until aborted or
+/// the job no longer runs as that attempt. A failed renewal is retried at the next tick; the
+/// lease covers two misses.
+async fn renew_lease(pool: AnyPool, id: JobId, attempt: i64, lease: Duration) {
     loop {
         tokio::time::sleep(lease / 3).await;
         let renewed = async {
             let mut conn = pool.acquire().await?;
-            db::jobs::renew_lease(&mut conn, id, lease_end(lease)).await
+            db::jobs::renew_lease(&mut conn, id, attempt, lease_end(lease)).await
         }
         .await;
         match renewed {
-            Ok(false) => return,
+            Ok(false) => {
+                // Finished, or its lease lapsed and another worker took it: the result this
+                // worker is computing will be discarded (`TakenOver`).
+                tracing::debug!(job = %id, attempt, "lease no longer held");
+                return;
+            }
             Ok(true) => {}
             Err(e) if !pool.is_closed() => {
                 tracing::warn!(job = %id, error = %e, "renewing an inference job's lease")
@@ -204,10 +213,18 @@ async fn renew_lease(pool: AnyPool, id: JobId, lease: Duration) {
     }
 }
 
-async fn mark_failed(pool: &AnyPool, id: JobId, error: &str) -> sqlx::Result<()> {
+async fn mark_failed(pool: &AnyPool, id: JobId, attempt: i64, error: &str) -> sqlx::Result<()> {
     let mut conn = pool.acquire().await?;
-    db::jobs::fail(&mut conn, id, error).await
+    db::jobs::fail(&mut conn, id, attempt, error).await
 }
+
+/// A job's result arrived after its lease lapsed and the job was claimed again (or closed):
+/// nothing of it is stored, and the job is left to whoever holds it now.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "inference job taken over by another worker after its lease lapsed; this result is discarded"
+)]
+struct TakenOver;
 
 /// Whether `newest` already learned from exactly these sessions (so a rerun would refit the same
 /// model). A diagnostics override of the solver (`--solver-max-iter`) always refits: it exists
@@ -250,7 +267,18 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
     let newest = db::models::newest(&mut conn, job.patient_id).await?;
     if let Some(n) = newest.as_ref().filter(|n| nothing_new(n, &input, settings)) {
         // The same sessions would fit the same model again: say so, store no second copy.
-        db::jobs::succeed(&mut conn, job.id, n.summary.version, JobOutcome::Unchanged).await?;
+        let version = n.summary.version;
+        if !db::jobs::succeed(
+            &mut conn,
+            job.id,
+            job.attempts,
+            version,
+            JobOutcome::Unchanged,
+        )
+        .await?
+        {
+            return Err(TakenOver.into());
+        }
         return Ok(JobOutcome::Unchanged);
     }
     let previous = db::models::current(&mut conn, job.patient_id).await?;
@@ -260,7 +288,7 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
 
     let handle = tokio::runtime::Handle::current();
     let progress_pool = pool.clone();
-    let job_id = job.id;
+    let (job_id, attempt) = (job.id, job.attempts);
     let settings = settings.clone();
     let (output, drift) = tokio::task::spawn_blocking(move || {
         let mut last_written = std::time::Instant::now() - Duration::from_secs(1);
@@ -277,7 +305,8 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
                     let id = job_id;
                     let _ = handle.block_on(async move {
                         let mut conn = pool.acquire().await?;
-                        db::jobs::set_progress(&mut conn, id, iteration as i64, max as i64).await
+                        db::jobs::set_progress(&mut conn, id, attempt, iteration as i64, max as i64)
+                            .await
                     });
                 }
             },
@@ -328,7 +357,10 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
     } else {
         JobOutcome::KeptPrevious
     };
-    db::jobs::succeed(&mut tx, job.id, version, outcome).await?;
+    if !db::jobs::succeed(&mut tx, job.id, attempt, version, outcome).await? {
+        // Dropping the transaction rolls the model back: the job's new owner stores its own.
+        return Err(TakenOver.into());
+    }
     // Every replica's plan of the patient shows the current model.
     crate::cache::generation::commit_patient(tx, job.patient_id).await?;
     Ok(outcome)
