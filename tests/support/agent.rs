@@ -52,8 +52,33 @@ impl Server {
         Server::start_over(dir, Location::Sqlite(dir.join("robota.db")), port).await
     }
 
+    /// (Re)start a demo server over `db` on `port` with more flags (`--workers`,
+    /// `--job-lease-s` …), logging at `info` (each finished job, each lease taken back) into
+    /// `dir/<log>`: one of several replicas sharing `dir`'s database and demo credentials.
+    pub async fn start_with(
+        dir: &Path,
+        db: Location,
+        port: u16,
+        args: &[&str],
+        log: &str,
+    ) -> Server {
+        let filter = "info,sqlx=warn,tower_http=warn";
+        Server::launch(dir, db, port, args, log, filter).await
+    }
+
     async fn start_over(dir: &Path, db: Location, port: u16) -> Server {
-        let log_path = dir.join("server.log");
+        Server::launch(dir, db, port, &[], "server.log", "warn").await
+    }
+
+    async fn launch(
+        dir: &Path,
+        db: Location,
+        port: u16,
+        args: &[&str],
+        log: &str,
+        filter: &str,
+    ) -> Server {
+        let log_path = dir.join(log);
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
@@ -63,6 +88,8 @@ impl Server {
             .current_dir(dir)
             .port(port)
             .arg("--demo")
+            .args(args)
+            .env("ROBOTA_LOG", filter)
             .stderr(log)
             .timeout(Duration::from_secs(30))
             .try_start()

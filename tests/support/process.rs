@@ -2,7 +2,7 @@
 //! the cargo, profile and target directory of the running tests (like `escargot`: integration
 //! tests only get `CARGO_BIN_EXE_*` for their own package). [`ServerCommand`] starts a `server`
 //! on 127.0.0.1 and waits for its `listening on http://…` line; the [`ServerProcess`] it returns
-//! kills the server when dropped.
+//! kills the server when dropped. [`start_worker`] starts a `server worker` (workers, no listener).
 use std::ffi::{OsStr, OsString};
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -299,6 +299,38 @@ impl ServerProcess {
         let _ = tokio::time::timeout(grace, self.child.wait()).await;
         let _ = self.child.kill().await;
     }
+}
+
+/// Starts `server --db <db> <args> worker` (inference workers without an HTTP listener, beside
+/// servers over the same PostgreSQL database) with `ROBOTA_LOG=<log>` and stderr to `stderr`,
+/// and waits (60 s at most) until it says it works. The child is killed when dropped.
+pub async fn start_worker(db: &Location, args: &[&str], log: &str, stderr: Stdio) -> Child {
+    let mut child = tokio::process::Command::new(server_binary())
+        .arg("--db")
+        .arg(db.to_arg())
+        .args(args)
+        .arg("worker")
+        .env("ROBOTA_LOG", log)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(stderr)
+        .kill_on_drop(true)
+        .spawn()
+        .expect("spawn server worker");
+    let mut lines = BufReader::new(child.stdout.take().expect("stdout")).lines();
+    let said = tokio::time::timeout(Duration::from_secs(60), async {
+        while let Ok(Some(line)) = lines.next_line().await {
+            if line.starts_with("working with") {
+                return true;
+            }
+        }
+        false
+    })
+    .await;
+    assert_eq!(said.ok(), Some(true), "server worker did not start");
+    // Keep draining stdout so the child never blocks on a full pipe.
+    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
+    child
 }
 
 /// Runs an admin command to completion (`server --db <db> <args>`, `ROBOTA_LOG=<log>`), asserting
