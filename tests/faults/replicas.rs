@@ -21,7 +21,7 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use robota_e2e::agent::{Robot, Server, free_port};
-use robota_e2e::process::start_worker;
+use robota_e2e::start_worker;
 use robota_e2e::testdb::{TestBackend, db_for_dir, test_backend};
 use server::db::Location;
 use sqlx::AnyPool;
@@ -38,7 +38,7 @@ const LOGS: [&str; 3] = ["server-a.log", "server-b.log", "worker.log"];
 /// (Re)starts server A over `db` on `port`.
 async fn start_a(dir: &Path, db: &Location, port: u16) -> Server {
     let lease = LEASE_A.to_string();
-    let args = ["--workers", "1", "--job-lease-s", &lease, "--no-cache"];
+    let args = ["--workers", "1", "--job-lease-s", &lease];
     Server::start_with(dir, db.clone(), port, &args, LOGS[0]).await
 }
 
@@ -278,7 +278,7 @@ async fn a_server_killed_mid_job_loses_nothing_and_only_its_job_is_taken_back() 
     )
     .await;
     let mut a = start_a(dir.path(), &db, free_port()).await;
-    let b_args = ["--workers", "1", "--job-lease-s", &others, "--no-cache"];
+    let b_args = ["--workers", "1", "--job-lease-s", &others];
     let mut b = Server::start_with(dir.path(), db.clone(), free_port(), &b_args, LOGS[1]).await;
     let pool = store::open(&db).await;
     let before = store::session_ids(&pool).await;

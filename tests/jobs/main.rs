@@ -28,11 +28,11 @@ use orirl::features::Group;
 use orirl::simulator::{SimulatedPatient, Traits};
 use orirl::task::Task;
 use reqwest::Client;
-use robota_e2e::{ServerCommand, ServerProcess};
+use robota_e2e::{ServerCommand, ServerProcess, start_worker_of};
 use serde_json::{Value, json};
 use server::db::Location;
 use sqlx::AnyPool;
-use tokio::io::{AsyncBufReadExt, BufReader};
+use std::process::Stdio;
 
 /// Sessions of the first jobs, per patient.
 const SESSIONS: usize = 40;
@@ -113,27 +113,6 @@ async fn open_jobs(pool: &AnyPool) -> anyhow::Result<i64> {
     .await?)
 }
 
-/// `server worker --workers 1` over `db`, once it says it works; killed when dropped.
-async fn worker_process(bin: &Path, db: &Location) -> anyhow::Result<tokio::process::Child> {
-    let mut child = tokio::process::Command::new(bin)
-        .arg("--db")
-        .arg(db.to_arg())
-        .args(["--workers", "1", "worker"])
-        .env("ROBOTA_LOG", "warn")
-        .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()?;
-    let mut lines = BufReader::new(child.stdout.take().context("stdout")?).lines();
-    while let Some(line) = lines.next_line().await? {
-        if line.starts_with("working with") {
-            tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
-            return Ok(child);
-        }
-    }
-    anyhow::bail!("server worker exited before working")
-}
-
 /// Starts the workers (the server with its own, or `worker_processes` worker processes beside
 /// an API-only server), waits until no job is open; returns the seconds from the start and the
 /// peak RSS (MB, the larger of VmHWM and the sampled VmRSS, of the largest process).
@@ -149,7 +128,8 @@ async fn drain(
         ServerCommand::new(bin, db).try_start().await?
     } else {
         for _ in 0..worker_processes {
-            workers.push(worker_process(bin, db).await?);
+            let args = ["--workers", "1"];
+            workers.push(start_worker_of(bin, db, &args, "warn", Stdio::inherit()).await);
         }
         queued_only(bin, db).await?
     };

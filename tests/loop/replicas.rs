@@ -7,7 +7,7 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use robota_e2e::testdb::{TestBackend, test_backend};
-use robota_e2e::{ServerProcess, TestApp, server_binary, spawn_app_with};
+use robota_e2e::{ServerProcess, TestApp, spawn_app_with, start_worker};
 use server::db::Location;
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::process::Child;
@@ -16,29 +16,7 @@ use crate::harness::{model_count, simulated_logs, upload_all, wait_for_jobs};
 
 /// `server worker --workers 1` over `db`, once it says it works; killed when dropped.
 async fn worker(db: &Location) -> Child {
-    let mut child = tokio::process::Command::new(server_binary())
-        .arg("--db")
-        .arg(db.to_arg())
-        .args(["--workers", "1", "worker"])
-        .env("ROBOTA_LOG", "warn")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .kill_on_drop(true)
-        .spawn()
-        .expect("spawn server worker");
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let said = tokio::time::timeout(Duration::from_secs(60), async {
-        while let Some(line) = lines.next_line().await.unwrap() {
-            if line.starts_with("working with") {
-                return true;
-            }
-        }
-        false
-    })
-    .await;
-    assert_eq!(said.ok(), Some(true), "server worker did not start");
-    tokio::spawn(async move { while let Ok(Some(_)) = lines.next_line().await {} });
-    child
+    start_worker(db, &["--workers", "1"], "warn", Stdio::inherit()).await
 }
 
 /// (state, attempts) of a patient's jobs, oldest first.

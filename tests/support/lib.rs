@@ -24,7 +24,9 @@ use server::startup::Application;
 use sqlx::AnyPool;
 use tempfile::TempDir;
 
-pub use process::{ServerCommand, ServerProcess, run_admin, server_binary};
+pub use process::{
+    ServerCommand, ServerProcess, run_admin, server_binary, start_worker, start_worker_of,
+};
 
 /// A staff account with its password and a personal API token.
 #[derive(Debug, Clone)]

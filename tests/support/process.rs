@@ -305,7 +305,18 @@ impl ServerProcess {
 /// servers over the same PostgreSQL database) with `ROBOTA_LOG=<log>` and stderr to `stderr`,
 /// and waits (60 s at most) until it says it works. The child is killed when dropped.
 pub async fn start_worker(db: &Location, args: &[&str], log: &str, stderr: Stdio) -> Child {
-    let mut child = tokio::process::Command::new(server_binary())
+    start_worker_of(server_binary(), db, args, log, stderr).await
+}
+
+/// [`start_worker`] of the server binary `bin` (a benchmark's release build).
+pub async fn start_worker_of(
+    bin: &Path,
+    db: &Location,
+    args: &[&str],
+    log: &str,
+    stderr: Stdio,
+) -> Child {
+    let mut child = tokio::process::Command::new(bin)
         .arg("--db")
         .arg(db.to_arg())
         .args(args)
