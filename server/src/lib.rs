@@ -24,6 +24,7 @@ pub mod routes;
 pub mod service;
 pub mod startup;
 pub mod state;
+pub mod to_postgres;
 
 pub use config::Config;
 pub use error::{ApiError, Result};

@@ -38,6 +38,13 @@ pub async fn fresh_db(dir: &Path) -> Location {
     }
 }
 
+/// A fresh, empty PostgreSQL database whatever `ROBOTA_TEST_DB` says (the cluster starts at the
+/// first call): for tests that need both backends at once, such as moving a clinic from its
+/// SQLite file into PostgreSQL.
+pub async fn fresh_postgres_db() -> Location {
+    cluster().create_database().await
+}
+
 /// The database of `dir`, the same at every call (a server restarted over `dir` finds its
 /// data): `dir/robota.db`, or a PostgreSQL database made at the first call and named in
 /// `dir/postgres-url`.

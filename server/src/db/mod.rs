@@ -55,7 +55,7 @@ pub mod users;
 mod values;
 pub mod web_sessions;
 
-pub use open::{Backend, Location, backend, backup, begin_write, connect};
+pub use open::{Backend, Location, backend, backup, begin_write, connect, migrator};
 pub(crate) use open::{private_dir, private_file};
 pub use values::{Flag, Json};
 

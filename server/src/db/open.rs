@@ -8,6 +8,7 @@ use std::time::Duration;
 use anyhow::Context;
 use sqlx::ConnectOptions;
 use sqlx::any::{AnyConnectOptions, AnyPoolOptions};
+use sqlx::migrate::Migrator;
 use sqlx::sqlite::SqliteConnectOptions;
 
 use sqlx::{Any, AnyConnection, AnyPool, Transaction};
@@ -130,6 +131,16 @@ pub fn backend(pool: &AnyPool) -> Backend {
     }
 }
 
+/// The migrations embedded in this binary for `backend` (`migrations/`, `migrations/postgres/`).
+pub fn migrator(backend: Backend) -> &'static Migrator {
+    static SQLITE: Migrator = sqlx::migrate!("../migrations");
+    static POSTGRES: Migrator = sqlx::migrate!("../migrations/postgres");
+    match backend {
+        Backend::Sqlite => &SQLITE,
+        Backend::Postgres => &POSTGRES,
+    }
+}
+
 /// Opens the database, creating a SQLite file if missing, and applies the embedded migrations.
 pub async fn connect(location: impl Into<Location>) -> anyhow::Result<AnyPool> {
     sqlx::any::install_default_drivers();
@@ -148,7 +159,7 @@ async fn connect_postgres(url: &str, shown: &Location) -> anyhow::Result<AnyPool
         .connect(url)
         .await
         .with_context(|| format!("connecting to {shown}"))?;
-    sqlx::migrate!("../migrations/postgres")
+    migrator(Backend::Postgres)
         .run(&pool)
         .await
         .context("applying migrations")?;
@@ -190,7 +201,7 @@ async fn connect_sqlite(path: &Path) -> anyhow::Result<AnyPool> {
         .connect_with(options)
         .await
         .with_context(|| format!("opening database {}", path.display()))?;
-    sqlx::migrate!("../migrations")
+    migrator(Backend::Sqlite)
         .run(&pool)
         .await
         .context("applying migrations")?;
