@@ -1,5 +1,5 @@
 //! What the `server` binary does: serve, or run an admin command (create-user, create-token,
-//! backup) against the database.
+//! backup, migrate-to-postgres) against the database.
 use std::io::Write;
 
 use anyhow::Context;
@@ -8,7 +8,7 @@ use crate::config::{Cli, Command, Config};
 use crate::domain::Role;
 use crate::service::users;
 use crate::startup::Application;
-use crate::{db, demo, demo_history};
+use crate::{db, demo, demo_history, to_postgres};
 
 /// Runs the parsed command line.
 pub async fn run(cli: Cli) -> anyhow::Result<()> {
@@ -48,6 +48,14 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             let mut conn = pool.acquire().await?;
             db::backup(&mut conn, &file).await?;
             println!("backup written to {}", file.display());
+            Ok(())
+        }
+        Some(Command::MigrateToPostgres { from, to }) => {
+            // `to` prints without its password (`Location`'s Display).
+            println!("copying {} to {to}", from.display());
+            let report = to_postgres::migrate(&from, &to).await?;
+            println!("{report}");
+            println!("committed: the clinic is in {to}");
             Ok(())
         }
     }

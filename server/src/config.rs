@@ -48,6 +48,26 @@ pub enum Command {
         /// Destination file; must not exist.
         file: PathBuf,
     },
+    /// Copy a clinic from its SQLite file into an empty PostgreSQL database (the file is only
+    /// read; `--db` is not used). Prints the rows per table, counted on both sides before the
+    /// commit.
+    MigrateToPostgres {
+        /// The SQLite database file (stop its server first: later writes are not copied).
+        #[arg(long)]
+        from: PathBuf,
+        /// The PostgreSQL database, `postgres://user:password@host/database`: migrated, and
+        /// refused unless it holds no clinic data yet.
+        #[arg(long, value_parser = postgres_url)]
+        to: Location,
+    },
+}
+
+/// A `--to` that names PostgreSQL (a path would be read as a SQLite file).
+fn postgres_url(s: &str) -> Result<Location, String> {
+    match s.parse::<Location>()? {
+        Location::Postgres(url) => Ok(Location::Postgres(url)),
+        Location::Sqlite(_) => Err("expected a postgres:// URL".into()),
+    }
 }
 
 /// Settings of a running server. Every field is a flag and an environment variable.
