@@ -11,6 +11,7 @@ mod goal_pages;
 mod goals;
 mod job_times;
 mod meta;
+mod migrate_pg;
 mod pages;
 mod patient_pages;
 mod patients;
