@@ -51,6 +51,11 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Some(Command::MigrateToPostgres { from, to }) => {
+            let to = match to.parse::<db::Location>() {
+                Ok(to @ db::Location::Postgres(_)) => to,
+                Ok(db::Location::Sqlite(_)) => anyhow::bail!("--to: expected a postgres:// URL"),
+                Err(e) => anyhow::bail!("--to: {e}"),
+            };
             // `to` prints without its password (`Location`'s Display).
             println!("copying {} to {to}", from.display());
             let report = to_postgres::migrate(&from, &to).await?;

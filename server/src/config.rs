@@ -56,18 +56,11 @@ pub enum Command {
         #[arg(long)]
         from: PathBuf,
         /// The PostgreSQL database, `postgres://user:password@host/database`: migrated, and
-        /// refused unless it holds no clinic data yet.
-        #[arg(long, value_parser = postgres_url)]
-        to: Location,
+        /// refused unless it holds no clinic data yet. Checked by the command, not here: clap
+        /// would quote a value it refuses, password and all.
+        #[arg(long)]
+        to: String,
     },
-}
-
-/// A `--to` that names PostgreSQL (a path would be read as a SQLite file).
-fn postgres_url(s: &str) -> Result<Location, String> {
-    match s.parse::<Location>()? {
-        Location::Postgres(url) => Ok(Location::Postgres(url)),
-        Location::Sqlite(_) => Err("expected a postgres:// URL".into()),
-    }
 }
 
 /// Settings of a running server. Every field is a flag and an environment variable.

@@ -544,6 +544,16 @@ async fn a_file_that_is_not_a_robota_database_at_these_migrations_is_refused_bef
             "the file is not named: {err}"
         );
     }
+    // A URL that does not parse is refused without quoting it (its password neither).
+    let bad = Location::Postgres(format!(
+        "postgres://robota:{}@127.0.0.1:notaport/x",
+        cluster().password()
+    ));
+    let err = migrate_refused(&ahead, &bad).await;
+    assert!(err.contains("invalid PostgreSQL URL"), "{err}");
+    let err = migrate_refused(&ahead, &Location::Sqlite("other.db".into())).await;
+    assert!(err.contains("expected a postgres:// URL"), "{err}");
+
     // Not even migrated: the target has no table at all.
     let Location::Postgres(url) = &target else {
         unreachable!()
