@@ -48,6 +48,19 @@ pub enum Command {
         /// Destination file; must not exist.
         file: PathBuf,
     },
+    /// Copy a clinic from its SQLite file into an empty PostgreSQL database (the file is only
+    /// read; `--db` is not used). Prints the rows per table, counted on both sides before the
+    /// commit.
+    MigrateToPostgres {
+        /// The SQLite database file (stop its server first: later writes are not copied).
+        #[arg(long)]
+        from: PathBuf,
+        /// The PostgreSQL database, `postgres://user:password@host/database`: migrated, and
+        /// refused unless it holds no clinic data yet. Checked by the command, not here: clap
+        /// would quote a value it refuses, password and all.
+        #[arg(long)]
+        to: String,
+    },
 }
 
 /// Settings of a running server. Every field is a flag and an environment variable.
