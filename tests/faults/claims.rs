@@ -11,9 +11,9 @@ use time::OffsetDateTime;
 use time::format_description::well_known::Rfc3339;
 
 /// A's lease (s): short, so the job it dies with is taken back within seconds.
-pub const LEASE_A: u64 = 3;
+pub const LEASE_A: u64 = 5;
 /// B's and W's lease (s): above what A's can grow to before a claim is first seen.
-pub const LEASE_OTHERS: u64 = 9;
+pub const LEASE_OTHERS: u64 = 15;
 
 /// Which process holds a running job's claim.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
