@@ -307,6 +307,10 @@ async fn main() -> anyhow::Result<()> {
         if i == 0 {
             cmd = cmd.arg("--demo");
         }
+        // The servers log at WARN unless `LOAD_SERVER_LOG` sets their filter.
+        if let Ok(filter) = std::env::var("LOAD_SERVER_LOG") {
+            cmd = cmd.env("ROBOTA_LOG", filter);
+        }
         if let Some(w) = &o.workers {
             cmd = cmd.args(["--workers", w]);
         }

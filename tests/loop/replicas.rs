@@ -151,3 +151,79 @@ async fn a_worker_whose_job_was_claimed_again_stores_nothing_of_its_late_result(
     );
     server.kill().await;
 }
+
+#[tokio::test]
+async fn workers_claiming_side_by_side_never_take_one_job_twice() {
+    if test_backend() != TestBackend::Postgres {
+        // SQLite claims under its one write lock (`BEGIN IMMEDIATE`): nothing runs side by side.
+        return;
+    }
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
+    const JOBS: usize = 300;
+    let now = server::db::now();
+    for _ in 0..JOBS {
+        let patient = server::domain::PatientId::new();
+        sqlx::query(
+            "INSERT INTO patients (id, display_name, created_at, updated_at) \
+             VALUES ($1, 'Claim test', $2, $2)",
+        )
+        .bind(patient)
+        .bind(now)
+        .execute(&app.pool)
+        .await
+        .unwrap();
+        let mut conn = app.pool.acquire().await.unwrap();
+        server::db::jobs::enqueue(
+            &mut conn,
+            patient,
+            server::domain::JobReason::OnDemand,
+            None,
+        )
+        .await
+        .unwrap();
+    }
+    // Eight claimers, each as a worker does it (a transaction per claim), closing what they get.
+    let claimers: Vec<_> = (0..8)
+        .map(|_| {
+            let pool = app.pool.clone();
+            tokio::spawn(async move {
+                let mut claimed = Vec::new();
+                let lease = server::domain::Timestamp::parse("2999-01-01T00:00:00Z").unwrap();
+                loop {
+                    let mut tx = pool.begin().await.unwrap();
+                    let job = server::db::jobs::claim_next(&mut tx, lease).await.unwrap();
+                    tx.commit().await.unwrap();
+                    let Some(job) = job else {
+                        // A claim may come back empty while jobs wait (its pick was taken by
+                        // another claimer meanwhile); a worker tries again, and so does this.
+                        let waiting: i64 = sqlx::query_scalar(
+                            "SELECT COUNT(*) FROM inference_jobs WHERE state = 'queued'",
+                        )
+                        .fetch_one(&pool)
+                        .await
+                        .unwrap();
+                        if waiting == 0 {
+                            break;
+                        }
+                        continue;
+                    };
+                    let mut conn = pool.acquire().await.unwrap();
+                    server::db::jobs::fail(&mut conn, job.id, job.attempts, "claim test")
+                        .await
+                        .unwrap();
+                    claimed.push((job.id.to_string(), job.attempts));
+                }
+                claimed
+            })
+        })
+        .collect();
+    let mut all = Vec::new();
+    for c in claimers {
+        all.extend(c.await.unwrap());
+    }
+    let twice: Vec<_> = all.iter().filter(|c| c.1 != 1).collect();
+    assert!(twice.is_empty(), "claimed again: {twice:?}");
+    all.sort();
+    all.dedup();
+    assert_eq!(all.len(), JOBS, "every job claimed exactly once");
+}

@@ -80,9 +80,16 @@ pub async fn enqueue(
 /// `CASE`: SQLite's two-argument `MAX` is PostgreSQL's `GREATEST`, and neither has the other).
 ///
 /// On PostgreSQL it may run in a plain transaction beside other workers': `SKIP LOCKED` passes
-/// over a row another worker is claiming. A second job of that patient cannot slip through the
-/// "none running" test meanwhile: the unique index allows one queued job per patient, and it is
-/// the locked one. (SQLite has no `FOR UPDATE`; there the write lock orders the claims.)
+/// over a row another worker is claiming. The outer `state = 'queued'` is not redundant: with
+/// the sub-select alone, eight claimers side by side took the same job up to four times, some
+/// after it had been closed (`replicas::workers_claiming_side_by_side_never_take_one_job_twice`;
+/// first seen as two servers starting together under `scripts/load.sh --db postgres --replicas
+/// 2`). PostgreSQL re-checks an `UPDATE`'s own condition on the latest version of the row it
+/// changes, so a job another worker claimed (or closed) just before is left alone; the claim
+/// then comes back empty, and the worker claims again at its next wake-up (at most 2 s later).
+/// A second job of that patient cannot slip through the "none running" test meanwhile: the
+/// unique index allows one queued job per patient, and it is the locked one. (SQLite has no
+/// `FOR UPDATE`; there the write lock orders the claims.)
 pub async fn claim_next(
     conn: &mut AnyConnection,
     lease_until: Timestamp,
@@ -95,9 +102,9 @@ pub async fn claim_next(
     sqlx::query_as(sqlx::AssertSqlSafe(format!(
         "UPDATE inference_jobs SET state = 'running', attempts = attempts + 1, \
          started_at = CASE WHEN $1 > created_at THEN $1 ELSE created_at END, \
-         iteration = 0, lease_until = $2 WHERE id = (SELECT q.id FROM inference_jobs q \
-         WHERE q.state = 'queued' AND NOT EXISTS (SELECT 1 FROM inference_jobs r \
-         WHERE r.patient_id = q.patient_id AND r.state = 'running') \
+         iteration = 0, lease_until = $2 WHERE state = 'queued' AND id = (SELECT q.id \
+         FROM inference_jobs q WHERE q.state = 'queued' AND NOT EXISTS (SELECT 1 \
+         FROM inference_jobs r WHERE r.patient_id = q.patient_id AND r.state = 'running') \
          ORDER BY q.created_at, q.id LIMIT 1{lock}) RETURNING {COLUMNS}"
     )))
     .bind(super::now())
