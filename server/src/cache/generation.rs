@@ -3,24 +3,30 @@
 //! cache entry remembers the counters it was built at and is served only while they are
 //! unchanged.
 //!
-//! Two sets of counters, because two kinds of writer exist:
+//! The counters a cache entry is checked against live in this process (atomics, moved after
+//! each commit). That is enough when this server is the only process writing its database
+//! (SQLite with its own workers, the README's default), and costs nothing per request. When
+//! other processes write the same database too (PostgreSQL replicas, or an API-only SQLite server
+//! beside a `server worker`; see [`Counters`]), every change also moves a row of
+//! `change_counters` inside its own transaction, to one clinic-wide sequence (the largest
+//! counter + 1: the writers hold the one write lock, so the sequence is the commit order). A
+//! cached request first syncs ([`ChangeFeed::sync`]): it reads the sequence's largest value and, when that moved,
+//! the rows above what this process has seen, and moves the in-process counters of their scopes,
+//! so an entry built before a change made anywhere is not served after it.
 //!
-//! - **In this process** (atomics, moved after the commit): enough when this server is the only
-//!   process writing its database (SQLite with its own workers, the README's default). Costs
-//!   nothing per request.
-//! - **In the database** (`change_counters`, moved inside the writing transaction): read on every
-//!   cached request when other processes write the same database too (PostgreSQL replicas, or an
-//!   API-only SQLite server beside a `server worker`; see [`Counters`]). One indexed read per
-//!   request makes a goal edit, a new model or a revocation on another replica visible on the
-//!   very next poll, with no message bus to lose or reconnect.
+//! Why a sync serves several requests: a request needs a read of the sequence that *started
+//! after it arrived* (then every change committed before it arrived is seen), not one of its own.
+//! Reads run one at a time, and a request that waited for one which started after it arrived
+//! takes its result. At low load that is one indexed read per request; under load (where it
+//! matters) one read serves every request that arrived before it started: a read through sqlx
+//! costs about 90 µs of CPU on SQLite, twice a plain cached poll.
 //!
 //! Why the in-process counters move after the commit: a poll reads the counter, then computes
 //! from the database; if the counter moved inside the writing transaction, a poll could read the
 //! new counter and still see the old rows, and its entry would look current. Moved after the
 //! commit, a poll that read the old counter stores an entry that is already stale (recomputed
-//! next time), and one that read the new counter saw the committed rows. The database counters
-//! move with the rows they describe, atomically, which gives the same guarantee: a poll that
-//! read the new counter reads the new rows in its later statements.
+//! next time), and one that read the new counter saw the committed rows. A sync moves them only
+//! for changes it read as committed, which keeps that order.
 //!
 //! Why the in-process counters are process-wide: the writers are service functions over the
 //! pool and the inference workers, which hold no `AppState`. Every counter is keyed by a random
@@ -29,6 +35,7 @@
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{LazyLock, RwLock};
+use std::time::Instant;
 
 use sqlx::{Any, AnyConnection, AnyPool, Transaction};
 
@@ -46,9 +53,10 @@ static PATIENTS: LazyLock<RwLock<HashMap<PatientId, u64>>> = LazyLock::new(Defau
 /// The database scopes of the clinic-wide counters (a patient's is [`patient_scope`]).
 const CATALOGUE_SCOPE: &str = "catalogue";
 const ACCESS_SCOPE: &str = "access";
+const PATIENT_PREFIX: &str = "patient:";
 
 fn patient_scope(patient: PatientId) -> String {
-    format!("patient:{patient}")
+    format!("{PATIENT_PREFIX}{patient}")
 }
 
 fn tick() -> u64 {
@@ -60,7 +68,8 @@ fn tick() -> u64 {
 pub enum Counters {
     /// This process's only: it is the one process writing the database.
     Process,
-    /// This process's and the database's: other processes write the database too.
+    /// This process's, after a [`ChangeFeed::sync`] with the database's: other processes write
+    /// it too.
     Shared,
 }
 
@@ -77,13 +86,93 @@ impl Counters {
     }
 }
 
+/// One server's view of its database's change sequence (one per server, not per process: the
+/// tests run servers over different databases in one process).
+pub struct ChangeFeed {
+    counters: Counters,
+    seen: tokio::sync::Mutex<Seen>,
+}
+
+/// What a server has read of its database's sequence.
+struct Seen {
+    /// The largest counter applied; `None` before the first read.
+    counter: Option<i64>,
+    /// When the last completed read started.
+    read_started: Option<Instant>,
+}
+
+impl ChangeFeed {
+    pub fn new(counters: Counters) -> Self {
+        ChangeFeed {
+            counters,
+            seen: tokio::sync::Mutex::new(Seen {
+                counter: None,
+                read_started: None,
+            }),
+        }
+    }
+
+    /// Brings this process's counters up to every change the database committed before this
+    /// call, when other processes write it (nothing to do otherwise): read here, or by a read
+    /// that started after this call while it waited for that read.
+    pub async fn sync(&self, pool: &AnyPool) -> sqlx::Result<()> {
+        if self.counters == Counters::Process {
+            return Ok(());
+        }
+        let arrived = Instant::now();
+        let mut seen = self.seen.lock().await;
+        if seen.read_started.is_some_and(|t| t >= arrived) {
+            return Ok(());
+        }
+        let started = Instant::now();
+        let newest: i64 =
+            sqlx::query_scalar("SELECT COALESCE(MAX(counter), 0) FROM change_counters")
+                .fetch_one(pool)
+                .await?;
+        match seen.counter {
+            // The first read: nothing is cached from before it (the caches start empty), so
+            // only where the sequence stands matters.
+            None => seen.counter = Some(newest),
+            Some(known) if newest > known => {
+                let changed: Vec<(String, i64)> =
+                    sqlx::query_as("SELECT scope, counter FROM change_counters WHERE counter > $1")
+                        .bind(known)
+                        .fetch_all(pool)
+                        .await?;
+                for (scope, _) in &changed {
+                    apply(scope);
+                }
+                let applied = changed.iter().map(|c| c.1).max().unwrap_or(newest);
+                seen.counter = Some(known.max(applied));
+            }
+            Some(_) => {}
+        }
+        seen.read_started = Some(started);
+        Ok(())
+    }
+}
+
+/// Moves this process's counter of a database scope another process changed.
+fn apply(scope: &str) {
+    match scope {
+        CATALOGUE_SCOPE => catalogue_changed(),
+        ACCESS_SCOPE => access_changed(),
+        _ => {
+            if let Some(patient) = scope
+                .strip_prefix(PATIENT_PREFIX)
+                .and_then(|id| id.parse().ok())
+            {
+                patient_changed(patient);
+            }
+        }
+    }
+}
+
 /// The counters a patient's plan depends on, as read before computing it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlanGeneration {
     catalogue: u64,
     patient: u64,
-    /// The database's (patient, catalogue) counters under [`Counters::Shared`]; else zeros.
-    stored: (i64, i64),
 }
 
 /// The plan counters of `patient` in this process now.
@@ -97,60 +186,12 @@ pub fn plan(patient: PatientId) -> PlanGeneration {
     PlanGeneration {
         catalogue: CATALOGUE.load(Ordering::SeqCst),
         patient,
-        stored: (0, 0),
     }
 }
 
-/// The plan counters of `patient` now, the database's too under [`Counters::Shared`].
-pub async fn plan_now(
-    pool: &AnyPool,
-    counters: Counters,
-    patient: PatientId,
-) -> sqlx::Result<PlanGeneration> {
-    let mut generation = plan(patient);
-    if counters == Counters::Shared {
-        // One row at most per scope; a scope never changed has none (0).
-        generation.stored = sqlx::query_as(
-            "SELECT COALESCE(MAX(CASE WHEN scope = $1 THEN counter END), 0), \
-             COALESCE(MAX(CASE WHEN scope = $2 THEN counter END), 0) \
-             FROM change_counters WHERE scope IN ($1, $2)",
-        )
-        .bind(patient_scope(patient))
-        .bind(CATALOGUE_SCOPE)
-        .fetch_one(pool)
-        .await?;
-    }
-    Ok(generation)
-}
-
-/// The revocation counters, as read before authenticating from memory.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Access {
-    local: u64,
-    /// The database's under [`Counters::Shared`]; else 0.
-    stored: i64,
-}
-
-/// The revocation counter in this process now.
-pub fn access() -> Access {
-    Access {
-        local: ACCESS.load(Ordering::SeqCst),
-        stored: 0,
-    }
-}
-
-/// The revocation counters now, the database's too under [`Counters::Shared`].
-pub async fn access_now(pool: &AnyPool, counters: Counters) -> sqlx::Result<Access> {
-    let mut access = access();
-    if counters == Counters::Shared {
-        access.stored = sqlx::query_scalar(
-            "SELECT COALESCE(MAX(counter), 0) FROM change_counters WHERE scope = $1",
-        )
-        .bind(ACCESS_SCOPE)
-        .fetch_one(pool)
-        .await?;
-    }
-    Ok(access)
+/// The revocation counter now.
+pub fn access() -> u64 {
+    ACCESS.load(Ordering::SeqCst)
 }
 
 /// What `patient`'s plan is computed from changed (committed already), as seen by this
@@ -173,11 +214,14 @@ pub fn access_changed() {
     ACCESS.store(tick(), Ordering::SeqCst);
 }
 
-/// Moves the database counter of `scope`, inside the writing transaction.
+/// Moves `scope` to the next value of the clinic-wide sequence, inside the writing transaction
+/// (which holds the write lock, `db::begin_write`: so the sequence is the commit order).
 async fn bump(conn: &mut AnyConnection, scope: &str) -> sqlx::Result<()> {
     sqlx::query(
-        "INSERT INTO change_counters (scope, counter) VALUES ($1, 1) \
-         ON CONFLICT (scope) DO UPDATE SET counter = change_counters.counter + 1",
+        // `WHERE true`: SQLite reads an `ON` after a bare `SELECT … FROM t` as a join's.
+        "INSERT INTO change_counters (scope, counter) \
+         SELECT $1, COALESCE(MAX(counter), 0) + 1 FROM change_counters WHERE true \
+         ON CONFLICT (scope) DO UPDATE SET counter = excluded.counter",
     )
     .bind(scope)
     .execute(conn)
@@ -186,7 +230,7 @@ async fn bump(conn: &mut AnyConnection, scope: &str) -> sqlx::Result<()> {
 }
 
 /// Commits a write to what `patient`'s plan is computed from: a goal, a session, the current
-/// model, the patient's record.
+/// model, the patient's record. `tx` holds the write lock (`db::begin_write`).
 pub async fn commit_patient(mut tx: Transaction<'_, Any>, patient: PatientId) -> sqlx::Result<()> {
     bump(&mut tx, &patient_scope(patient)).await?;
     tx.commit().await?;

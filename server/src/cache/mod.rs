@@ -18,9 +18,10 @@ impl Caches {
     /// tests compare the two); `plans` caps the patients whose plan is kept; `counters` says
     /// whether other processes write the database too (see [`generation`]).
     pub fn new(enabled: bool, plans: usize, counters: generation::Counters) -> Self {
+        let changes = std::sync::Arc::new(generation::ChangeFeed::new(counters));
         Caches {
-            plans: plans::PlanCache::new(enabled, plans, counters),
-            robots: robots::RobotCache::new(enabled, counters),
+            plans: plans::PlanCache::new(enabled, plans, changes.clone()),
+            robots: robots::RobotCache::new(enabled, changes),
         }
     }
 }

@@ -12,7 +12,7 @@ use axum::http::HeaderValue;
 use sqlx::AnyPool;
 use time::OffsetDateTime;
 
-use super::generation::{self, Counters, PlanGeneration};
+use super::generation::{self, ChangeFeed, PlanGeneration};
 use crate::domain::PatientId;
 use crate::plan::{self, PublishedPlan};
 
@@ -54,18 +54,18 @@ impl ServedPlan {
 /// The served plans of the patients whose robots poll, at most `capacity` of them.
 pub struct PlanCache {
     enabled: bool,
-    counters: Counters,
+    changes: std::sync::Arc<ChangeFeed>,
     capacity: usize,
     entries: RwLock<HashMap<PatientId, Arc<ServedPlan>>>,
 }
 
 impl PlanCache {
-    /// A cache of up to `capacity` patients' plans, checked against `counters`; a disabled
+    /// A cache of up to `capacity` patients' plans, checked against the database's changes (`changes`); a disabled
     /// one computes every poll.
-    pub fn new(enabled: bool, capacity: usize, counters: Counters) -> Self {
+    pub fn new(enabled: bool, capacity: usize, changes: std::sync::Arc<ChangeFeed>) -> Self {
         PlanCache {
             enabled: enabled && capacity > 0,
-            counters,
+            changes,
             capacity,
             entries: RwLock::default(),
         }
@@ -80,13 +80,11 @@ impl PlanCache {
     ) -> anyhow::Result<Arc<ServedPlan>> {
         let now = OffsetDateTime::now_utc();
         // Read before computing: a change committed meanwhile leaves this entry stale. (A
-        // disabled cache keeps nothing, so it needs no database counters.)
-        let counters = if self.enabled {
-            self.counters
-        } else {
-            Counters::Process
-        };
-        let generation = generation::plan_now(pool, counters, patient).await?;
+        // disabled cache keeps nothing, so it needs no sync.)
+        if self.enabled {
+            self.changes.sync(pool).await?;
+        }
+        let generation = generation::plan(patient);
         if let Some(hit) = self.lookup(patient, generation, now) {
             return Ok(hit);
         }
@@ -164,7 +162,11 @@ mod tests {
 
     #[test]
     fn a_full_cache_keeps_the_new_plan() {
-        let cache = PlanCache::new(true, 2, Counters::Process);
+        let cache = PlanCache::new(
+            true,
+            2,
+            Arc::new(ChangeFeed::new(generation::Counters::Process)),
+        );
         let day = (
             datetime!(2026-12-14 00:00 UTC),
             datetime!(2026-12-15 00:00 UTC),

@@ -10,15 +10,15 @@ use std::sync::RwLock;
 
 use sqlx::AnyPool;
 
-use super::generation::{self, Access, Counters};
+use super::generation::{self, ChangeFeed};
 use crate::db;
 use crate::db::robots::Robot;
 use crate::domain::RobotId;
 
 struct Entry {
     robot: Robot,
-    /// The revocation counters when it was read.
-    access: Access,
+    /// The revocation counter when it was read.
+    access: u64,
 }
 
 #[derive(Default)]
@@ -30,16 +30,16 @@ struct Entries {
 /// The authenticated robots, by token hash.
 pub struct RobotCache {
     enabled: bool,
-    counters: Counters,
+    changes: std::sync::Arc<ChangeFeed>,
     entries: RwLock<Entries>,
 }
 
 impl RobotCache {
-    /// A cache checked against `counters`; a disabled one reads the database on every request.
-    pub fn new(enabled: bool, counters: Counters) -> Self {
+    /// A cache checked against the database's changes (`changes`); a disabled one reads the database on every request.
+    pub fn new(enabled: bool, changes: std::sync::Arc<ChangeFeed>) -> Self {
         RobotCache {
             enabled,
-            counters,
+            changes,
             entries: RwLock::default(),
         }
     }
@@ -52,12 +52,10 @@ impl RobotCache {
         token_hash: &str,
     ) -> sqlx::Result<Option<Robot>> {
         // Read before the database: a revocation committed meanwhile makes this entry stale.
-        let counters = if self.enabled {
-            self.counters
-        } else {
-            Counters::Process
-        };
-        let access = generation::access_now(pool, counters).await?;
+        if self.enabled {
+            self.changes.sync(pool).await?;
+        }
+        let access = generation::access();
         if let Some(mut robot) = self.lookup(token_hash, access) {
             let now = time::OffsetDateTime::now_utc();
             if db::robots::seen_is_stale(robot.last_seen_at, now) {
@@ -85,7 +83,7 @@ impl RobotCache {
         Ok(found)
     }
 
-    fn lookup(&self, token_hash: &str, access: Access) -> Option<Robot> {
+    fn lookup(&self, token_hash: &str, access: u64) -> Option<Robot> {
         if !self.enabled {
             return None;
         }
