@@ -209,6 +209,8 @@ async fn main() -> anyhow::Result<()> {
         |b| Ok(b.into()),
     )?;
     anyhow::ensure!(bin.exists(), "no server binary at {}", bin.display());
+    // Absolute: the demo server runs in the scratch directory (where it writes its credentials).
+    let bin = std::fs::canonicalize(&bin)?;
     let worker_processes: usize = std::env::var("BENCH_JOBS_WORKER_PROCESSES")
         .map_or(Ok(0), |k| k.parse())
         .context("BENCH_JOBS_WORKER_PROCESSES")?;

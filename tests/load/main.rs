@@ -292,6 +292,8 @@ async fn main() -> anyhow::Result<()> {
         "no server binary at {} (build it with --release)",
         o.server_bin.display()
     );
+    // Absolute: the servers run in the scratch directory (where the demo writes its credentials).
+    let server_bin = std::fs::canonicalize(&o.server_bin)?;
     let dir = tempfile::tempdir()?;
     let db = if o.postgres {
         robota_e2e::testdb::cluster().create_database().await
@@ -301,7 +303,7 @@ async fn main() -> anyhow::Result<()> {
     let mut servers = Vec::new();
     for i in 0..o.replicas {
         // The demo on PostgreSQL writes data/demo-credentials.json under the working directory.
-        let mut cmd = ServerCommand::new(&o.server_bin, &db)
+        let mut cmd = ServerCommand::new(&server_bin, &db)
             .current_dir(dir.path())
             .timeout(Duration::from_secs(600));
         if i == 0 {
