@@ -227,3 +227,50 @@ async fn workers_claiming_side_by_side_never_take_one_job_twice() {
     all.dedup();
     assert_eq!(all.len(), JOBS, "every job claimed exactly once");
 }
+
+#[tokio::test]
+async fn one_session_uploaded_through_two_replicas_at_once_is_stored_once() {
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
+    let replica = ServerProcess::start(&app.db, &["--workers", "0"]).await;
+    let logs = simulated_logs("back_lover", &app.a.goal_id, 12, 7);
+    for log in &logs {
+        // The same log through both servers at the same moment, as a robot retrying through a
+        // load balancer might: one stores it, the other answers as for a retry.
+        let through = |base: String| {
+            let client = app.client.clone();
+            let token = app.a.robot.token.clone();
+            async move {
+                client
+                    .post(format!("{base}/api/v1/robot/sessions"))
+                    .bearer_auth(token)
+                    .json(log)
+                    .send()
+                    .await
+                    .expect("upload")
+                    .status()
+                    .as_u16()
+            }
+        };
+        let (a, b) = tokio::join!(through(app.base.clone()), through(replica.base.clone()));
+        let mut statuses = [a, b];
+        statuses.sort_unstable();
+        assert_eq!(statuses, [200, 201], "{}", log["session_id"]);
+    }
+    let stored: Vec<(String, i64)> = sqlx::query_as(
+        "SELECT id, (SELECT COUNT(*) FROM session_activities a WHERE a.session_id = s.id) \
+         FROM session_logs s WHERE s.patient_id = $1 ORDER BY id",
+    )
+    .bind(&app.a.patient_id)
+    .fetch_all(&app.pool)
+    .await
+    .unwrap();
+    assert_eq!(stored.len(), logs.len(), "each log stored once");
+    for log in &logs {
+        let id = log["session_id"].as_str().unwrap();
+        let activities = log["activities"].as_array().unwrap().len() as i64;
+        assert!(
+            stored.contains(&(id.to_string(), activities)),
+            "{id} stored whole"
+        );
+    }
+}
