@@ -6,7 +6,11 @@
 #   2. SQLite, an API-only server (`--workers 0`) beside it on the same file: its caches check the
 #      database's change counters on every poll (the cross-replica plan check);
 #   3. PostgreSQL, one replica;
-#   4. PostgreSQL, two replicas at once (16 connections each), their sum.
+#   4. PostgreSQL, two replicas at once (16 connections each), their sum;
+#
+# and, with one connection (one request at a time, so the latency is the request's own), the two
+# SQLite servers and one PostgreSQL replica: the difference of the first two is the latency of the
+# cross-replica plan check.
 #
 # Each row gives req/s, p50, p99 and the CPU time per request of the servers and, on PostgreSQL,
 # of the cluster's processes. The PostgreSQL cluster is this script's own (initdb into a temporary
@@ -59,7 +63,7 @@ pg_pids() { pgrep -d ' ' -f "^postgres|$pgbin/postgres" || true; }
 wrk_on() {
     local name="$1" procs="$2" token="$3" etag="$4"
     shift 4
-    local conns=$((32 / $#)) url i running=() before pg_before after pg_after
+    local conns=$((${CONNS:-32} / $#)) url i running=() before pg_before after pg_after
     before="$(cpu_ns_sum $procs)"
     pg_before="$(cpu_ns_sum $(pg_pids))"
     i=0
@@ -101,6 +105,9 @@ etag="$(curl -fsS -D - -o /dev/null -H "Authorization: Bearer $token" "$sqlite_b
 wrk_on "SQLite, one server" "$sqlite_pid" "$token" "$etag" "$sqlite_base"
 start_server sqlite-api "$bin/server" --workers 0 --db "$tmp/sqlite/robota.db"
 wrk_on "SQLite, API-only (checks the counters)" "$started_pid" "$token" "$etag" "$started_base"
+# The check's own latency: one connection, one request at a time (nothing to share a read with).
+CONNS=1 wrk_on "SQLite, one server, 1 connection" "$sqlite_pid" "$token" "$etag" "$sqlite_base"
+CONNS=1 wrk_on "SQLite, API-only, 1 connection" "$started_pid" "$token" "$etag" "$started_base"
 kill "$started_pid" "$sqlite_pid"
 
 # PostgreSQL: the demo server (replica A), then replica B beside it.
@@ -112,6 +119,7 @@ wait_for_jobs "$a_base" "$creds"
 token="$(jq -r '.robots[0].token' "$creds")"
 etag="$(curl -fsS -D - -o /dev/null -H "Authorization: Bearer $token" "$a_base/api/v1/robot/plan" | sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' | tr -d '\r')"
 wrk_on "PostgreSQL, one replica" "$a_pid" "$token" "$etag" "$a_base"
+CONNS=1 wrk_on "PostgreSQL, one replica, 1 connection" "$a_pid" "$token" "$etag" "$a_base"
 start_server pg-b "$bin/server" --workers 0 --db "$pg_url"
 b_pid="$started_pid"
 b_base="$started_base"
@@ -119,7 +127,7 @@ wrk_on "PostgreSQL, two replicas" "$a_pid $b_pid" "$token" "$etag" "$a_base" "$b
 kill "$a_pid" "$b_pid"
 
 echo
-echo "plan polls (304), wrk -t1, 32 connections in all, ${secs} s:"
+echo "plan polls (304), wrk -t1, 32 connections in all unless said, ${secs} s:"
 printf '%-40s %10s %9s %9s %14s %14s\n' "setup" "req/s" "p50" "p99" "server µs/req" "cluster µs/req"
 printf '%s\n' "${rows[@]}"
 
