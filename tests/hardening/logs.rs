@@ -255,6 +255,25 @@ async fn a_postgres_url_password_is_never_printed_even_when_the_connection_fails
     assert!(!printed.contains(wrong_secret), "{printed}");
     assert!(!printed.contains(cluster.password()), "{printed}");
 
+    // A URL that does not parse (a port that is no number): refused by name, not quoted.
+    let garbled = good.replace(&format!(":{}/", cluster.port()), ":notaport/");
+    assert_ne!(garbled, good);
+    let out = tokio::process::Command::new(robota_e2e::server_binary())
+        .arg("--db")
+        .arg(&garbled)
+        .args(["create-user", "--username", "xavier", "--role", "admin"])
+        .output()
+        .await
+        .unwrap();
+    let printed = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!out.status.success(), "{printed}");
+    assert!(printed.contains("invalid PostgreSQL URL"), "{printed}");
+    assert!(!printed.contains(cluster.password()), "{printed}");
+
     // The right one, at trace level: serving a request prints no password either.
     let (stdout, stderr) = run_admin(
         Location::Postgres(good),

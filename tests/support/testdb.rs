@@ -90,6 +90,11 @@ impl Cluster {
         )
     }
 
+    /// The port it listens on (127.0.0.1).
+    pub fn port(&self) -> u16 {
+        self.port
+    }
+
     /// The cluster's password (tests check it never reaches a log).
     pub fn password(&self) -> &str {
         &self.password

@@ -26,10 +26,10 @@ impl FromStr for Location {
     type Err = String;
 
     /// A `postgres://` or `postgresql://` URL names a PostgreSQL database; anything else is a
-    /// SQLite file path (so every path that worked before still does).
+    /// SQLite file path (so every path that worked before still does). A URL is checked when
+    /// connecting, not here: clap quotes a value its parser refuses in full, password included.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         if s.starts_with("postgres://") || s.starts_with("postgresql://") {
-            url_without_secret(s).map_err(|e| format!("invalid PostgreSQL URL: {e}"))?;
             Ok(Location::Postgres(s.to_owned()))
         } else if s.is_empty() {
             Err("empty database path".into())
@@ -152,6 +152,8 @@ pub async fn connect(location: impl Into<Location>) -> anyhow::Result<AnyPool> {
 }
 
 async fn connect_postgres(url: &str, shown: &Location) -> anyhow::Result<AnyPool> {
+    // Named without its text, which may hold the password.
+    url_without_secret(url).map_err(|e| anyhow::anyhow!("invalid PostgreSQL URL in --db: {e}"))?;
     // sqlx's own errors quote no URL; ours name the redacted one.
     let pool = AnyPoolOptions::new()
         .max_connections(8)
