@@ -52,7 +52,10 @@ pub async fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Some(Command::MigrateToPostgres { from, to }) => {
             let to = match to.parse::<db::Location>() {
-                Ok(to @ db::Location::Postgres(_)) => to,
+                Ok(to @ db::Location::Postgres(_)) => {
+                    to.check().map_err(|e| anyhow::anyhow!("--to: {e}"))?;
+                    to
+                }
                 Ok(db::Location::Sqlite(_)) => anyhow::bail!("--to: expected a postgres:// URL"),
                 Err(e) => anyhow::bail!("--to: {e}"),
             };

@@ -40,6 +40,17 @@ impl FromStr for Location {
 }
 
 impl Location {
+    /// Whether a PostgreSQL URL parses; the error names what is wrong, never the URL (it may
+    /// hold the password).
+    pub fn check(&self) -> Result<(), String> {
+        match self {
+            Location::Postgres(url) => url_without_secret(url)
+                .map(|_| ())
+                .map_err(|e| format!("invalid PostgreSQL URL: {e}")),
+            Location::Sqlite(_) => Ok(()),
+        }
+    }
+
     /// The value to hand another process as `--db` (the password included): for passing on,
     /// never for printing (that is `Display`, which hides it).
     pub fn to_arg(&self) -> std::ffi::OsString {
@@ -152,8 +163,7 @@ pub async fn connect(location: impl Into<Location>) -> anyhow::Result<AnyPool> {
 }
 
 async fn connect_postgres(url: &str, shown: &Location) -> anyhow::Result<AnyPool> {
-    // Named without its text, which may hold the password.
-    url_without_secret(url).map_err(|e| anyhow::anyhow!("invalid PostgreSQL URL in --db: {e}"))?;
+    shown.check().map_err(anyhow::Error::msg)?;
     // sqlx's own errors quote no URL; ours name the redacted one.
     let pool = AnyPoolOptions::new()
         .max_connections(8)
