@@ -225,18 +225,12 @@ async fn passwords_tokens_and_cookies_never_appear_in_the_logs() {
     );
 }
 
-#[tokio::test]
-async fn a_postgres_url_password_is_never_printed_even_when_the_connection_fails() {
-    let cluster = robota_e2e::testdb::cluster();
-    let Location::Postgres(good) = cluster.create_database().await else {
-        unreachable!("a cluster database is a PostgreSQL URL")
-    };
-    // A wrong password: the server must give up with an error naming the server, not the secret.
-    let wrong_secret = "Wrong-Secret-Of-The-Tests-42";
-    let wrong = good.replace(cluster.password(), wrong_secret);
+/// `server --db <db> create-user …` at trace level, which must fail; what it printed (stdout
+/// and stderr).
+async fn refused_create_user(db: &str) -> String {
     let out = tokio::process::Command::new(robota_e2e::server_binary())
         .arg("--db")
-        .arg(&wrong)
+        .arg(db)
         .args(["create-user", "--username", "xavier", "--role", "admin"])
         .env("ROBOTA_LOG", "trace")
         .output()
@@ -248,6 +242,19 @@ async fn a_postgres_url_password_is_never_printed_even_when_the_connection_fails
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(!out.status.success(), "{printed}");
+    printed
+}
+
+#[tokio::test]
+async fn a_postgres_url_password_is_never_printed_even_when_the_connection_fails() {
+    let cluster = robota_e2e::testdb::cluster();
+    let Location::Postgres(good) = cluster.create_database().await else {
+        unreachable!("a cluster database is a PostgreSQL URL")
+    };
+    // A wrong password: the server must give up with an error naming the server, not the secret.
+    let wrong_secret = "Wrong-Secret-Of-The-Tests-42";
+    let wrong = good.replace(cluster.password(), wrong_secret);
+    let printed = refused_create_user(&wrong).await;
     assert!(
         printed.contains("127.0.0.1"),
         "the error names the server: {printed}"
@@ -258,19 +265,7 @@ async fn a_postgres_url_password_is_never_printed_even_when_the_connection_fails
     // A URL that does not parse (a port that is no number): refused by name, not quoted.
     let garbled = good.replace(&format!(":{}/", cluster.port()), ":notaport/");
     assert_ne!(garbled, good);
-    let out = tokio::process::Command::new(robota_e2e::server_binary())
-        .arg("--db")
-        .arg(&garbled)
-        .args(["create-user", "--username", "xavier", "--role", "admin"])
-        .output()
-        .await
-        .unwrap();
-    let printed = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(!out.status.success(), "{printed}");
+    let printed = refused_create_user(&garbled).await;
     assert!(printed.contains("invalid PostgreSQL URL"), "{printed}");
     assert!(!printed.contains(cluster.password()), "{printed}");
 

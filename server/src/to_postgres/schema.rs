@@ -111,17 +111,37 @@ pub async fn sqlite(conn: &mut SqliteConnection) -> anyhow::Result<Schema> {
     .context("reading the SQLite schema")?;
     let mut schema = Schema::new();
     for (table, column, ty, not_null, pk) in rows {
-        let kind = Kind::of(&ty).with_context(|| {
-            format!("column {table}.{column} has type {ty}, which the copy does not know")
-        })?;
-        schema.entry(table).or_default().push(Column {
-            name: column,
-            kind,
-            nulls: Nulls::of(pk > 0, not_null != 0),
-            generated: false,
-        });
+        add_column(
+            &mut schema,
+            table,
+            column,
+            &ty,
+            Nulls::of(pk > 0, not_null != 0),
+            false,
+        )?;
     }
     Ok(schema)
+}
+
+/// Adds a column as one of the readers read it, refusing a type the copy does not know.
+fn add_column(
+    schema: &mut Schema,
+    table: String,
+    column: String,
+    ty: &str,
+    nulls: Nulls,
+    generated: bool,
+) -> anyhow::Result<()> {
+    let kind = Kind::of(ty).with_context(|| {
+        format!("column {table}.{column} has type {ty}, which the copy does not know")
+    })?;
+    schema.entry(table).or_default().push(Column {
+        name: column,
+        kind,
+        nulls,
+        generated,
+    });
+    Ok(())
 }
 
 /// The schema of the PostgreSQL database's current schema (`public` unless the URL's
@@ -147,15 +167,14 @@ pub async fn postgres(conn: &mut PgConnection) -> anyhow::Result<Schema> {
     .context("reading the PostgreSQL schema")?;
     let mut schema = Schema::new();
     for (table, column, ty, not_null, key, generated) in rows {
-        let kind = Kind::of(&ty).with_context(|| {
-            format!("column {table}.{column} has type {ty}, which the copy does not know")
-        })?;
-        schema.entry(table).or_default().push(Column {
-            name: column,
-            kind,
-            nulls: Nulls::of(key, not_null),
+        add_column(
+            &mut schema,
+            table,
+            column,
+            &ty,
+            Nulls::of(key, not_null),
             generated,
-        });
+        )?;
     }
     Ok(schema)
 }
