@@ -15,9 +15,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs="${BENCH_SECS:-10}"
-for tool in wrk jq curl; do
-    command -v "$tool" >/dev/null || { echo "bench-plan: $tool is missing (apt-get install -y $tool)" >&2; exit 1; }
-done
+# shellcheck source=scripts/lib/bench.sh
+. scripts/lib/bench.sh
+need_tools bench-plan wrk jq curl
 # BENCH_BIN_DIR: binaries built already (a directory holding `server` and `examples/bare_plan`).
 if [ -n "${BENCH_BIN_DIR:-}" ]; then
     bin="$BENCH_BIN_DIR"
@@ -33,17 +33,13 @@ cleanup() {
     rm -rf "$tmp"
 }
 trap cleanup EXIT
-# shellcheck source=scripts/lib/bench.sh
-. scripts/lib/bench.sh
 
 # The server with demo data on its own SQLite file; the demo's jobs drain first.
-start_server server "$bin/server" --demo --db "$tmp/data/robota.db"
-server_pid="$started_pid"
-base="$started_base"
-creds="$tmp/data/demo-credentials.json"
-robot="$(jq -r '.robots[0].token' "$creds")"
+start_demo server "$tmp/data/robota.db"
+server_pid="$demo_pid"
+base="$demo_base"
+robot="$token"
 patient="$(jq -r '.robots[0].patient_id' "$creds")"
-wait_for_jobs "$base" "$creds"
 
 # The plan once: its bytes and ETag, for the bare route.
 curl -fsS -D "$tmp/plan.headers" -o "$tmp/plan.json" -H "Authorization: Bearer $robot" "$base/api/v1/robot/plan"

@@ -23,9 +23,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs="${BENCH_SECS:-10}"
-for tool in wrk jq curl; do
-    command -v "$tool" >/dev/null || { echo "bench-replicas: $tool is missing (apt-get install -y $tool)" >&2; exit 1; }
-done
+# shellcheck source=scripts/lib/bench.sh
+. scripts/lib/bench.sh
+need_tools bench-replicas wrk jq curl
 pgbin="$(ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort -V | tail -1)"
 [ -x "$pgbin/initdb" ] || { echo "bench-replicas: PostgreSQL is missing (apt-get install -y postgresql)" >&2; exit 1; }
 cargo build --release -q -p server --bin server -p robota-e2e --bin load
@@ -42,8 +42,6 @@ cleanup() {
     rm -rf "$tmp"
 }
 trap cleanup EXIT
-# shellcheck source=scripts/lib/bench.sh
-. scripts/lib/bench.sh
 
 # The cluster: trust authentication on 127.0.0.1 only, C collation (as the README asks).
 mkdir -p "$tmp/pg"
@@ -95,13 +93,9 @@ wrk_on() {
 rows=()
 
 # SQLite: the demo server, then an API-only server beside it on the same file.
-start_server sqlite "$bin/server" --demo --db "$tmp/sqlite/robota.db"
-sqlite_pid="$started_pid"
-sqlite_base="$started_base"
-creds="$tmp/sqlite/demo-credentials.json"
-wait_for_jobs "$sqlite_base" "$creds"
-token="$(jq -r '.robots[0].token' "$creds")"
-etag="$(curl -fsS -D - -o /dev/null -H "Authorization: Bearer $token" "$sqlite_base/api/v1/robot/plan" | sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' | tr -d '\r')"
+start_demo sqlite "$tmp/sqlite/robota.db"
+sqlite_pid="$demo_pid"
+sqlite_base="$demo_base"
 wrk_on "SQLite, one server" "$sqlite_pid" "$token" "$etag" "$sqlite_base"
 start_server sqlite-api "$bin/server" --workers 0 --db "$tmp/sqlite/robota.db"
 wrk_on "SQLite, API-only (checks the counters)" "$started_pid" "$token" "$etag" "$started_base"
@@ -111,13 +105,9 @@ CONNS=1 wrk_on "SQLite, API-only, 1 connection" "$started_pid" "$token" "$etag" 
 kill "$started_pid" "$sqlite_pid"
 
 # PostgreSQL: the demo server (replica A), then replica B beside it.
-start_server pg-a "$bin/server" --demo --db "$pg_url"
-a_pid="$started_pid"
-a_base="$started_base"
-creds="$tmp/pg-a/data/demo-credentials.json"
-wait_for_jobs "$a_base" "$creds"
-token="$(jq -r '.robots[0].token' "$creds")"
-etag="$(curl -fsS -D - -o /dev/null -H "Authorization: Bearer $token" "$a_base/api/v1/robot/plan" | sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' | tr -d '\r')"
+start_demo pg-a "$pg_url"
+a_pid="$demo_pid"
+a_base="$demo_base"
 wrk_on "PostgreSQL, one replica" "$a_pid" "$token" "$etag" "$a_base"
 CONNS=1 wrk_on "PostgreSQL, one replica, 1 connection" "$a_pid" "$token" "$etag" "$a_base"
 start_server pg-b "$bin/server" --workers 0 --db "$pg_url"

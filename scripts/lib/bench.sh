@@ -1,6 +1,16 @@
-# Shared by the benchmark scripts (sourced, not run): start a demo server and wait for its
-# inference jobs, read a process's CPU time, run wrk and digest its output. The caller sets
-# `tmp` (a scratch directory), `pids` (an array of processes its cleanup kills) and `secs`.
+# Shared by the benchmark scripts (sourced, not run): check the tools, start a demo server and
+# wait for its inference jobs, read a process's CPU time, run wrk and digest its output. The
+# caller sets `tmp` (a scratch directory), `pids` (an array of processes its cleanup kills) and
+# `secs` before starting servers or running wrk.
+
+# need_tools SCRIPT TOOL…: exits naming the first tool that is missing.
+need_tools() {
+    local script="$1" tool
+    shift
+    for tool in "$@"; do
+        command -v "$tool" >/dev/null || { echo "$script: $tool is missing (apt-get install -y $tool)" >&2; exit 1; }
+    done
+}
 
 # CPU nanoseconds of process $1 so far, all its threads (ended ones too): utime + stime of
 # /proc/PID/stat, in clock ticks.
@@ -50,6 +60,25 @@ wait_for_jobs() {
     done
     echo "bench: inference jobs did not finish" >&2
     exit 1
+}
+
+# start_demo NAME DB: a demo server (`start_server NAME … --demo --db DB`) whose jobs have
+# drained; sets `demo_pid`, `demo_base`, `creds` (its credentials file), and `token` and `etag`
+# (its first robot's token and plan ETag).
+start_demo() {
+    local name="$1" db="$2"
+    start_server "$name" "$bin/server" --demo --db "$db"
+    demo_pid="$started_pid"
+    demo_base="$started_base"
+    # Beside a SQLite file; under the working directory (data/) for PostgreSQL.
+    case "$db" in
+        postgres://*) creds="$tmp/$name/data/demo-credentials.json" ;;
+        *) creds="$(dirname "$db")/demo-credentials.json" ;;
+    esac
+    wait_for_jobs "$demo_base" "$creds"
+    token="$(jq -r '.robots[0].token' "$creds")"
+    etag="$(curl -fsS -D - -o /dev/null -H "Authorization: Bearer $token" "$demo_base/api/v1/robot/plan" \
+        | sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' | tr -d '\r')"
 }
 
 # wrk_digest OUT N_CPU_NS: from wrk's output, "req/s p50 p99 cpu-µs/req requests".
