@@ -110,16 +110,29 @@ pub(crate) fn mnl_objective(
         e.extend(u.iter().map(|v| (v - max).exp()));
         let z_sum: f64 = e.iter().sum();
         f += max + z_sum.ln() - (u[c.obs] - c.log_mult[c.obs]);
-        for j in 0..nj {
-            let p = e[j] / z_sum - if j == c.obs { 1.0 } else { 0.0 };
+        // The gradient is Σ_j (p_j − [j observed])·x_j; read ψ′ four kinds at a time as the
+        // utilities do (one contiguous group per feature), not kind by kind across the groups.
+        let w = |j: usize| e[j] / z_sum - if j == c.obs { 1.0 } else { 0.0 };
+        let mut gk = 0.0;
+        for (b, blk) in c.psi4.iter().enumerate() {
+            let p = [w(4 * b), w(4 * b + 1), w(4 * b + 2), w(4 * b + 3)];
+            for (g, x) in grad[..N_FEATURES].iter_mut().zip(blk) {
+                *g += p[0] * x[0] + p[1] * x[1] + p[2] * x[2] + p[3] * x[3];
+            }
+            gk += p[0] * c.r[4 * b] + p[1] * c.r[4 * b + 1] + p[2] * c.r[4 * b + 2] + p[3] * c.r[4 * b + 3];
+        }
+        for (i, x) in c.tail.iter().enumerate() {
+            let j = 4 * c.psi4.len() + i;
+            let p = w(j);
             if p == 0.0 {
                 continue;
             }
-            for (g, x) in grad[..N_FEATURES].iter_mut().zip(&c.psi(j)) {
+            for (g, x) in grad[..N_FEATURES].iter_mut().zip(x) {
                 *g += p * x;
             }
-            grad[N_FEATURES + c.task] += p * c.r[j];
+            gk += p * c.r[j];
         }
+        grad[N_FEATURES + c.task] += gk;
     }
     for i in 0..N_FEATURES + n_tasks {
         f += ridge * z[i] * z[i];
