@@ -222,8 +222,9 @@ pub fn window_size(s: &DriftSettings, days: Option<&[f64]>, held_from: usize) ->
 /// Runs the drift check on `observations` (oldest first); `days`, when given, holds each
 /// session's day (fractional days, any origin) and sets the window by time. `history_fit`, when
 /// the caller has it, is the cold fit (from θ = 0, with these settings) of the sessions before
-/// the `held_out` newest, as the check would fit them (a job's shadow candidate is that fit): it
-/// is used instead of fitting them again.
+/// the `held_out` newest, as the check would fit them (a job's shadow candidate is that fit, or a
+/// fit of them started from a model that saw none of the held-out sessions, which the server's
+/// is): it is used instead of fitting them again.
 pub fn check(
     settings: &Settings,
     drift: &DriftSettings,
@@ -255,9 +256,10 @@ pub fn check(
     let w = window_size(drift, days, held_from).min(held_from - drift.min_older);
     let window_from = held_from - w;
     let (history, test) = observations.split_at(held_from);
-    // Both cold (`history_fit` is too). Not from the job's current model: it saw the held-out sessions, and a fit
-    // started there keeps some of what it knew of them (0.025 nats per choice better held out in
-    // a server test), hiding the change the check looks for. Nor the window from the whole
+    // Cold, or (`history_fit`) started from a model of fewer of the same sessions. Not from the
+    // job's current model: it saw the held-out sessions, and a fit started there keeps some of
+    // what it knew of them (0.025 nats per choice better held out in a server test), hiding the
+    // change the check looks for. Nor the window from the whole
     // history's model: the likelihood rounds stop once the training NLL settles, near where
     // they start, so the window stays the whole history's (back_lover's swap in tests/drift.rs
     // went from flagged to a gain of 0.007).

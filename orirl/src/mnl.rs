@@ -119,7 +119,10 @@ pub(crate) fn mnl_objective(
             for (g, x) in grad[..N_FEATURES].iter_mut().zip(blk) {
                 *g += p[0] * x[0] + p[1] * x[1] + p[2] * x[2] + p[3] * x[3];
             }
-            gk += p[0] * c.r[4 * b] + p[1] * c.r[4 * b + 1] + p[2] * c.r[4 * b + 2] + p[3] * c.r[4 * b + 3];
+            gk += p[0] * c.r[4 * b]
+                + p[1] * c.r[4 * b + 1]
+                + p[2] * c.r[4 * b + 2]
+                + p[3] * c.r[4 * b + 3];
         }
         for (i, x) in c.tail.iter().enumerate() {
             let j = 4 * c.psi4.len() + i;

@@ -1,6 +1,8 @@
 //! Times one patient's inference job on a copy of a real database, phase by phase: the final
 //! fit alone, then the whole job (shadow check, prediction experiment, final fit, uncertainty
-//! and next-session figures, drift check) without and with the previous version to start from.
+//! and next-session figures, drift check) without and with the previous version to start from,
+//! with the shadow candidate's and the final fit's rounds and the uncertainty phase's split
+//! (Laplace posterior, next-session figures).
 //! `bench-jobs` keeps its database when `BENCH_JOBS_KEEP` names a file to copy it to.
 //!
 //! ```sh
@@ -64,9 +66,10 @@ async fn main() -> anyhow::Result<()> {
     let t = Instant::now();
     let first = engine::run(&before, None, None, &job, &mut |_, _| {})?;
     println!(
-        "whole job, nothing to reuse ({} sessions): {:.2?}",
+        "whole job, nothing to reuse ({} sessions): {:.2?}: {:?}",
         before.sessions.len(),
-        t.elapsed()
+        t.elapsed(),
+        first.phases
     );
     let row = server::db::models::ModelRow {
         patient_id: patient,
@@ -83,16 +86,52 @@ async fn main() -> anyhow::Result<()> {
         session_ids: server::db::Json(first.session_ids.clone()),
         result: server::db::Json(first.result.clone()),
         prediction: server::db::Json(first.prediction.clone()),
+        shadow_candidate: first.shadow_candidate.clone().map(server::db::Json),
     };
     let starts = server::db::drift::session_starts(&mut conn, patient).await?;
     let untried = server::inference::teaching::untried_tasks(&mut conn, patient, &input).await?;
     let t = Instant::now();
     let mut out = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
+    if let Some(c) = &out.history_fit {
+        println!(
+            "  its shadow candidate: {} rounds, {:?}",
+            c.iterations.len(),
+            c.timings
+        );
+    }
     server::inference::after_fit(&input, &job, &starts, &untried, &mut out)?;
     println!(
         "whole job, one session later (from the previous version): {:.2?}: {:?}",
         t.elapsed(),
         out.phases
     );
+    println!(
+        "  its final fit: {} rounds, {:?}",
+        out.result.iterations.len(),
+        out.result.timings
+    );
+    split(&input, &settings, &out.result);
     Ok(())
+}
+
+/// The uncertainty phase split: the Laplace posterior, then the next-session figures.
+fn split(
+    input: &engine::EngineInput,
+    settings: &orirl::inference::Settings,
+    r: &orirl::inference::InferenceResult,
+) {
+    let obs: Vec<_> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
+    let t = Instant::now();
+    let p = orirl::laplace::Posterior::of_result(settings, &input.catalogue, &input.tasks, &obs, r)
+        .unwrap();
+    let a = t.elapsed();
+    let t = Instant::now();
+    let _ = p.uncertainty(orirl::laplace::method(r.estimator)).unwrap();
+    let b = t.elapsed();
+    let t = Instant::now();
+    let _ = orirl::informative::next_session(settings, &input.catalogue, &p).unwrap();
+    println!(
+        "  laplace {a:.2?}, uncertainty {b:.2?}, next_session {:.2?}",
+        t.elapsed()
+    );
 }

@@ -35,7 +35,7 @@ mod warm;
 pub use crate::observation::Observation;
 pub use result::{InferenceResult, IterationRecord, Progress, Timings};
 pub use settings::{Estimator, Margin, Settings, SettingsBuilder};
-pub use warm::infer_from;
+pub use warm::{StartPoint, infer_from};
 
 use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
@@ -62,7 +62,7 @@ fn run(
     catalogue: &Catalogue,
     tasks: &[Task],
     observations: &[Observation],
-    from: Option<&InferenceResult>,
+    from: Option<&StartPoint>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<InferenceResult> {
     let start = Instant::now();

@@ -13,12 +13,46 @@
 //! month of sessions: seeded with an earlier θ alone it ends at another, not closer, point
 //! (held-out NLL 0.08 nats per choice away from the cold fit's in that test). Warm-starting it
 //! would mean carrying the earlier job's constraints (its policies' feature sums) in the model.
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
 use super::job::{Estimate, Job};
 use super::{InferenceResult, Observation, Progress, Settings};
 use crate::catalogue::Catalogue;
 use crate::error::Result;
 use crate::features::N_FEATURES;
 use crate::task::Task;
+
+/// Where a warm start begins: an earlier model's θ (SPEC units), K by task name and α. It is
+/// all of an [`InferenceResult`] a start reads, so a caller can keep a model to start a later
+/// job from (the server keeps its shadow candidate's) without the rest of the result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartPoint {
+    /// θ in SPEC units, in feature order.
+    pub theta: Vec<f64>,
+    /// K by task name.
+    pub k: BTreeMap<String, f64>,
+    /// The fitted α.
+    pub alpha: f64,
+}
+
+impl StartPoint {
+    /// k of a task (1 for a task the model did not learn).
+    pub fn k_of(&self, task: &str) -> f64 {
+        self.k.get(task).copied().unwrap_or(1.0)
+    }
+}
+
+impl From<&InferenceResult> for StartPoint {
+    fn from(r: &InferenceResult) -> StartPoint {
+        StartPoint {
+            theta: r.theta.clone(),
+            k: r.k.clone(),
+            alpha: r.alpha,
+        }
+    }
+}
 
 /// Runs one inference job starting from `from`, an earlier model (of other or fewer
 /// observations) of the same catalogue: θ in `from.theta`, K by task name (1 for tasks it did
@@ -29,7 +63,7 @@ pub fn infer_from(
     catalogue: &Catalogue,
     tasks: &[Task],
     observations: &[Observation],
-    from: &InferenceResult,
+    from: impl Into<StartPoint>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<InferenceResult> {
     super::run(
@@ -37,7 +71,7 @@ pub fn infer_from(
         catalogue,
         tasks,
         observations,
-        Some(from),
+        Some(&from.into()),
         progress,
     )
 }
@@ -47,7 +81,7 @@ pub fn infer_from(
 pub(super) fn start(
     job: &mut Job<'_>,
     est: &mut Estimate,
-    from: Option<&InferenceResult>,
+    from: Option<&StartPoint>,
 ) -> Option<f64> {
     use super::Estimator::*;
     if job.settings.estimator == MaxMargin {

@@ -7,7 +7,7 @@ use orirl::prediction::PredictionPoint;
 use sqlx::AnyConnection;
 
 use crate::domain::{JobId, PatientId, SessionId, Timestamp};
-use crate::inference::engine::ShadowCheck;
+use crate::inference::engine::{ShadowCandidate, ShadowCheck};
 
 /// A stored model version.
 #[derive(Debug, Clone, sqlx::FromRow)]
@@ -22,6 +22,10 @@ pub struct ModelRow {
     pub result: Json<InferenceResult>,
     #[sqlx(rename = "prediction_json")]
     pub prediction: Json<Vec<PredictionPoint>>,
+    /// Where its shadow candidate ended (the next job's candidate starts there); `None` for a
+    /// first model and for versions stored before candidates were kept.
+    #[sqlx(rename = "shadow_candidate_json")]
+    pub shadow_candidate: Option<Json<ShadowCandidate>>,
 }
 
 /// A model version as listed: everything but the engine's result and the prediction points,
@@ -50,11 +54,13 @@ pub struct NewModel<'a> {
     pub result: &'a InferenceResult,
     pub prediction: &'a [PredictionPoint],
     pub shadow: &'a ShadowCheck,
+    pub shadow_candidate: Option<&'a ShadowCandidate>,
     pub accepted: bool,
 }
 
 const COLUMNS: &str = "patient_id, version, job_id, estimator, solver_status, sessions_used, \
-     session_ids, result_json, prediction_json, shadow_json, accepted, created_at";
+     session_ids, result_json, prediction_json, shadow_json, shadow_candidate_json, accepted, \
+     created_at";
 
 /// [`COLUMNS`] as a select list, each with `prefix` (a table alias and its dot); `accepted` read
 /// as an integer (see [`super::Flag`]).
@@ -81,8 +87,9 @@ pub async fn insert(conn: &mut AnyConnection, m: &NewModel<'_>) -> anyhow::Resul
     let now = super::now();
     sqlx::query(
         "INSERT INTO model_versions (patient_id, version, job_id, estimator, solver_status, \
-         sessions_used, session_ids, result_json, prediction_json, shadow_json, accepted, created_at) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)",
+         sessions_used, session_ids, result_json, prediction_json, shadow_json, \
+         shadow_candidate_json, accepted, created_at) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
     )
     .bind(m.patient_id)
     .bind(version)
@@ -94,6 +101,7 @@ pub async fn insert(conn: &mut AnyConnection, m: &NewModel<'_>) -> anyhow::Resul
     .bind(Json(m.result))
     .bind(Json(m.prediction))
     .bind(Json(m.shadow))
+    .bind(m.shadow_candidate.map(Json))
     .bind(m.accepted)
     .bind(now)
     .execute(&mut *conn)

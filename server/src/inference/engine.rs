@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use orirl::catalogue::Catalogue;
 use orirl::features::Group;
-use orirl::inference::{InferenceResult, Observation, Settings, infer, infer_from};
+use orirl::inference::{InferenceResult, Observation, Settings, StartPoint, infer, infer_from};
 use orirl::prediction::{PredictionPoint, prediction_experiment_chained};
 use orirl::task::Task;
 use serde::{Deserialize, Serialize};
@@ -48,6 +48,8 @@ pub struct EngineOutput {
     /// The shadow candidate when it held out as many sessions as the drift check does: the cold
     /// fit of all but the newest sessions, which is the check's whole-history model as well.
     pub history_fit: Option<InferenceResult>,
+    /// Where the shadow candidate ended, kept with the version for the next job's candidate.
+    pub shadow_candidate: Option<ShadowCandidate>,
     /// Wall time of the phases so far.
     pub phases: Phases,
 }
@@ -77,6 +79,20 @@ pub struct ShadowCheck {
     pub accepted: bool,
     /// Why, in words.
     pub reason: String,
+}
+
+/// A model of a version's first `sessions` sessions, kept for the next job's shadow candidate to
+/// start from: the version's own candidate (all but its held-out sessions), or for a first model
+/// its prediction experiment's last rung. The next candidate learns from those sessions and
+/// more, and none of its held-out sessions is among them (sessions arrive in order and are never
+/// removed, and the model started from nothing that saw later ones), so it starts here: a warm
+/// start that knows nothing of what it is judged on.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ShadowCandidate {
+    /// The version's first `sessions` sessions are what the candidate learned from.
+    pub sessions: usize,
+    #[serde(flatten)]
+    pub start: StartPoint,
 }
 
 /// Load a patient's sessions, tasks and catalogue.
@@ -158,9 +174,7 @@ pub fn run(
     let start = previous.map(stored_result);
     let mut phases = Phases::default();
     let t = Instant::now();
-    let (shadow, candidate) = shadow_check(input, &settings, &observations, previous)?;
-    let history_fit = candidate
-        .filter(|_| shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out);
+    let (shadow, candidate) = shadow_check(input, &settings, &observations, previous, newest)?;
     phases.shadow = t.elapsed();
     let t = Instant::now();
     let earlier = reusable_points(newest, input, settings.estimator.as_str());
@@ -173,12 +187,24 @@ pub fn run(
         start,
     )?;
     phases.prediction = t.elapsed();
+    // The next job's candidate starts from this job's, or in a first job from the last rung of
+    // the prediction experiment, a chain that started cold (a later job's chain starts at the
+    // current model, which saw sessions that job's successor holds out).
+    let kept = candidate
+        .as_ref()
+        .or(last_point.as_ref().filter(|_| start.is_none()));
+    let shadow_candidate = kept.map(|c| ShadowCandidate {
+        sessions: c.sessions,
+        start: StartPoint::from(c),
+    });
+    let history_fit = candidate
+        .filter(|_| shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out);
     let t = Instant::now();
     let result = fit(
         input,
         &settings,
         &observations,
-        start.or(last_point.as_ref()),
+        start.or(last_point.as_ref()).map(StartPoint::from),
         &mut |p| progress(p.iteration, p.max_iterations),
     )?;
     phases.fit = t.elapsed();
@@ -193,6 +219,7 @@ pub fn run(
         prediction,
         shadow,
         history_fit,
+        shadow_candidate,
         phases,
     })
 }
@@ -202,7 +229,7 @@ fn fit(
     input: &EngineInput,
     settings: &Settings,
     observations: &[Observation],
-    from: Option<&InferenceResult>,
+    from: Option<StartPoint>,
     progress: &mut dyn FnMut(orirl::inference::Progress),
 ) -> orirl::Result<InferenceResult> {
     let (catalogue, tasks) = (&input.catalogue, &input.tasks);
@@ -217,11 +244,30 @@ pub fn stored_result(row: &ModelRow) -> &InferenceResult {
     &row.result
 }
 
+/// The candidate's warm start: `newest`'s candidate, when it learned from a prefix of this
+/// candidate's sessions (`train` of them); none (a cold fit) otherwise.
+fn candidate_start(
+    newest: Option<&ModelRow>,
+    input: &EngineInput,
+    train: usize,
+) -> Option<StartPoint> {
+    let row = newest?;
+    let c = &row.shadow_candidate.as_ref()?.0;
+    let same = c.sessions <= train
+        && c.sessions <= row.session_ids.len()
+        && row.session_ids[..c.sessions]
+            .iter()
+            .zip(&input.sessions)
+            .all(|(a, (b, _))| a == b);
+    same.then(|| c.start.clone())
+}
+
 fn shadow_check(
     input: &EngineInput,
     settings: &Settings,
     observations: &[Observation],
     previous: Option<&ModelRow>,
+    newest: Option<&ModelRow>,
 ) -> anyhow::Result<(ShadowCheck, Option<InferenceResult>)> {
     let n = observations.len();
     let held = SHADOW_MAX_HELD_OUT.min(n / 5);
@@ -261,10 +307,12 @@ fn shadow_check(
         return Ok((too_few, None));
     }
     let prev = stored_result(previous);
-    // Cold, not from the current model: that model saw the held-out sessions, and a fit started
+    // Not from the current model: that model saw the held-out sessions, and a fit started
     // there keeps some of what it knew of them (0.025 nats per choice better on them in a
-    // test), so the check would flatter the candidate.
-    let candidate = fit(input, settings, train, None, &mut |_| {})?;
+    // test), so the check would flatter the candidate. From the newest version's candidate,
+    // which saw none of them (see `ShadowCandidate`), or cold.
+    let start = candidate_start(newest, input, train.len());
+    let candidate = fit(input, settings, train, start, &mut |_| {})?;
     let nll = |r: &InferenceResult| -> anyhow::Result<f64> {
         Ok(orirl::likelihood::boltzmann_nll(
             &input.catalogue,
@@ -423,6 +471,7 @@ mod tests {
             session_ids: Json(output.session_ids.clone()),
             result: Json(output.result.clone()),
             prediction: Json(output.prediction.clone()),
+            shadow_candidate: output.shadow_candidate.clone().map(Json),
         }
     }
 
@@ -439,6 +488,12 @@ mod tests {
         assert!(out.accepted);
         let shadow: ShadowCheck = out.shadow.clone();
         assert_eq!(shadow.previous_version, None);
+        // It keeps its last prediction rung (a cold chain) for the next job's candidate.
+        let kept = out
+            .shadow_candidate
+            .as_ref()
+            .expect("a start for the next candidate");
+        assert_eq!(kept.sessions, 7);
         let prediction: Vec<PredictionPoint> = out.prediction.clone();
         assert_eq!(
             prediction.iter().map(|p| p.n).collect::<Vec<_>>(),
@@ -656,6 +711,97 @@ mod tests {
         };
         let (warm, cold) = (held_out(&out.result), held_out(&cold));
         assert!((warm - cold).abs() <= 0.005, "warm {warm} vs cold {cold}");
+    }
+
+    /// Two nightly jobs after a month (40 sessions) of patient `seed`: the first's candidate is
+    /// cold (a first model keeps none), the second's starts where the first's ended. Returns
+    /// the second nightly job's output, its input and the candidate the first kept.
+    fn two_nightly_jobs(seed: u64) -> (EngineOutput, EngineInput, ShadowCandidate, ModelRow) {
+        let all = observations("short_activities", 48, seed);
+        let (_, _, second) = first_then_nightly(&all, 40, 41);
+        let kept = second.shadow_candidate.clone().expect("a candidate");
+        assert_eq!(kept.sessions, 36);
+        let cold_start = &second.history_fit.as_ref().unwrap().iterations[0].theta;
+        assert!(cold_start.iter().all(|v| *v == 0.0), "nothing to start at");
+        let newest = row(2, &second);
+        let nightly = input(all.clone());
+        let mut third_input = nightly.clone();
+        third_input.sessions.truncate(42);
+        let third = run(
+            &third_input,
+            Some(&newest),
+            Some(&newest),
+            &quick(),
+            &mut |_, _| {},
+        );
+        (third.unwrap(), nightly, kept, newest)
+    }
+
+    #[test]
+    fn the_shadow_candidate_starts_from_the_last_candidate_and_predicts_as_a_cold_one() {
+        // Held-out NLL per choice on the 6 sessions after the job's 42, which neither fit saw,
+        // of the warm candidate (37 sessions) less that of a cold fit of the same 37. The
+        // rounds' fixed point depends on where they start, so single patients differ both ways
+        // (by up to 0.036 nats per choice here): the warm start must be no worse on average, and
+        // never far off.
+        let settings = settings(&quick()).unwrap();
+        let mut diffs = Vec::new();
+        for seed in 11..18 {
+            let (third, all, kept, newest) = two_nightly_jobs(seed);
+            let candidate = third.history_fit.as_ref().unwrap();
+            assert_eq!(candidate.sessions, 37);
+            let from = &kept.start;
+            let first = &candidate.iterations[0].theta;
+            assert!(
+                first
+                    .iter()
+                    .zip(&from.theta)
+                    .all(|(a, b)| (a - from.alpha * b).abs() <= 1e-9 * (1.0 + b.abs())),
+                "started at the kept candidate"
+            );
+            let observations: Vec<Observation> =
+                all.sessions.iter().map(|(_, o)| o.clone()).collect();
+            let (cat, tasks) = (&all.catalogue, &all.tasks);
+            let cold = infer(&settings, cat, tasks, &observations[..37], &mut |_| {}).unwrap();
+            let nll = |r: &InferenceResult, test: &[Observation]| {
+                orirl::likelihood::boltzmann_nll(
+                    cat,
+                    tasks,
+                    &r.theta,
+                    &r.k,
+                    test,
+                    Some(r.alpha),
+                    settings.planner,
+                )
+                .unwrap()
+                .total
+                .mean_per_action
+            };
+            let judged = third.shadow.candidate_nll.unwrap();
+            assert!((judged - nll(candidate, &observations[37..42])).abs() < 1e-12);
+            let d = nll(candidate, &observations[42..]) - nll(&cold, &observations[42..]);
+            assert!(d.abs() <= 0.06, "seed {seed}: warm − cold {d}");
+            diffs.push(d);
+            if seed == 11 {
+                // A kept candidate of another history (its first session differs) is not used.
+                let mut other = newest.clone();
+                other.session_ids.0[0] = session_id("someone_else", 0);
+                let mut third_input = all.clone();
+                third_input.sessions.truncate(42);
+                let out = run(
+                    &third_input,
+                    Some(&other),
+                    Some(&other),
+                    &quick(),
+                    &mut |_, _| {},
+                );
+                let start = &out.unwrap().history_fit.unwrap().iterations[0].theta;
+                assert!(start.iter().all(|v| *v == 0.0), "a cold start");
+            }
+        }
+        let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+        eprintln!("warm − cold held-out NLL per choice: {diffs:.4?}, mean {mean:.4}");
+        assert!(mean <= 0.005, "warm − cold {diffs:?}");
     }
 
     #[test]

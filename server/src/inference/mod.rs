@@ -340,6 +340,7 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
             result: &output.result,
             prediction: &output.prediction,
             shadow: &output.shadow,
+            shadow_candidate: output.shadow_candidate.as_ref(),
             accepted: output.accepted,
         },
     )
