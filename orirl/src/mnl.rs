@@ -165,8 +165,7 @@ pub(crate) fn mnl_objective_hessian(
     let mut acc = vec![vec![0.0; M * M]; n_tasks];
     let th = &z[..N_FEATURES];
     let (mut p, mut xbar) = (Vec::new(), [0.0; M]);
-    let (mut active, mut row, mut local) =
-        (Vec::with_capacity(M), Vec::with_capacity(M), Vec::new());
+    let (mut active, mut weighted, mut local) = (Vec::with_capacity(M), Vec::new(), Vec::new());
     let mut rows: Vec<[f64; N_FEATURES]> = Vec::new();
     for c in data {
         let k = z[N_FEATURES + c.task];
@@ -200,16 +199,17 @@ pub(crate) fn mnl_objective_hessian(
         }));
         let na = active.len();
         // Σ_j p_j (x_j − x̄)(x_j − x̄)ᵀ over the active coordinates, as a sum of outer products
-        // of the compact rows √p_j (x_j − x̄): contiguous loops the compiler vectorises.
+        // of the compact rows √p_j (x_j − x̄): contiguous loops the compiler vectorises, four
+        // rows per pass over the triangle so that it is read and written once per four kinds.
         local.clear();
         local.resize(na * na, 0.0);
+        weighted.clear();
         for (j, &pj) in p.iter().enumerate() {
             if pj == 0.0 {
                 continue;
             }
             let w = pj.sqrt();
-            row.clear();
-            row.extend(active.iter().map(|&i| {
+            weighted.extend(active.iter().map(|&i| {
                 let x = if i < N_FEATURES {
                     psi_rows[j][i]
                 } else {
@@ -217,6 +217,21 @@ pub(crate) fn mnl_objective_hessian(
                 };
                 w * (x - xbar[i])
             }));
+        }
+        let mut quads = weighted.chunks_exact(4 * na);
+        for q in &mut quads {
+            let (r0, rest) = q.split_at(na);
+            let (r1, rest) = rest.split_at(na);
+            let (r2, r3) = rest.split_at(na);
+            for r in 0..na {
+                let (v0, v1, v2, v3) = (r0[r], r1[r], r2[r], r3[r]);
+                let h = &mut local[r * na..r * na + r + 1];
+                for (s, h) in h.iter_mut().enumerate() {
+                    *h += v0 * r0[s] + v1 * r1[s] + v2 * r2[s] + v3 * r3[s];
+                }
+            }
+        }
+        for row in quads.remainder().chunks_exact(na) {
             for (r, &v) in row.iter().enumerate() {
                 for (h, &u) in local[r * na..r * na + r + 1].iter_mut().zip(&row[..=r]) {
                     *h += v * u;
