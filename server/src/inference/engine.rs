@@ -45,8 +45,9 @@ pub struct EngineOutput {
     pub prediction: Vec<PredictionPoint>,
     pub shadow: ShadowCheck,
     pub accepted: bool,
-    /// The shadow candidate when it held out as many sessions as the drift check does: the cold
-    /// fit of all but the newest sessions, which is the check's whole-history model as well.
+    /// The shadow candidate when it held out as many sessions as the drift check does: the fit
+    /// of all but the newest sessions (cold, or from the point the newest version kept), which is
+    /// the check's whole-history model as well.
     pub history_fit: Option<InferenceResult>,
     /// Where the shadow candidate ended, kept with the version for the next job's candidate.
     pub shadow_candidate: Option<ShadowCandidate>,
@@ -159,8 +160,9 @@ pub fn settings(job: &JobSettings) -> anyhow::Result<Settings> {
 ///
 /// Incremental: the final fit starts from the current model (one session older in the nightly
 /// job; see `orirl::inference::infer_from`), the new prediction points each from the one
-/// before, and a first model from the last prediction point's. The candidate is fitted cold
-/// (see `shadow_check`), and the drift check judges with it rather than fitting the same
+/// before, and a first model from the last prediction point's. The candidate starts from the
+/// point the newest version kept, never from the current model (see `shadow_check` and
+/// [`ShadowCandidate`]), and the drift check judges with it rather than fitting the same
 /// sessions again.
 pub fn run(
     input: &EngineInput,
