@@ -198,6 +198,10 @@ pub(crate) fn mnl_objective_hessian(
             }
         }));
         let na = active.len();
+        if na == 0 {
+            // Every kind has the same features: the choice carries no curvature.
+            continue;
+        }
         // Σ_j p_j (x_j − x̄)(x_j − x̄)ᵀ over the active coordinates, as a sum of outer products
         // of the compact rows √p_j (x_j − x̄): contiguous loops the compiler vectorises, four
         // rows per pass over the triangle so that it is read and written once per four kinds.
@@ -291,6 +295,21 @@ pub(crate) mod tests {
                 MnlChoice::new(i % 2, psi, r, log_mult, obs)
             })
             .collect()
+    }
+
+    #[test]
+    fn a_choice_whose_kinds_all_have_the_same_features_adds_no_curvature() {
+        // Its kinds differ only in their count of options: no coordinate varies.
+        let same = MnlChoice::new(0, vec![[0.5; N_FEATURES]; 6], vec![0.2; 6], vec![0.0; 6], 1);
+        let d = N_FEATURES + 1;
+        let (z, mut g, mut h) = (vec![0.1; d], vec![0.0; d], vec![0.0; d * d]);
+        mnl_objective_hessian(&[same], 1, 0.3, &z, &mut g, Some(&mut h));
+        for i in 0..d {
+            for j in 0..d {
+                let ridge = if i == j { 0.6 } else { 0.0 };
+                assert_eq!(h[i * d + j], ridge, "H[{i},{j}]");
+            }
+        }
     }
 
     #[test]
