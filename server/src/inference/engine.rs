@@ -645,6 +645,36 @@ mod tests {
         assert!(out.accepted);
     }
 
+    /// Whether a fit's first round was at θ times α (the fit absorbs α into θ).
+    fn starts_at(r: &InferenceResult, theta: &[f64], alpha: f64) -> bool {
+        r.iterations[0]
+            .theta
+            .iter()
+            .zip(theta)
+            .all(|(a, b)| (a - alpha * b).abs() <= 1e-9 * (1.0 + b.abs()))
+    }
+
+    /// Whether a fit's first round was at θ = 0 (a cold start).
+    fn starts_cold(r: &InferenceResult) -> bool {
+        r.iterations[0].theta.iter().all(|v| *v == 0.0)
+    }
+
+    /// Mean NLL per choice of `r` on `test`, with the tests' settings.
+    fn held_out_nll(input: &EngineInput, r: &InferenceResult, test: &[Observation]) -> f64 {
+        orirl::likelihood::boltzmann_nll(
+            &input.catalogue,
+            &input.tasks,
+            &r.theta,
+            &r.k,
+            test,
+            Some(r.alpha),
+            settings(&quick()).unwrap().planner,
+        )
+        .unwrap()
+        .total
+        .mean_per_action
+    }
+
     /// A first job on the first `first` sessions, then the nightly job on the first `nightly`
     /// with the first job's model as the current one: (first output, nightly input, nightly
     /// output).
@@ -680,13 +710,7 @@ mod tests {
         let (previous, nightly, out) = first_then_nightly(&all, 40, 41);
         let prev = &previous.result;
         // It started at the current model (θ times its α, which the fit absorbs).
-        let first = &out.result.iterations[0].theta;
-        assert!(
-            first
-                .iter()
-                .zip(&prev.theta)
-                .all(|(a, b)| (a - prev.alpha * b).abs() <= 1e-9 * (1.0 + b.abs()))
-        );
+        assert!(starts_at(&out.result, &prev.theta, prev.alpha));
         let observations: Vec<Observation> = all.iter().map(|(_, o)| o.clone()).collect();
         let settings = settings(&quick()).unwrap();
         let cold = infer(
@@ -697,20 +721,7 @@ mod tests {
             &mut |_| {},
         )
         .unwrap();
-        let held_out = |r: &InferenceResult| {
-            orirl::likelihood::boltzmann_nll(
-                &nightly.catalogue,
-                &nightly.tasks,
-                &r.theta,
-                &r.k,
-                &observations[41..],
-                Some(r.alpha),
-                settings.planner,
-            )
-            .unwrap()
-            .total
-            .mean_per_action
-        };
+        let held_out = |r: &InferenceResult| held_out_nll(&nightly, r, &observations[41..]);
         let (warm, cold) = (held_out(&out.result), held_out(&cold));
         assert!((warm - cold).abs() <= 0.005, "warm {warm} vs cold {cold}");
     }
@@ -723,20 +734,20 @@ mod tests {
         let (_, _, second) = first_then_nightly(&all, 40, 41);
         let kept = second.shadow_candidate.clone().expect("a candidate");
         assert_eq!(kept.sessions, 36);
-        let cold_start = &second.history_fit.as_ref().unwrap().iterations[0].theta;
-        assert!(cold_start.iter().all(|v| *v == 0.0), "nothing to start at");
-        let newest = row(2, &second);
-        let nightly = input(all.clone());
-        let mut third_input = nightly.clone();
-        third_input.sessions.truncate(42);
-        let third = run(
-            &third_input,
-            Some(&newest),
-            Some(&newest),
-            &quick(),
-            &mut |_, _| {},
+        assert!(
+            starts_cold(second.history_fit.as_ref().unwrap()),
+            "nothing to start at"
         );
-        (third.unwrap(), nightly, kept, newest)
+        let newest = row(2, &second);
+        let nightly = input(all);
+        (job_on_42(&nightly, &newest), nightly, kept, newest)
+    }
+
+    /// The job on the first 42 of `all`'s sessions, with `newest` the current and newest version.
+    fn job_on_42(all: &EngineInput, newest: &ModelRow) -> EngineOutput {
+        let mut input = all.clone();
+        input.sessions.truncate(42);
+        run(&input, Some(newest), Some(newest), &quick(), &mut |_, _| {}).unwrap()
     }
 
     #[test]
@@ -753,32 +764,15 @@ mod tests {
             let candidate = third.history_fit.as_ref().unwrap();
             assert_eq!(candidate.sessions, 37);
             let from = &kept.start;
-            let first = &candidate.iterations[0].theta;
             assert!(
-                first
-                    .iter()
-                    .zip(&from.theta)
-                    .all(|(a, b)| (a - from.alpha * b).abs() <= 1e-9 * (1.0 + b.abs())),
+                starts_at(candidate, &from.theta, from.alpha),
                 "started at the kept candidate"
             );
             let observations: Vec<Observation> =
                 all.sessions.iter().map(|(_, o)| o.clone()).collect();
             let (cat, tasks) = (&all.catalogue, &all.tasks);
             let cold = infer(&settings, cat, tasks, &observations[..37], &mut |_| {}).unwrap();
-            let nll = |r: &InferenceResult, test: &[Observation]| {
-                orirl::likelihood::boltzmann_nll(
-                    cat,
-                    tasks,
-                    &r.theta,
-                    &r.k,
-                    test,
-                    Some(r.alpha),
-                    settings.planner,
-                )
-                .unwrap()
-                .total
-                .mean_per_action
-            };
+            let nll = |r: &InferenceResult, test: &[Observation]| held_out_nll(&all, r, test);
             let judged = third.shadow.candidate_nll.unwrap();
             assert!((judged - nll(candidate, &observations[37..42])).abs() < 1e-12);
             let d = nll(candidate, &observations[42..]) - nll(&cold, &observations[42..]);
@@ -788,17 +782,8 @@ mod tests {
                 // A kept candidate of another history (its first session differs) is not used.
                 let mut other = newest.clone();
                 other.session_ids.0[0] = session_id("someone_else", 0);
-                let mut third_input = all.clone();
-                third_input.sessions.truncate(42);
-                let out = run(
-                    &third_input,
-                    Some(&other),
-                    Some(&other),
-                    &quick(),
-                    &mut |_, _| {},
-                );
-                let start = &out.unwrap().history_fit.unwrap().iterations[0].theta;
-                assert!(start.iter().all(|v| *v == 0.0), "a cold start");
+                let out = job_on_42(&all, &other);
+                assert!(starts_cold(&out.history_fit.unwrap()), "a cold start");
             }
         }
         let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
