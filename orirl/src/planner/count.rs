@@ -303,9 +303,13 @@ impl CountPart {
             let Some((c, w)) = fail else {
                 return;
             };
-            // Deepen: to the largest failing m when that is near, else by a few steps (each
-            // round is deeper, so this ends at the full depth at the latest).
-            let depth = if w <= c + 4 { w } else { (c + 4).max(6) }.min(need);
+            // Deepen: first to a shallow table, which is cheap (about 1 % of a full one over
+            // 8 groups) and often enough away from a session's start; where that is not
+            // enough, straight to the largest failing m. Deepening by a few steps at a time
+            // cost a session's first state a table of depth 11 (18 % of the full one) before
+            // the full one every time in a month of real sessions: the bounds never ruled out
+            // the long continuations there.
+            let depth = if w <= c + 4 || c > 0 { w } else { 6 }.min(need);
             self.ensure_exact(x, depth + off);
         }
     }
