@@ -278,6 +278,10 @@ impl Counts {
 
 /// φ(s′): the features of the state reached from `before` by an activity of `group`/`variant`
 /// lasting `seconds` (whose bucket is `bucket`), added into `out` with weight `weight`.
+///
+/// It is the sum of three parts that each read one part of the state and of the activity
+/// ([`add_phi_group`], [`add_phi_variant`], [`add_phi_duration`]), on disjoint features: the
+/// planner computes a continuation's features part by part.
 pub fn add_phi(
     before: &Counts,
     group: Group,
@@ -287,25 +291,57 @@ pub fn add_phi(
     weight: f64,
     out: &mut [f64; N_FEATURES],
 ) {
-    let after = before.after(group, variant, seconds);
+    add_phi_group(&before.x, group, weight, out);
+    add_phi_variant(&before.v, variant, weight, out);
+    add_phi_duration(before.elapsed_s, bucket, seconds, weight, out);
+}
+
+/// The group part of φ(s′) (`act.group`, X, X2, XX): counts per group `x` before the activity.
+pub fn add_phi_group(x: &[u16; 8], group: Group, weight: f64, out: &mut [f64; N_FEATURES]) {
     out[ACT_GROUP + group.index()] += weight;
-    out[ACT_DUR + bucket.index()] += weight;
-    if variant == Variant::Standing {
-        out[ACT_STANDING] += weight;
-    }
-    for v in 0..2 {
-        let (now, prev) = (after.v[v] as f64, before.v[v] as f64);
-        out[V + v] += weight * now;
-        out[V2 + v] += weight * now * now;
-        out[VV + v] += weight * now * prev;
-    }
     for g in 0..8 {
-        let (now, prev) = (after.x[g] as f64, before.x[g] as f64);
+        let prev = x[g];
+        let now = if g == group.index() {
+            prev.saturating_add(1)
+        } else {
+            prev
+        };
+        let (now, prev) = (now as f64, prev as f64);
         out[X + g] += weight * now;
         out[X2 + g] += weight * now * now;
         out[XX + g] += weight * now * prev;
     }
-    out[T + time_bucket(after.elapsed_s)] += weight;
+}
+
+/// The variant part of φ(s′) (`act.standing`, V, V2, VV): counts per variant `v` before it.
+pub fn add_phi_variant(v: &[u16; 2], variant: Variant, weight: f64, out: &mut [f64; N_FEATURES]) {
+    if variant == Variant::Standing {
+        out[ACT_STANDING] += weight;
+    }
+    for i in 0..2 {
+        let prev = v[i];
+        let now = if i == variant.index() {
+            prev.saturating_add(1)
+        } else {
+            prev
+        };
+        let (now, prev) = (now as f64, prev as f64);
+        out[V + i] += weight * now;
+        out[V2 + i] += weight * now * now;
+        out[VV + i] += weight * now * prev;
+    }
+}
+
+/// The duration part of φ(s′) (`act.dur`, T): `elapsed_s` before an activity of `seconds`.
+pub fn add_phi_duration(
+    elapsed_s: f64,
+    bucket: DurationBucket,
+    seconds: f64,
+    weight: f64,
+    out: &mut [f64; N_FEATURES],
+) {
+    out[ACT_DUR + bucket.index()] += weight;
+    out[T + time_bucket(elapsed_s + seconds)] += weight;
 }
 
 /// The feature blocks that are one-hot per activity (SPEC §3): a constant moved between them

@@ -4,6 +4,8 @@
 //! with the shadow candidate's and the final fit's rounds and the uncertainty phase's split
 //! (Laplace posterior, next-session figures).
 //! `bench-jobs` keeps its database when `BENCH_JOBS_KEEP` names a file to copy it to.
+//! `REPEAT=N` runs the nightly job N more times first, so that a profiler's samples are mostly
+//! of that job.
 //!
 //! ```sh
 //! cargo run --release -p server --example profile_job -- <db file> <patient id> [points]
@@ -90,6 +92,14 @@ async fn main() -> anyhow::Result<()> {
     };
     let starts = server::db::drift::session_starts(&mut conn, patient).await?;
     let untried = server::inference::teaching::untried_tasks(&mut conn, patient, &input).await?;
+    for _ in 0..std::env::var("REPEAT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
+    {
+        let mut o = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
+        server::inference::after_fit(&input, &job, &starts, &untried, &mut o)?;
+    }
     let t = Instant::now();
     let mut out = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
     if let Some(c) = &out.history_fit {

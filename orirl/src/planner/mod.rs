@@ -41,7 +41,7 @@ use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
 use crate::features::{
     ACT_DUR, ACT_GROUP, ACT_STANDING, Counts, DurationBucket, GAMMA, Group, N_FEATURES, T, V, V2,
-    VV, Variant, X, X2, XX,
+    VV, Variant, X, X2, XX, add_phi_duration, add_phi_group, add_phi_variant,
 };
 use crate::trajectory::planned_feature_sum;
 use count::CountPart;
@@ -372,9 +372,28 @@ impl Planner {
     /// gradients of Q* with respect to w that the likelihood estimator needs.
     pub fn action_features(&mut self, s: &Counts) -> Vec<ActionFeatures> {
         let succ = self.successors(s);
-        let mut gpaths: KeyMap<u64, Vec<usize>> = KeyMap::default();
-        let mut vpaths: KeyMap<u64, Vec<usize>> = KeyMap::default();
-        let mut dpaths: KeyMap<u64, Vec<DurationBucket>> = KeyMap::default();
+        // φ(s′) and the continuation's feature sum, part by part: the groups', the variants'
+        // and the durations' features each follow from that part's own sequence (see
+        // `add_phi`), so each part's sums are computed once per group, variant or bucket (and
+        // per length m) rather than for each of the 64 kinds. Every feature gets the same
+        // operations in the same order as from `planned_feature_sum` of the whole
+        // continuation; the other parts only add zeros.
+        let mut phi_g = [[0.0; N_FEATURES]; 8];
+        let mut phi_v = [[0.0; N_FEATURES]; 2];
+        let mut phi_d = [[0.0; N_FEATURES]; 4];
+        for g in Group::ALL {
+            add_phi_group(&s.x, g, 1.0, &mut phi_g[g.index()]);
+        }
+        for v in Variant::ALL {
+            add_phi_variant(&s.v, v, 1.0, &mut phi_v[v.index()]);
+        }
+        for b in DurationBucket::ALL {
+            let secs = b.representative_seconds();
+            add_phi_duration(s.elapsed_s, b, secs, 1.0, &mut phi_d[b.index()]);
+        }
+        let mut gsums: KeyMap<u64, [f64; N_FEATURES]> = KeyMap::default();
+        let mut vsums: KeyMap<u64, [f64; N_FEATURES]> = KeyMap::default();
+        let mut dsums: KeyMap<u64, [f64; N_FEATURES]> = KeyMap::default();
         let mut out = Vec::with_capacity(64);
         for g in 0..8 {
             if !self.group_ok[g] {
@@ -388,30 +407,25 @@ impl Planner {
                     let (m, future) = succ.best_future(g, v, b.index());
                     let q = succ.g[g].0 + succ.v[v].0 + succ.d[b.index()].0 + GAMMA * future;
                     let (group, variant) = (Group::ALL[g], Variant::ALL[v]);
-                    let secs = b.representative_seconds();
-                    let next = s.after(group, variant, secs);
+                    let next = s.after(group, variant, b.representative_seconds());
                     let mut psi = [0.0; N_FEATURES];
-                    crate::features::add_phi(s, group, variant, b, secs, 1.0, &mut psi);
+                    let (pg, pv, pd) = (&phi_g[g], &phi_v[v], &phi_d[b.index()]);
+                    for f in 0..N_FEATURES {
+                        psi[f] += pg[f] + pv[f] + pd[f];
+                    }
                     if m > 0 {
                         let key = (m as u64) << 8;
-                        let gp = gpaths
+                        let cg = *gsums
                             .entry(key | g as u64)
-                            .or_insert_with(|| self.groups.path(&next.x, m))
-                            .clone();
-                        let vp = vpaths
+                            .or_insert_with(|| self.groups_sum(&next.x, m));
+                        let cv = *vsums
                             .entry(key | v as u64)
-                            .or_insert_with(|| self.variants.path(&Self::v8(&next.v), m))
-                            .clone();
-                        let dp = dpaths
+                            .or_insert_with(|| self.variants_sum(&next.v, m));
+                        let cd = *dsums
                             .entry(key | b.index() as u64)
-                            .or_insert_with(|| self.durations.path(next.elapsed_s, m))
-                            .clone();
-                        let steps: Vec<_> = (0..m)
-                            .map(|i| (Group::ALL[gp[i]], Variant::ALL[vp[i]], dp[i]))
-                            .collect();
-                        let cont = planned_feature_sum(&steps, &next);
+                            .or_insert_with(|| self.durations_sum(next.elapsed_s, m));
                         for f in 0..N_FEATURES {
-                            psi[f] += GAMMA * cont[f];
+                            psi[f] += GAMMA * (cg[f] + cv[f] + cd[f]);
                         }
                     }
                     out.push(ActionFeatures {
@@ -425,6 +439,44 @@ impl Planner {
             }
         }
         out
+    }
+
+    /// The groups' features of an optimal sequence of exactly `m` groups from counts `x`,
+    /// discounted from its first step.
+    fn groups_sum(&mut self, x: &[u16; 8], m: usize) -> [f64; N_FEATURES] {
+        let mut mu = [0.0; N_FEATURES];
+        let (mut x, mut w) = (*x, 1.0);
+        for g in self.groups.path(&x, m) {
+            add_phi_group(&x, Group::ALL[g], w, &mut mu);
+            x[g] = x[g].saturating_add(1);
+            w *= GAMMA;
+        }
+        mu
+    }
+
+    /// The variants' features of an optimal sequence of exactly `m` variants from counts `v`.
+    fn variants_sum(&mut self, v: &[u16; 2], m: usize) -> [f64; N_FEATURES] {
+        let mut mu = [0.0; N_FEATURES];
+        let (mut v, mut w) = (*v, 1.0);
+        for i in self.variants.path(&Self::v8(&v), m) {
+            add_phi_variant(&v, Variant::ALL[i], w, &mut mu);
+            v[i] = v[i].saturating_add(1);
+            w *= GAMMA;
+        }
+        mu
+    }
+
+    /// The durations' features of an optimal sequence of exactly `m` buckets from `elapsed_s`.
+    fn durations_sum(&mut self, elapsed_s: f64, m: usize) -> [f64; N_FEATURES] {
+        let mut mu = [0.0; N_FEATURES];
+        let (mut e, mut w) = (elapsed_s, 1.0);
+        for b in self.durations.path(elapsed_s, m) {
+            let secs = b.representative_seconds();
+            add_phi_duration(e, b, secs, w, &mut mu);
+            e += secs;
+            w *= GAMMA;
+        }
+        mu
     }
 
     /// An optimal continuation from `s` as (group, variant, bucket) steps (empty: stop now).

@@ -240,14 +240,10 @@ fn tail_bound_is_an_upper_bound() {
     }
 }
 
-/// Planning the group part only as deep as needed gives exactly (bit for bit) the values,
-/// Q*, ψ and optimal continuations of the full-depth tables, along random sessions under
-/// random and realistic rewards.
-#[test]
-fn bounded_planning_equals_full_tables_exactly() {
+/// Rewards that planning meets along a fit: the presets' (with one group liked more), random
+/// ones with count terms of realistic size, and θ = 0.
+fn session_rewards(rng: &mut Lcg) -> Vec<Vec<f64>> {
     use crate::simulator::Traits;
-    let cat = Catalogue::prehab_rsi();
-    let mut rng = Lcg(11);
     let mut rewards: Vec<Vec<f64>> = Vec::new();
     for name in ["back_lover", "variety_seeker", "neck_fan", "average"] {
         let mut w = Traits::preset(name).unwrap().theta().to_vec();
@@ -266,7 +262,90 @@ fn bounded_planning_equals_full_tables_exactly() {
         rewards.push(w);
     }
     rewards.push(vec![0.0; N_FEATURES]);
-    for (i, w) in rewards.iter().enumerate() {
+    rewards
+}
+
+/// ψ the old way: φ(s′) plus γ times `planned_feature_sum` of the whole optimal continuation
+/// of each kind (the planner's own paths), which `action_features` now adds up part by part.
+fn whole_continuation_psi(p: &mut Planner, s: &Counts) -> Vec<[f64; N_FEATURES]> {
+    let succ = p.successors(s);
+    let mut out = Vec::new();
+    for g in (0..8).filter(|&g| p.group_ok[g]) {
+        for v in (0..2).filter(|&v| p.variant_ok[v]) {
+            for b in DurationBucket::ALL {
+                let (m, _) = succ.best_future(g, v, b.index());
+                let (group, variant) = (Group::ALL[g], Variant::ALL[v]);
+                let secs = b.representative_seconds();
+                let next = s.after(group, variant, secs);
+                let mut psi = [0.0; N_FEATURES];
+                add_phi(s, group, variant, b, secs, 1.0, &mut psi);
+                if m > 0 {
+                    let gp = p.groups.path(&next.x, m);
+                    let vp = p.variants.path(&Planner::v8(&next.v), m);
+                    let dp = p.durations.path(next.elapsed_s, m);
+                    let steps: Vec<_> = (0..m)
+                        .map(|i| (Group::ALL[gp[i]], Variant::ALL[vp[i]], dp[i]))
+                        .collect();
+                    let cont = crate::trajectory::planned_feature_sum(&steps, &next);
+                    for f in 0..N_FEATURES {
+                        psi[f] += GAMMA * cont[f];
+                    }
+                }
+                out.push(psi);
+            }
+        }
+    }
+    out
+}
+
+/// ψ summed part by part (groups, variants, durations) is bit for bit ψ of the whole
+/// continuation, along random sessions under random and realistic rewards.
+#[test]
+fn psi_by_parts_equals_the_whole_continuations_feature_sum_exactly() {
+    let cat = Catalogue::prehab_rsi();
+    let mut rng = Lcg(5);
+    let mut continued = 0;
+    for (i, w) in session_rewards(&mut rng).iter().enumerate() {
+        let mut p = Planner::new(&cat, 600.0, w, PlannerOptions::default()).unwrap();
+        let mut s = Counts::default();
+        while s.elapsed_s < 600.0 {
+            let by_parts: Vec<_> = p.action_features(&s).iter().map(|a| a.psi).collect();
+            let whole = whole_continuation_psi(&mut p, &s);
+            assert_eq!(by_parts, whole, "reward {i} {s:?}");
+            continued += by_parts
+                .iter()
+                .zip(p.action_features(&s))
+                .filter(|(psi, a)| {
+                    let mut phi = [0.0; N_FEATURES];
+                    add_phi(
+                        &s,
+                        a.group,
+                        a.variant,
+                        a.bucket,
+                        a.bucket.representative_seconds(),
+                        1.0,
+                        &mut phi,
+                    );
+                    **psi != phi
+                })
+                .count();
+            let g = Group::ALL[(rng.unit() * 8.0) as usize % 8];
+            let v = Variant::ALL[(rng.unit() * 2.0) as usize % 2];
+            s = s.after(g, v, rng.range(20.0, 200.0).round());
+        }
+    }
+    // Most kinds continue after their activity: the sums were compared, not only φ.
+    assert!(continued > 1000, "{continued} kinds with a continuation");
+}
+
+/// Planning the group part only as deep as needed gives exactly (bit for bit) the values,
+/// Q*, ψ and optimal continuations of the full-depth tables, along random sessions under
+/// random and realistic rewards.
+#[test]
+fn bounded_planning_equals_full_tables_exactly() {
+    let cat = Catalogue::prehab_rsi();
+    let mut rng = Lcg(11);
+    for (i, w) in session_rewards(&mut rng).iter().enumerate() {
         let length = if i % 4 == 3 { 300.0 } else { 600.0 };
         let mut full = Planner::new(&cat, length, w, PlannerOptions::default()).unwrap();
         full.bounded = false;
