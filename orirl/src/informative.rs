@@ -237,15 +237,18 @@ pub fn next_session(
 }
 
 /// Fills a job's result with its uncertainty ([`crate::laplace`]) and the next-session
-/// suggestion, from the observations it learned from; returns the posterior.
+/// suggestion, from the observations it learned from; returns the posterior. Its mode is
+/// searched from `start` when given (an earlier version's, see [`Posterior::of_result_from`]).
 pub fn annotate(
     settings: &Settings,
     catalogue: &Catalogue,
     tasks: &[Task],
     observations: &[Observation],
     result: &mut InferenceResult,
+    start: Option<&crate::laplace::PosteriorMode>,
 ) -> Result<Posterior> {
-    let posterior = Posterior::of_result(settings, catalogue, tasks, observations, result)?;
+    let posterior =
+        Posterior::of_result_from(settings, catalogue, tasks, observations, result, start)?;
     result.uncertainty = Some(posterior.uncertainty(method(result.estimator))?);
     result.next_session = Some(next_session(settings, catalogue, &posterior)?);
     Ok(posterior)

@@ -37,13 +37,14 @@ use crate::features::{ACT_DUR, ACT_GROUP, Group, N_FEATURES, N_TIME_BUCKETS, T, 
 use crate::inference::{Estimator, InferenceResult, Observation, Settings, block_scales};
 use crate::likelihood::{kind_index, kinds};
 use crate::mnl::{MnlChoice, mnl_objective_hessian};
-use crate::newton::{cholesky, newton, solve_factored};
+use crate::newton::{cholesky, newton_to_end, solve_factored};
 use crate::observation::check_observations;
 use crate::planner::{ActionFeatures, Planner, dot};
 use crate::task::{Task, omega};
 use crate::uncertainty::{
     Interval, Method, N_CONTRASTS, Uncertainty, contrast_keys, contrast_rows,
 };
+use serde::{Deserialize, Serialize};
 
 /// Weight of the prior of the uncertainty relative to the fit's ridge (see `orirl/README.md`).
 pub const PRIOR_WEIGHT: f64 = 0.01;
@@ -73,6 +74,43 @@ pub struct Posterior {
     /// The model's θ (SPEC units) and k per task, for its planners.
     pub(crate) theta: Vec<f64>,
     pub(crate) k: Vec<f64>,
+    /// Hessians Newton evaluated on the way to the mode.
+    newton_hessians: usize,
+}
+
+/// The model a posterior is taken at: θ (SPEC units), K by task name, α.
+struct ModelAt<'a> {
+    theta: &'a [f64],
+    k: &'a BTreeMap<String, f64>,
+    alpha: f64,
+}
+
+/// A posterior's mode u = [α·θ, α·K] in SPEC units, kept with a model version so that the next
+/// version's posterior searches from there (see [`Posterior::of_result_from`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PosteriorMode {
+    /// α·θ, in feature order.
+    pub alpha_theta: Vec<f64>,
+    /// α·K by advice set.
+    pub alpha_k: BTreeMap<String, f64>,
+}
+
+impl PosteriorMode {
+    /// The mode in a posterior's scaled units; `fallback` (the model's z) for what it lacks.
+    fn z(&self, tasks: &[Task], scale: &[f64; N_FEATURES], fallback: &[f64]) -> Vec<f64> {
+        if self.alpha_theta.len() != N_FEATURES || self.alpha_theta.iter().any(|v| !v.is_finite()) {
+            return fallback.to_vec();
+        }
+        let theta = self.alpha_theta.iter().zip(scale).map(|(u, s)| u * s);
+        let k = tasks.iter().zip(&fallback[N_FEATURES..]).map(|(t, &f)| {
+            self.alpha_k
+                .get(&t.name)
+                .copied()
+                .filter(|v| v.is_finite())
+                .unwrap_or(f)
+        });
+        theta.chain(k).collect()
+    }
 }
 
 impl Posterior {
@@ -87,6 +125,19 @@ impl Posterior {
         k: &BTreeMap<String, f64>,
         alpha: f64,
     ) -> Result<Posterior> {
+        let model = ModelAt { theta, k, alpha };
+        Posterior::laplace_from(settings, catalogue, tasks, observations, model, None)
+    }
+
+    fn laplace_from(
+        settings: &Settings,
+        catalogue: &Catalogue,
+        tasks: &[Task],
+        observations: &[Observation],
+        model: ModelAt<'_>,
+        start: Option<&PosteriorMode>,
+    ) -> Result<Posterior> {
+        let ModelAt { theta, k, alpha } = model;
         if theta.len() != N_FEATURES || theta.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("theta", "must be 54 finite numbers"));
         }
@@ -120,15 +171,21 @@ impl Posterior {
         let objective = |z: &[f64], g: &mut [f64], h: Option<&mut [f64]>| {
             mnl_objective_hessian(&data, nt, ridge, z, g, h)
         };
-        let (z_mode, _) = newton(objective, z_model.clone(), NEWTON_STEPS, 1e-10);
-        let d = z_mode.len();
-        let (mut g, mut precision) = (vec![0.0; d], vec![0.0; d * d]);
-        mnl_objective_hessian(&data, nt, ridge, &z_mode, &mut g, Some(&mut precision));
+        // The objective is strictly convex, so Newton ends at the one mode from any start; from
+        // an earlier posterior's mode (one session back in a nightly job) it takes fewer steps
+        // than from the model, which the weak prior lets the mode move far from.
+        let z0 = match start {
+            Some(m) => m.z(tasks, &scale, &z_model),
+            None => z_model.clone(),
+        };
+        let end = newton_to_end(objective, z0, NEWTON_STEPS, 1e-10);
         Ok(Posterior {
             z_model,
-            z_mode,
+            z_mode: end.x,
             alpha,
-            precision,
+            // Newton's last Hessian is the one at the mode.
+            precision: end.hessian,
+            newton_hessians: end.hessians,
             tasks: tasks.to_vec(),
             choices: data.len(),
             scale,
@@ -147,15 +204,50 @@ impl Posterior {
         observations: &[Observation],
         result: &InferenceResult,
     ) -> Result<Posterior> {
-        Posterior::laplace(
-            settings,
-            catalogue,
-            tasks,
-            observations,
-            &result.theta,
-            &result.k,
-            result.alpha,
-        )
+        Posterior::of_result_from(settings, catalogue, tasks, observations, result, None)
+    }
+
+    /// [`Posterior::of_result`], its mode searched from `start` (an earlier posterior's mode,
+    /// see [`Posterior::mode`]) when given: the same posterior within Newton's tolerance, found
+    /// with fewer Hessians when the start is near.
+    pub fn of_result_from(
+        settings: &Settings,
+        catalogue: &Catalogue,
+        tasks: &[Task],
+        observations: &[Observation],
+        result: &InferenceResult,
+        start: Option<&PosteriorMode>,
+    ) -> Result<Posterior> {
+        let model = ModelAt {
+            theta: &result.theta,
+            k: &result.k,
+            alpha: result.alpha,
+        };
+        Posterior::laplace_from(settings, catalogue, tasks, observations, model, start)
+    }
+
+    /// The mode, in units that do not depend on this fit's feature scales: what a later
+    /// posterior of the same patient starts its search from.
+    pub fn mode(&self) -> PosteriorMode {
+        let u = &self.z_mode;
+        PosteriorMode {
+            alpha_theta: u[..N_FEATURES]
+                .iter()
+                .zip(&self.scale)
+                .map(|(z, s)| z / s)
+                .collect(),
+            alpha_k: self
+                .tasks
+                .iter()
+                .zip(&u[N_FEATURES..])
+                .map(|(t, &v)| (t.name.clone(), v))
+                .collect(),
+        }
+    }
+
+    /// Hessians Newton evaluated on the way to the mode.
+    pub fn newton_hessians(&self) -> usize {
+        self.newton_hessians
     }
 
     /// Number of parameters (54 + one k per task).
@@ -437,6 +529,7 @@ mod tests {
             ridge: 0.0,
             theta: vec![0.0; N_FEATURES],
             k: vec![1.0],
+            newton_hessians: 0,
         };
         let rows = post.reported_rows();
         for n in null_directions() {

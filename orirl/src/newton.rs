@@ -15,28 +15,59 @@ use crate::planner::dot;
 /// `tol·(1 + |f|)` or no step decreases `f` any more (both converged), or after `max_iter` steps
 /// (not converged).
 pub(crate) fn newton(
-    mut f: impl FnMut(&[f64], &mut [f64], Option<&mut [f64]>) -> f64,
+    f: impl FnMut(&[f64], &mut [f64], Option<&mut [f64]>) -> f64,
     x0: Vec<f64>,
     max_iter: usize,
     tol: f64,
 ) -> (Vec<f64>, bool) {
+    let end = newton_to_end(f, x0, max_iter, tol);
+    (end.x, end.converged)
+}
+
+/// Where [`newton_to_end`] stopped.
+pub(crate) struct NewtonEnd {
+    pub x: Vec<f64>,
+    pub converged: bool,
+    /// `f`'s Hessian at `x` as `f` wrote it (what a caller would otherwise compute again).
+    pub hessian: Vec<f64>,
+    /// Hessians evaluated.
+    pub hessians: usize,
+}
+
+/// [`newton`], also returning the Hessian at the answer and how many it evaluated.
+pub(crate) fn newton_to_end(
+    mut f: impl FnMut(&[f64], &mut [f64], Option<&mut [f64]>) -> f64,
+    x0: Vec<f64>,
+    max_iter: usize,
+    tol: f64,
+) -> NewtonEnd {
     let n = x0.len();
     let mut x = x0;
     let mut g = vec![0.0; n];
+    let mut hessian = vec![0.0; n * n];
     let mut h = vec![0.0; n * n];
     let mut xn = vec![0.0; n];
     let mut gn = vec![0.0; n];
-    let mut fx = f(&x, &mut g, Some(&mut h));
+    let mut fx = f(&x, &mut g, Some(&mut hessian));
+    let mut hessians = 1;
+    let end = |x, converged, hessian, hessians| NewtonEnd {
+        x,
+        converged,
+        hessian,
+        hessians,
+    };
     for it in 0..=max_iter {
         if !fx.is_finite() {
-            return (x, false);
+            return end(x, false, hessian, hessians);
         }
+        // Factored in a copy: the Hessian at x is kept for the caller.
+        h.copy_from_slice(&hessian);
         let Some(d) = cholesky_solve(&mut h, &g) else {
-            return (x, false);
+            return end(x, false, hessian, hessians);
         };
         let decrement = dot(&g, &d);
         if decrement / 2.0 <= tol * (1.0 + fx.abs()) {
-            return (x, true);
+            return end(x, true, hessian, hessians);
         }
         if it == max_iter {
             break;
@@ -56,12 +87,13 @@ pub(crate) fn newton(
         }
         if !accepted {
             // Rounding, not the model, limits further progress.
-            return (x, true);
+            return end(x, true, hessian, hessians);
         }
         x.copy_from_slice(&xn);
-        fx = f(&x, &mut g, Some(&mut h));
+        fx = f(&x, &mut g, Some(&mut hessian));
+        hessians += 1;
     }
-    (x, false)
+    end(x, false, hessian, hessians)
 }
 
 /// Solves H·d = g for a symmetric positive definite H (row-major; its lower triangle is read and

@@ -3,6 +3,8 @@
 //! choice) on a month of sessions (40, ~520 choices, six tasks); one from a deliberately wrong
 //! start (another patient's model, which by itself predicts measurably worse, so the comparison
 //! can fail) predicts no worse than the cold fit. Max-margin starts cold (see `inference::warm`).
+//! The Laplace posterior of the nightly model, its mode searched from the previous version's
+//! mode, is the posterior searched from the model, in fewer Newton steps.
 mod common;
 
 use common::sessions;
@@ -129,4 +131,99 @@ fn a_warm_fit_whose_first_refit_is_worse_goes_on_instead_of_keeping_its_start() 
         }
     }
     eprintln!("{worse_first} of 6 warm fits had a worse first refit");
+}
+
+/// The nightly job's posterior, its mode searched from the previous version's posterior mode,
+/// is the one searched from the model: every reported interval's centre and standard deviation
+/// within a thousandth of the standard deviation (both are Newton's answers within its
+/// tolerance, which leaves the mode some freedom along directions the choices barely reveal;
+/// reports show two digits); and it took fewer
+/// Hessians. Also a mode of other advice sets (or nonsense) falls back to the model's values.
+#[test]
+fn the_posterior_searched_from_the_previous_mode_is_the_same_posterior_in_fewer_steps() {
+    use orirl::laplace::{Posterior, method};
+    let cat = Catalogue::prehab_rsi();
+    let settings = Settings::default();
+    let mut saved = 0;
+    for (i, preset) in ["back_lover", "variety_seeker", "neck_fan"]
+        .iter()
+        .enumerate()
+    {
+        let (tasks, obs) = sessions(preset, 70 + i as u64, 31, 600.0);
+        let previous = infer(&settings, &cat, &tasks, &obs[..30], &mut |_| {}).unwrap();
+        let before = Posterior::of_result(&settings, &cat, &tasks, &obs[..30], &previous).unwrap();
+        let model = infer_from(&settings, &cat, &tasks, &obs, &previous, &mut |_| {}).unwrap();
+        let cold = Posterior::of_result(&settings, &cat, &tasks, &obs, &model).unwrap();
+        let mode = before.mode();
+        let warm =
+            Posterior::of_result_from(&settings, &cat, &tasks, &obs, &model, Some(&mode)).unwrap();
+        let m = method(model.estimator);
+        let (a, b) = (cold.uncertainty(m).unwrap(), warm.uncertainty(m).unwrap());
+        let worst =
+            |f: &dyn Fn(&orirl::uncertainty::Interval, &orirl::uncertainty::Interval) -> f64| {
+                a.contrasts
+                    .iter()
+                    .chain(&a.k)
+                    .zip(b.contrasts.iter().chain(&b.k))
+                    .map(|(x, y)| f(x, y))
+                    .fold(0.0, f64::max)
+            };
+        println!(
+            "{preset}: centres within {:.1e} sd, sds within {:.1e} of themselves",
+            worst(&|x, y| (x.centre - y.centre).abs() / x.sd),
+            worst(&|x, y| (x.sd - y.sd).abs() / x.sd)
+        );
+        for (x, y) in a
+            .contrasts
+            .iter()
+            .chain(&a.k)
+            .zip(b.contrasts.iter().chain(&b.k))
+        {
+            assert_eq!(x.key, y.key);
+            assert_eq!(x.estimate, y.estimate);
+            assert!(
+                (x.centre - y.centre).abs() <= 1e-3 * x.sd,
+                "{preset} {}: centre {} vs {} (sd {})",
+                x.key,
+                x.centre,
+                y.centre,
+                x.sd
+            );
+            assert!(
+                (x.sd - y.sd).abs() <= 1e-3 * x.sd,
+                "{preset} {}: sd {} vs {}",
+                x.key,
+                x.sd,
+                y.sd
+            );
+        }
+        println!(
+            "{preset}: {} Hessians from the model, {} from the previous mode",
+            cold.newton_hessians(),
+            warm.newton_hessians()
+        );
+        assert!(warm.newton_hessians() <= cold.newton_hessians(), "{preset}");
+        saved += cold.newton_hessians() - warm.newton_hessians();
+        // A mode that names other advice sets, or is not a mode at all, starts from the model.
+        let mut other = mode.clone();
+        other.alpha_k = [("elsewhere".to_string(), 3.0)].into();
+        let mut nonsense = mode.clone();
+        nonsense.alpha_theta = vec![f64::NAN; 3];
+        for start in [other, nonsense] {
+            let p = Posterior::of_result_from(&settings, &cat, &tasks, &obs, &model, Some(&start))
+                .unwrap();
+            let u = p.uncertainty(m).unwrap();
+            for (x, y) in a.contrasts.iter().zip(&u.contrasts) {
+                assert!(
+                    (x.centre - y.centre).abs() <= 1e-3 * x.sd,
+                    "{preset} {}",
+                    x.key
+                );
+            }
+        }
+    }
+    assert!(
+        saved >= 3,
+        "the previous mode saved {saved} Hessians over three patients"
+    );
 }

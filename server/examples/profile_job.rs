@@ -2,7 +2,8 @@
 //! fit alone, then the whole job (shadow check, prediction experiment, final fit, uncertainty
 //! and next-session figures, drift check) without and with the previous version to start from,
 //! with the shadow candidate's and the final fit's rounds and the uncertainty phase's split
-//! (Laplace posterior, next-session figures).
+//! (the Laplace posterior from the model and from the previous version's mode, next-session
+//! figures).
 //! `bench-jobs` keeps its database when `BENCH_JOBS_KEEP` names a file to copy it to.
 //! `REPEAT=N` runs the nightly job N more times first, so that a profiler's samples are mostly
 //! of that job.
@@ -65,8 +66,11 @@ async fn main() -> anyhow::Result<()> {
     // The job before this one saw every session but the newest; this one reuses its points.
     let mut before = input.clone();
     before.sessions.pop();
+    let starts = server::db::drift::session_starts(&mut conn, patient).await?;
+    let untried = server::inference::teaching::untried_tasks(&mut conn, patient, &input).await?;
     let t = Instant::now();
-    let first = engine::run(&before, None, None, &job, &mut |_, _| {})?;
+    let mut first = engine::run(&before, None, None, &job, &mut |_, _| {})?;
+    server::inference::after_fit(&before, &job, &starts, &untried, None, &mut first)?;
     println!(
         "whole job, nothing to reuse ({} sessions): {:.2?}: {:?}",
         before.sessions.len(),
@@ -89,16 +93,15 @@ async fn main() -> anyhow::Result<()> {
         result: server::db::Json(first.result.clone()),
         prediction: server::db::Json(first.prediction.clone()),
         shadow_candidate: first.shadow_candidate.clone().map(server::db::Json),
+        posterior_mode: first.posterior_mode.clone().map(server::db::Json),
     };
-    let starts = server::db::drift::session_starts(&mut conn, patient).await?;
-    let untried = server::inference::teaching::untried_tasks(&mut conn, patient, &input).await?;
     for _ in 0..std::env::var("REPEAT")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(0)
     {
         let mut o = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
-        server::inference::after_fit(&input, &job, &starts, &untried, &mut o)?;
+        server::inference::after_fit(&input, &job, &starts, &untried, Some(&row), &mut o)?;
     }
     let t = Instant::now();
     let mut out = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
@@ -109,7 +112,7 @@ async fn main() -> anyhow::Result<()> {
             c.timings
         );
     }
-    server::inference::after_fit(&input, &job, &starts, &untried, &mut out)?;
+    server::inference::after_fit(&input, &job, &starts, &untried, Some(&row), &mut out)?;
     println!(
         "whole job, one session later (from the previous version): {:.2?}: {:?}",
         t.elapsed(),
@@ -120,7 +123,12 @@ async fn main() -> anyhow::Result<()> {
         out.result.iterations.len(),
         out.result.timings
     );
-    split(&input, &settings, &out.result);
+    split(
+        &input,
+        &settings,
+        &out.result,
+        row.posterior_mode.as_ref().map(|m| &m.0),
+    );
     Ok(())
 }
 
@@ -129,19 +137,26 @@ fn split(
     input: &engine::EngineInput,
     settings: &orirl::inference::Settings,
     r: &orirl::inference::InferenceResult,
+    start: Option<&orirl::laplace::PosteriorMode>,
 ) {
     let obs: Vec<_> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
+    let (cat, tasks) = (&input.catalogue, &input.tasks);
     let t = Instant::now();
-    let p = orirl::laplace::Posterior::of_result(settings, &input.catalogue, &input.tasks, &obs, r)
-        .unwrap();
+    let cold = orirl::laplace::Posterior::of_result(settings, cat, tasks, &obs, r).unwrap();
     let a = t.elapsed();
+    let t = Instant::now();
+    let p =
+        orirl::laplace::Posterior::of_result_from(settings, cat, tasks, &obs, r, start).unwrap();
+    println!(
+        "  laplace from the model: {a:.2?}, {} Hessians; from the previous mode: {:.2?}, {} Hessians",
+        cold.newton_hessians(),
+        t.elapsed(),
+        p.newton_hessians()
+    );
     let t = Instant::now();
     let _ = p.uncertainty(orirl::laplace::method(r.estimator)).unwrap();
     let b = t.elapsed();
     let t = Instant::now();
     let _ = orirl::informative::next_session(settings, &input.catalogue, &p).unwrap();
-    println!(
-        "  laplace {a:.2?}, uncertainty {b:.2?}, next_session {:.2?}",
-        t.elapsed()
-    );
+    println!("  uncertainty {b:.2?}, next_session {:.2?}", t.elapsed());
 }

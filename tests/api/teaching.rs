@@ -152,6 +152,48 @@ async fn a_model_version_carries_its_uncertainty_and_the_report_says_how_sure_it
     }
 }
 
+/// Every version with an uncertainty keeps the posterior mode its intervals are centred on (the
+/// next version's search for its own mode starts there): each k interval's centre is the kept
+/// α·K over the version's α.
+#[tokio::test]
+async fn each_version_keeps_the_posterior_mode_its_intervals_are_centred_on() {
+    let app = spawn_app().await;
+    learned(&app).await;
+    // One session more: a nightly version, whose search starts at the first one's mode.
+    for log in fixture_logs("back_lover", &app.a.goal_id, 1, 77) {
+        let r = app.upload(&app.a.robot.token, &log).await;
+        assert_eq!(r.status(), 201, "{}", r.text().await.unwrap());
+    }
+    let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
+    assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
+    let rows: Vec<(i64, String, Option<String>)> = sqlx::query_as(
+        "SELECT version, result_json, posterior_mode_json FROM model_versions \
+         WHERE patient_id = $1 ORDER BY version",
+    )
+    .bind(&app.a.patient_id)
+    .fetch_all(&app.pool)
+    .await
+    .unwrap();
+    assert!(rows.len() >= 2, "{} versions", rows.len());
+    for (version, result, mode) in rows {
+        let result: Value = serde_json::from_str(&result).unwrap();
+        let mode: Value = serde_json::from_str(&mode.expect("a kept mode")).unwrap();
+        assert_eq!(mode["alpha_theta"].as_array().unwrap().len(), 54);
+        let alpha = result["alpha"].as_f64().unwrap();
+        let k = result["uncertainty"]["k"].as_array().unwrap();
+        assert!(!k.is_empty());
+        for i in k {
+            let key = i["key"].as_str().unwrap();
+            let kept = mode["alpha_k"][key].as_f64().unwrap() / alpha;
+            let centre = i["centre"].as_f64().unwrap();
+            assert!(
+                (kept - centre).abs() <= 1e-9 * (1.0 + centre.abs()),
+                "version {version} {key}: kept {kept} vs centre {centre}"
+            );
+        }
+    }
+}
+
 #[tokio::test]
 async fn the_advice_set_never_tried_is_suggested_to_therapists_only() {
     let app = spawn_app().await;

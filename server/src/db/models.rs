@@ -3,6 +3,7 @@
 //! values (`crate::db::Json`).
 use crate::db::Json;
 use orirl::inference::InferenceResult;
+use orirl::laplace::PosteriorMode;
 use orirl::prediction::PredictionPoint;
 use sqlx::AnyConnection;
 
@@ -26,6 +27,10 @@ pub struct ModelRow {
     /// first model and for versions stored before candidates were kept.
     #[sqlx(rename = "shadow_candidate_json")]
     pub shadow_candidate: Option<Json<ShadowCandidate>>,
+    /// Its uncertainty's posterior mode (the next version's search for its own starts there);
+    /// `None` for versions without an uncertainty and for those stored before modes were kept.
+    #[sqlx(rename = "posterior_mode_json")]
+    pub posterior_mode: Option<Json<PosteriorMode>>,
 }
 
 /// A model version as listed: everything but the engine's result and the prediction points,
@@ -55,12 +60,13 @@ pub struct NewModel<'a> {
     pub prediction: &'a [PredictionPoint],
     pub shadow: &'a ShadowCheck,
     pub shadow_candidate: Option<&'a ShadowCandidate>,
+    pub posterior_mode: Option<&'a PosteriorMode>,
     pub accepted: bool,
 }
 
 const COLUMNS: &str = "patient_id, version, job_id, estimator, solver_status, sessions_used, \
-     session_ids, result_json, prediction_json, shadow_json, shadow_candidate_json, accepted, \
-     created_at";
+     session_ids, result_json, prediction_json, shadow_json, shadow_candidate_json, \
+     posterior_mode_json, accepted, created_at";
 
 /// [`COLUMNS`] as a select list, each with `prefix` (a table alias and its dot); `accepted` read
 /// as an integer (see [`super::Flag`]).
@@ -88,8 +94,8 @@ pub async fn insert(conn: &mut AnyConnection, m: &NewModel<'_>) -> anyhow::Resul
     sqlx::query(
         "INSERT INTO model_versions (patient_id, version, job_id, estimator, solver_status, \
          sessions_used, session_ids, result_json, prediction_json, shadow_json, \
-         shadow_candidate_json, accepted, created_at) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
+         shadow_candidate_json, posterior_mode_json, accepted, created_at) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)",
     )
     .bind(m.patient_id)
     .bind(version)
@@ -102,6 +108,7 @@ pub async fn insert(conn: &mut AnyConnection, m: &NewModel<'_>) -> anyhow::Resul
     .bind(Json(m.prediction))
     .bind(Json(m.shadow))
     .bind(m.shadow_candidate.map(Json))
+    .bind(m.posterior_mode.map(Json))
     .bind(m.accepted)
     .bind(now)
     .execute(&mut *conn)

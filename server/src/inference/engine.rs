@@ -51,6 +51,8 @@ pub struct EngineOutput {
     pub history_fit: Option<InferenceResult>,
     /// Where the shadow candidate ended, kept with the version for the next job's candidate.
     pub shadow_candidate: Option<ShadowCandidate>,
+    /// The uncertainty's posterior mode (filled by `after_fit`), kept for the next version's.
+    pub posterior_mode: Option<orirl::laplace::PosteriorMode>,
     /// Wall time of the phases so far.
     pub phases: Phases,
 }
@@ -222,6 +224,7 @@ pub fn run(
         shadow,
         history_fit,
         shadow_candidate,
+        posterior_mode: None,
         phases,
     })
 }
@@ -474,6 +477,7 @@ mod tests {
             result: Json(output.result.clone()),
             prediction: Json(output.prediction.clone()),
             shadow_candidate: output.shadow_candidate.clone().map(Json),
+            posterior_mode: output.posterior_mode.clone().map(Json),
         }
     }
 

@@ -247,11 +247,15 @@ pub fn after_fit(
     settings: &JobSettings,
     starts: &[(crate::domain::SessionId, crate::domain::Timestamp)],
     untried: &[orirl::task::Task],
+    newest: Option<&ModelRow>,
     output: &mut engine::EngineOutput,
 ) -> anyhow::Result<drift::DriftOutput> {
     let engine_settings = engine::settings(settings)?;
     let t = std::time::Instant::now();
-    teaching::annotate(input, &engine_settings, untried, &mut output.result);
+    // Any earlier mode of the patient is a start: Newton ends at the same mode from anywhere.
+    let start = newest.and_then(|n| n.posterior_mode.as_ref()).map(|m| &m.0);
+    output.posterior_mode =
+        teaching::annotate(input, &engine_settings, untried, &mut output.result, start);
     output.phases.uncertainty = t.elapsed();
     let t = std::time::Instant::now();
     let history_fit = output.history_fit.take();
@@ -311,7 +315,14 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
                 }
             },
         )?;
-        let drift = after_fit(&input, &settings, &starts, &untried, &mut output)?;
+        let drift = after_fit(
+            &input,
+            &settings,
+            &starts,
+            &untried,
+            newest.as_ref(),
+            &mut output,
+        )?;
         anyhow::Ok((output, drift))
     })
     .await
@@ -341,6 +352,7 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
             prediction: &output.prediction,
             shadow: &output.shadow,
             shadow_candidate: output.shadow_candidate.as_ref(),
+            posterior_mode: output.posterior_mode.as_ref(),
             accepted: output.accepted,
         },
     )

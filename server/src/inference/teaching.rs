@@ -8,6 +8,7 @@
 use anyhow::Context;
 use orirl::features::Group;
 use orirl::inference::{InferenceResult, Observation, Settings};
+use orirl::laplace::PosteriorMode;
 use orirl::task::Task;
 use sqlx::AnyConnection;
 
@@ -50,19 +51,32 @@ pub async fn untried_tasks(
 /// fit's advice sets and `untried` ones. The model itself does not depend on them: when they
 /// cannot be computed (a precision that is not positive definite) the version is stored without
 /// them, reads as one stored before them did, and the failure is logged (no patient data).
+/// Returns the posterior's mode to keep with the version; the search for it starts at `start`
+/// (the newest version's) when there is one.
 pub fn annotate(
     input: &EngineInput,
     settings: &Settings,
     untried: &[Task],
     result: &mut InferenceResult,
-) {
+    start: Option<&PosteriorMode>,
+) -> Option<PosteriorMode> {
     let tasks: Vec<Task> = input.tasks.iter().chain(untried).cloned().collect();
     let observations: Vec<Observation> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
-    if let Err(e) =
-        orirl::informative::annotate(settings, &input.catalogue, &tasks, &observations, result)
-    {
-        tracing::warn!(error = %e, "model stored without its uncertainty");
-        result.uncertainty = None;
-        result.next_session = None;
+    let annotated = orirl::informative::annotate(
+        settings,
+        &input.catalogue,
+        &tasks,
+        &observations,
+        result,
+        start,
+    );
+    match annotated {
+        Ok(posterior) => Some(posterior.mode()),
+        Err(e) => {
+            tracing::warn!(error = %e, "model stored without its uncertainty");
+            result.uncertainty = None;
+            result.next_session = None;
+            None
+        }
     }
 }
