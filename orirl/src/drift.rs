@@ -26,7 +26,7 @@ use crate::catalogue::Catalogue;
 use crate::contrasts::Contrasts;
 use crate::error::{Error, Result};
 use crate::features::{DurationBucket, Group, N_FEATURES, Variant};
-use crate::inference::{InferenceResult, Observation, Settings, infer};
+use crate::inference::{InferenceResult, Observation, Settings, infer, infer_from};
 use crate::likelihood::{choice_terms, observations_qs};
 use crate::observation::check_observations;
 use crate::task::Task;
@@ -221,10 +221,12 @@ pub fn window_size(s: &DriftSettings, days: Option<&[f64]>, held_from: usize) ->
 
 /// Runs the drift check on `observations` (oldest first); `days`, when given, holds each
 /// session's day (fractional days, any origin) and sets the window by time. `history_fit`, when
-/// the caller has it, is the cold fit (from θ = 0, with these settings) of the sessions before
-/// the `held_out` newest, as the check would fit them (a job's shadow candidate is that fit, or a
-/// fit of them started from a model that saw none of the held-out sessions, which the server's
-/// is): it is used instead of fitting them again.
+/// the caller has it, is a model of the sessions before the `held_out` newest or of fewer of
+/// them (its `sessions` first ones), learned with these settings from θ = 0 or from a model
+/// that saw none of the held-out sessions. A model of all of them is the check's whole-history
+/// model (a job's shadow candidate is), used instead of fitting them again; a model of fewer
+/// (a first job's last prediction rung) is where that fit starts, as the shadow candidate
+/// starts from an earlier one.
 pub fn check(
     settings: &Settings,
     drift: &DriftSettings,
@@ -263,8 +265,9 @@ pub fn check(
     // history's model: the likelihood rounds stop once the training NLL settles, near where
     // they start, so the window stays the whole history's (back_lover's swap in tests/drift.rs
     // went from flagged to a gain of 0.007).
-    let whole = match history_fit {
-        Some(fit) => fit.clone(),
+    let whole = match history_fit.filter(|f| f.sessions <= history.len()) {
+        Some(fit) if fit.sessions == history.len() => fit.clone(),
+        Some(fit) => infer_from(settings, catalogue, tasks, history, fit, &mut |_| {})?,
         None => infer(settings, catalogue, tasks, history, &mut |_| {})?,
     };
     let window = infer(

@@ -357,3 +357,35 @@ fn the_upper_bound_is_clopper_pearsons() {
         upper_bound(2, 240)
     );
 }
+
+/// A model of fewer of the history's sessions (a first job's last prediction rung) is where the
+/// check's whole-history fit starts, not that model: the check equals one given the fit of the
+/// whole history started there.
+#[test]
+fn a_model_of_fewer_sessions_starts_the_whole_history_fit() {
+    let t = Traits::preset("back_lover").unwrap();
+    let (tasks, obs) = sessions(&t, &t, 0, 24, 17);
+    let (s, d, cat) = (
+        Settings::default(),
+        DriftSettings::default(),
+        Catalogue::prehab_rsi(),
+    );
+    let days: Vec<f64> = (0..obs.len()).map(|i| i as f64).collect();
+    let history = obs.len() - d.held_out;
+    let fewer =
+        orirl::inference::infer(&s, &cat, &tasks, &obs[..history - 2], &mut |_| {}).unwrap();
+    let whole =
+        orirl::inference::infer_from(&s, &cat, &tasks, &obs[..history], &fewer, &mut |_| {})
+            .unwrap();
+    let check_with = |fit: &orirl::inference::InferenceResult| {
+        check(&s, &d, &cat, &tasks, &obs, Some(&days), Some(fit)).unwrap()
+    };
+    let (from_fewer, given_whole) = (check_with(&fewer), check_with(&whole));
+    assert!(from_fewer.tested);
+    assert_eq!(from_fewer.whole_nll, given_whole.whole_nll);
+    assert_eq!(from_fewer.gain, given_whole.gain);
+    // And not the model of fewer sessions itself, which predicts the newest ones differently.
+    let mut as_if_whole = fewer.clone();
+    as_if_whole.sessions = history;
+    assert_ne!(check_with(&as_if_whole).whole_nll, from_fewer.whole_nll);
+}

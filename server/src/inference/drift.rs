@@ -42,9 +42,10 @@ fn days(input: &EngineInput, starts: &[(SessionId, Timestamp)]) -> Option<Vec<f6
         .collect()
 }
 
-/// The check of a job (CPU-bound: call it off the async runtime), with the job's cold fit of
-/// all but its newest sessions as the whole-history model when it has one
-/// ([`super::engine::EngineOutput::history_fit`]). It never fails the job: a check that cannot
+/// The check of a job (CPU-bound: call it off the async runtime), with the job's fit of all
+/// but its newest sessions as the whole-history model, or a model of fewer of them to start
+/// that fit from, when it has one ([`super::engine::EngineOutput::history_fit`]). It never
+/// fails the job: a check that cannot
 /// run is stored as not tested, with why.
 pub fn run(
     input: &EngineInput,

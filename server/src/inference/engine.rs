@@ -45,9 +45,11 @@ pub struct EngineOutput {
     pub prediction: Vec<PredictionPoint>,
     pub shadow: ShadowCheck,
     pub accepted: bool,
-    /// The shadow candidate when it held out as many sessions as the drift check does: the fit
-    /// of all but the newest sessions (cold, or from the point the newest version kept), which is
-    /// the check's whole-history model as well.
+    /// For the drift check (`orirl::drift::check`): the shadow candidate when it held out as
+    /// many sessions as the check does, the fit of all but the newest sessions (cold, or from
+    /// the point the newest version kept), which is the check's whole-history model as well;
+    /// else in a first job the last prediction rung, where the check's fit of that history
+    /// starts (a first job on 40 sessions: rung 35, the model itself).
     pub history_fit: Option<InferenceResult>,
     /// Where the shadow candidate ended, kept with the version for the next job's candidate.
     pub shadow_candidate: Option<ShadowCandidate>,
@@ -165,7 +167,8 @@ pub fn settings(job: &JobSettings) -> anyhow::Result<Settings> {
 /// before, and a first model from the last prediction point's. The candidate starts from the
 /// point the newest version kept, never from the current model (see `shadow_check` and
 /// [`ShadowCandidate`]), and the drift check judges with it rather than fitting the same
-/// sessions again.
+/// sessions again; in a first job the drift check's fit of them starts from (or, when it
+/// learned from just them, is) the last prediction rung.
 pub fn run(
     input: &EngineInput,
     previous: Option<&ModelRow>,
@@ -201,8 +204,14 @@ pub fn run(
         sessions: c.sessions,
         start: StartPoint::from(c),
     });
-    let history_fit = candidate
-        .filter(|_| shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out);
+    // The drift check's whole-history model, or (a first job) where its fit starts: the last
+    // rung of a chain that started cold, like the kept candidate above.
+    let history_fit = match candidate
+        .filter(|_| shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out)
+    {
+        Some(c) => Some(c),
+        None => last_point.clone().filter(|_| start.is_none()),
+    };
     let t = Instant::now();
     let result = fit(
         input,
@@ -530,6 +539,64 @@ mod tests {
         );
         // A longer history only adds rungs: the shorter one's ladder is its prefix.
         assert!(long.starts_with(&ladder(100, 24)));
+    }
+
+    /// A first job gives the drift check its last prediction rung: the check's whole-history
+    /// model itself when the rung learned from exactly the sessions before the held-out ones,
+    /// else where the check's fit of them starts. A chain that started at the current model
+    /// (a later job) gives none: that model saw the sessions the check holds out.
+    #[test]
+    fn a_first_job_gives_the_drift_check_its_last_prediction_rung() {
+        let sessions = observations("back_lover", 23, 4);
+        let held = orirl::drift::DriftSettings::default().held_out;
+        // 22 sessions and 12 rungs: the last rung is 17 = 22 − 5; 21 and 9 rungs: 10 < 16.
+        for (n, points, last) in [(22, 12, 17), (21, 9, 10)] {
+            assert_eq!(ladder(n, points).last(), Some(&last));
+            let job = JobSettings {
+                prediction_points: points,
+                ..quick()
+            };
+            let out = run(
+                &input(sessions[..n].to_vec()),
+                None,
+                None,
+                &job,
+                &mut |_, _| {},
+            )
+            .unwrap();
+            let rung = out.history_fit.expect("the last rung");
+            assert_eq!(rung.sessions, last, "{n} sessions");
+            assert!(rung.sessions <= n - held);
+            let kept = out
+                .shadow_candidate
+                .expect("a first model keeps its last rung");
+            assert_eq!((kept.sessions, &kept.start.theta), (last, &rung.theta));
+        }
+        let first = run(
+            &input(sessions[..22].to_vec()),
+            None,
+            None,
+            &quick(),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let later = JobSettings {
+            prediction_points: 12,
+            ..quick()
+        };
+        let v1 = row(1, &first);
+        let out = run(
+            &input(sessions.clone()),
+            Some(&v1),
+            None,
+            &later,
+            &mut |_, _| {},
+        )
+        .unwrap();
+        assert!(
+            out.history_fit.is_none(),
+            "23 sessions hold out 4 in the shadow check"
+        );
     }
 
     #[test]
