@@ -202,6 +202,8 @@ pub fn next_session(
     let mut advice = Vec::with_capacity(posterior.tasks.len());
     for (t, task) in posterior.tasks.iter().enumerate() {
         let info = session_information(posterior, &mut planners, t, SESSIONS_SIMULATED, &mut rng)?;
+        // One planner alive at a time: each holds tables of several MB.
+        planners.release(t);
         let after = quantities.covariance(posterior, Some(&info))?;
         let gain = (h_before - quantities.half_log_det(&after)?).max(0.0);
         let own = quantities

@@ -153,14 +153,24 @@ impl Posterior {
         let scale = scales(settings, tasks, &obs);
         let mut planners = ModelPlanners::new(settings, catalogue, tasks, theta, &kv);
         let (kind_list, _) = kinds(catalogue);
-        let mut data = Vec::new();
-        for &(ti, o) in &obs {
-            for c in o.trajectory.choices() {
-                let af = planners.get(ti)?.action_features(&c.state);
-                let observed = kind_index(catalogue, &kind_list, &c.action);
-                data.push(planners.choice(ti, &af, &scale, observed));
+        // Task by task, one planner alive at a time (each holds tables of several MB), each
+        // observation's choices into its own slot so that the data keep observation order.
+        let mut per_obs: Vec<Vec<MnlChoice>> = Vec::new();
+        per_obs.resize_with(obs.len(), Vec::new);
+        for t in 0..nt {
+            for (slot, &(ti, o)) in per_obs.iter_mut().zip(&obs) {
+                if ti != t {
+                    continue;
+                }
+                for c in o.trajectory.choices() {
+                    let af = planners.get(ti)?.action_features(&c.state);
+                    let observed = kind_index(catalogue, &kind_list, &c.action);
+                    slot.push(planners.choice(ti, &af, &scale, observed));
+                }
             }
+            planners.release(t);
         }
+        let data: Vec<MnlChoice> = per_obs.into_iter().flatten().collect();
         let z_model: Vec<f64> = theta
             .iter()
             .zip(&scale)
@@ -401,6 +411,11 @@ impl<'a> ModelPlanners<'a> {
             )?);
         }
         Ok(self.planners[t].as_mut().expect("built above"))
+    }
+
+    /// Drops task `t`'s planner (its table buffers go back to the thread's pool for the next).
+    pub(crate) fn release(&mut self, t: usize) {
+        self.planners[t] = None;
     }
 
     /// The choice among the kinds `af` and stop (last) of task `t`, in scaled units.
