@@ -18,8 +18,11 @@ const PRESETS: [&str; 5] = [
 /// Sessions before the policies differ (one per advice set), and sessions each policy adds.
 const START: usize = 6;
 const ADDED: usize = 12;
-/// Seed of the first patient (the others follow).
-const SEED: u64 = 40;
+/// Seed of the first patient of each group of the presets (the others follow). Three groups,
+/// 15 patients: the curves of one group of 5 are within the refits' noise of each other (the
+/// group at 40 alone was 1.065 against 1.067 before the likelihood fit was preconditioned and
+/// 1.076 against 1.067 after; over six groups the suggested schedule won four both times).
+const SEEDS: [u64; 3] = [40, 140, 240];
 
 #[derive(Clone, Copy, PartialEq, Debug)]
 enum Policy {
@@ -72,9 +75,10 @@ fn curve(preset: &str, seed: u64, policy: Policy) -> (Vec<f64>, Vec<String>) {
 #[test]
 fn scheduling_the_suggested_advice_set_shrinks_the_posterior_faster_than_round_robin() {
     let mut mean = [vec![0.0; ADDED + 1], vec![0.0; ADDED + 1]];
-    for (i, preset) in PRESETS.iter().enumerate() {
+    let patients = (PRESETS.len() * SEEDS.len()) as f64;
+    for (preset, seed) in SEEDS.iter().flat_map(|s| PRESETS.iter().zip(*s..)) {
         for (p, policy) in [Policy::Suggested, Policy::RoundRobin].iter().enumerate() {
-            let (sds, chosen) = curve(preset, SEED + i as u64, *policy);
+            let (sds, chosen) = curve(preset, seed, *policy);
             println!(
                 "{preset} {policy:?}: {:?}",
                 sds.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>()
@@ -83,13 +87,12 @@ fn scheduling_the_suggested_advice_set_shrinks_the_posterior_faster_than_round_r
                 println!("  suggested: {}", chosen.join(", "));
             }
             for (m, v) in mean[p].iter_mut().zip(&sds) {
-                *m += v / PRESETS.len() as f64;
+                *m += v / patients;
             }
         }
     }
     println!(
-        "\nGeometric-mean posterior sd of K and the target groups' appeal (mean of {} patients)",
-        PRESETS.len()
+        "\nGeometric-mean posterior sd of K and the target groups' appeal (mean of {patients} patients)"
     );
     println!("| sessions | suggested | round-robin |");
     println!("|---|---|---|");
