@@ -9,7 +9,7 @@ use orirl::simulator::Traits;
 use protocol::Plan;
 use robota_e2e::simulate::{changing_logs, wait_for_jobs};
 use robota_e2e::web::signed_in;
-use robota_e2e::{TestApp, spawn_app};
+use robota_e2e::{TestApp, spawn_app_with};
 
 async fn plan(app: &TestApp) -> Plan {
     let r = app.get("/api/v1/robot/plan", &app.a.robot.token).await;
@@ -38,7 +38,12 @@ fn close(a: &[f64], b: &[f64]) -> bool {
 
 #[tokio::test]
 async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() {
-    let app = spawn_app().await;
+    // The 40 sessions are stored before any job runs, so that the current model is the one of
+    // all 40 whatever the machine's speed: with workers running during the uploads, which
+    // histories the jobs saw depended on timing, and a shadow check that kept an earlier model
+    // (of some 25 sessions, whose check only finds the change's first signs) made the test
+    // fail under CI load.
+    let app = spawn_app_with(|c| c.workers = Some(0)).await;
     let before = Traits::preset("neck_fan").unwrap();
     let after = Traits {
         liked_groups: before.disliked_groups.clone(),
@@ -60,6 +65,12 @@ async fn a_swapped_patient_is_flagged_in_words_and_ranked_by_the_recent_model() 
         let r = app.upload(&app.a.robot.token, log).await;
         assert_eq!(r.status(), 201, "{}", r.text().await.unwrap());
     }
+    let settings = server::inference::JobSettings::from_config(&server::config::Config::for_db(
+        app.db.clone(),
+    ));
+    server::inference::start(app.pool.clone(), Default::default(), settings, 1)
+        .await
+        .unwrap();
     let jobs = wait_for_jobs(&app.pool, &app.a.patient_id).await;
     assert!(jobs.iter().all(|j| j.1 == "succeeded"), "{jobs:?}");
 
