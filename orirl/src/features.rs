@@ -299,18 +299,7 @@ pub fn add_phi(
 /// The group part of φ(s′) (`act.group`, X, X2, XX): counts per group `x` before the activity.
 pub fn add_phi_group(x: &[u16; 8], group: Group, weight: f64, out: &mut [f64; N_FEATURES]) {
     out[ACT_GROUP + group.index()] += weight;
-    for g in 0..8 {
-        let prev = x[g];
-        let now = if g == group.index() {
-            prev.saturating_add(1)
-        } else {
-            prev
-        };
-        let (now, prev) = (now as f64, prev as f64);
-        out[X + g] += weight * now;
-        out[X2 + g] += weight * now * now;
-        out[XX + g] += weight * now * prev;
-    }
+    add_counts(x, group.index(), [X, X2, XX], weight, out);
 }
 
 /// The variant part of φ(s′) (`act.standing`, V, V2, VV): counts per variant `v` before it.
@@ -318,17 +307,29 @@ pub fn add_phi_variant(v: &[u16; 2], variant: Variant, weight: f64, out: &mut [f
     if variant == Variant::Standing {
         out[ACT_STANDING] += weight;
     }
-    for i in 0..2 {
-        let prev = v[i];
-        let now = if i == variant.index() {
+    add_counts(v, variant.index(), [V, V2, VV], weight, out);
+}
+
+/// The count blocks of a part (X, X2, XX or V, V2, VV): for each count, with `now` its value
+/// after the activity (one more for `raised`, the one the activity adds to) and `prev` before
+/// it, adds `now`, `now²` and `now·prev` at the blocks' offsets.
+fn add_counts<const N: usize>(
+    before: &[u16; N],
+    raised: usize,
+    [linear, square, cross]: [usize; 3],
+    weight: f64,
+    out: &mut [f64; N_FEATURES],
+) {
+    for (i, &prev) in before.iter().enumerate() {
+        let now = if i == raised {
             prev.saturating_add(1)
         } else {
             prev
         };
         let (now, prev) = (now as f64, prev as f64);
-        out[V + i] += weight * now;
-        out[V2 + i] += weight * now * now;
-        out[VV + i] += weight * now * prev;
+        out[linear + i] += weight * now;
+        out[square + i] += weight * now * now;
+        out[cross + i] += weight * now * prev;
     }
 }
 
