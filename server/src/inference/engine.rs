@@ -194,32 +194,29 @@ pub fn run(
         start,
     )?;
     phases.prediction = t.elapsed();
-    // The next job's candidate starts from this job's, or in a first job from the last rung of
-    // the prediction experiment, a chain that started cold (a later job's chain starts at the
-    // current model, which saw sessions that job's successor holds out).
-    let kept = candidate
-        .as_ref()
-        .or(last_point.as_ref().filter(|_| start.is_none()));
+    // The final fit starts at the current model, or in a first job at the last rung.
+    let final_start = start.or(last_point.as_ref()).map(StartPoint::from);
+    // The last rung of a chain that started cold (a later job's chain starts at the current
+    // model, which saw sessions that job's successor holds out): a start that knows nothing of
+    // the sessions the next shadow check or this drift check holds out.
+    let cold_rung = last_point.filter(|_| start.is_none());
+    // The next job's candidate starts from this job's, or in a first job from that rung.
+    let kept = candidate.as_ref().or(cold_rung.as_ref());
     let shadow_candidate = kept.map(|c| ShadowCandidate {
         sessions: c.sessions,
         start: StartPoint::from(c),
     });
-    // The drift check's whole-history model, or (a first job) where its fit starts: the last
-    // rung of a chain that started cold, like the kept candidate above.
+    // The drift check's whole-history model, or (a first job) where its fit starts: that rung.
     let history_fit = match candidate
         .filter(|_| shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out)
     {
         Some(c) => Some(c),
-        None => last_point.clone().filter(|_| start.is_none()),
+        None => cold_rung,
     };
     let t = Instant::now();
-    let result = fit(
-        input,
-        &settings,
-        &observations,
-        start.or(last_point.as_ref()).map(StartPoint::from),
-        &mut |p| progress(p.iteration, p.max_iterations),
-    )?;
+    let result = fit(input, &settings, &observations, final_start, &mut |p| {
+        progress(p.iteration, p.max_iterations)
+    })?;
     phases.fit = t.elapsed();
     // The planner's pooled table buffers (up to 32 MB) would stay with this blocking thread.
     orirl::planner::release_thread_buffers();
@@ -327,19 +324,7 @@ fn shadow_check(
     // which saw none of them (see `ShadowCandidate`), or cold.
     let start = candidate_start(newest, input, train.len());
     let candidate = fit(input, settings, train, start, &mut |_| {})?;
-    let nll = |r: &InferenceResult| -> anyhow::Result<f64> {
-        Ok(orirl::likelihood::boltzmann_nll(
-            &input.catalogue,
-            &input.tasks,
-            &r.theta,
-            &r.k,
-            test,
-            Some(r.alpha),
-            settings.planner,
-        )?
-        .total
-        .mean_per_action)
-    };
+    let nll = |r: &InferenceResult| held_out_nll(input, r, test, settings.planner);
     let (c, p) = (nll(&candidate)?, nll(prev)?);
     let accepted = c <= p + SHADOW_TOLERANCE;
     let reason = if accepted {
@@ -353,6 +338,25 @@ fn shadow_check(
         scored(held, Some(c), Some(p), accepted, reason),
         Some(candidate),
     ))
+}
+
+/// Mean NLL per action of `r` on `test`, at its own α.
+fn held_out_nll(
+    input: &EngineInput,
+    r: &InferenceResult,
+    test: &[Observation],
+    planner: orirl::planner::PlannerOptions,
+) -> orirl::Result<f64> {
+    let report = orirl::likelihood::boltzmann_nll(
+        &input.catalogue,
+        &input.tasks,
+        &r.theta,
+        &r.k,
+        test,
+        Some(r.alpha),
+        planner,
+    )?;
+    Ok(report.total.mean_per_action)
 }
 
 /// The prediction experiment's training sizes below `n_sessions`: every n up to 8, then each
@@ -731,19 +735,8 @@ mod tests {
     }
 
     /// Mean NLL per choice of `r` on `test`, with the tests' settings.
-    fn held_out_nll(input: &EngineInput, r: &InferenceResult, test: &[Observation]) -> f64 {
-        orirl::likelihood::boltzmann_nll(
-            &input.catalogue,
-            &input.tasks,
-            &r.theta,
-            &r.k,
-            test,
-            Some(r.alpha),
-            settings(&quick()).unwrap().planner,
-        )
-        .unwrap()
-        .total
-        .mean_per_action
+    fn nll_on(input: &EngineInput, r: &InferenceResult, test: &[Observation]) -> f64 {
+        held_out_nll(input, r, test, settings(&quick()).unwrap().planner).unwrap()
     }
 
     /// A first job on the first `first` sessions, then the nightly job on the first `nightly`
@@ -792,7 +785,7 @@ mod tests {
             &mut |_| {},
         )
         .unwrap();
-        let held_out = |r: &InferenceResult| held_out_nll(&nightly, r, &observations[41..]);
+        let held_out = |r: &InferenceResult| nll_on(&nightly, r, &observations[41..]);
         let (warm, cold) = (held_out(&out.result), held_out(&cold));
         assert!((warm - cold).abs() <= 0.005, "warm {warm} vs cold {cold}");
     }
@@ -843,7 +836,7 @@ mod tests {
                 all.sessions.iter().map(|(_, o)| o.clone()).collect();
             let (cat, tasks) = (&all.catalogue, &all.tasks);
             let cold = infer(&settings, cat, tasks, &observations[..37], &mut |_| {}).unwrap();
-            let nll = |r: &InferenceResult, test: &[Observation]| held_out_nll(&all, r, test);
+            let nll = |r: &InferenceResult, test: &[Observation]| nll_on(&all, r, test);
             let judged = third.shadow.candidate_nll.unwrap();
             assert!((judged - nll(candidate, &observations[37..42])).abs() < 1e-12);
             let d = nll(candidate, &observations[42..]) - nll(&cold, &observations[42..]);
