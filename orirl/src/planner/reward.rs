@@ -18,6 +18,12 @@ impl Arm {
     pub(super) fn s(&self, x: f64) -> f64 {
         self.a * x + (self.b + self.c) * x * x
     }
+
+    /// The part of a step's reward that does not depend on the count: act + a + b.
+    #[inline]
+    pub(super) fn fixed(&self) -> f64 {
+        self.act + self.a + self.b
+    }
 }
 
 /// The arms of a count part and which of them the catalogue offers (the picks).
@@ -84,11 +90,13 @@ impl CountReward {
     }
 
     /// Reward of one step along arm `dim` from counts `x`, given Σ s(x) = `base`:
-    /// base + act + s(x+1) − s(x) − c·(x+1) = base + (act + a + b) + (2b + c)·x.
+    /// base + act + s(x+1) − s(x) − c·(x+1) = base + (act + a + b) + (2b + c)·x, with the
+    /// count-free part (act + a + b) added as one number, which the table kernel computes once
+    /// per arm rather than three additions per point.
     #[inline]
     pub(super) fn step_reward_with(&self, x: &[u16; 8], dim: usize, base: f64) -> f64 {
         let arm = &self.arms[dim];
-        base + arm.act + arm.a + arm.b + (2.0 * arm.b + arm.c) * x[dim] as f64
+        base + arm.fixed() + (2.0 * arm.b + arm.c) * x[dim] as f64
     }
 
     #[inline]

@@ -79,13 +79,13 @@ impl CountReward {
             src[d] = j;
         }
         let mut lin = vec![0.0f64; G * top];
-        let mut parts = [(0.0f64, 0.0f64, 0.0f64); G];
+        let mut fixed = [0.0f64; G];
         for (j, &d) in self.pick.iter().enumerate() {
             let arm = &self.arms[d];
             for n in 0..top {
                 lin[j * top + n] = (2.0 * arm.b + arm.c) * (root[d] as usize + n) as f64;
             }
-            parts[j] = (arm.act, arm.a, arm.b);
+            fixed[j] = arm.fixed();
         }
         // The value of an empty sum, which `Iterator::sum` starts from.
         let init: f64 = std::iter::empty::<f64>().sum();
@@ -109,8 +109,7 @@ impl CountReward {
                 let mut r = [0.0f64; G];
                 let mut best = f64::NEG_INFINITY;
                 for j in 0..G {
-                    let (act, a, b) = parts[j];
-                    let v = base + act + a + b + lin[j * top + d[j] as usize];
+                    let v = base + fixed[j] + lin[j * top + d[j] as usize];
                     r[j] = v;
                     // f64::max of finite values (up to the sign of a zero), without NaN checks.
                     best = if v > best { v } else { best };
