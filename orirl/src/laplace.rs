@@ -37,7 +37,7 @@ use crate::features::{ACT_DUR, ACT_GROUP, Group, N_FEATURES, N_TIME_BUCKETS, T, 
 use crate::inference::{Estimator, InferenceResult, Observation, Settings, block_scales};
 use crate::likelihood::{kind_index, kinds};
 use crate::mnl::{MnlChoice, mnl_objective_hessian};
-use crate::newton::{cholesky, newton_to_end, solve_factored};
+use crate::newton::{cholesky, newton_reusing_hessians, solve_factored};
 use crate::observation::check_observations;
 use crate::planner::{ActionFeatures, Planner, dot};
 use crate::task::{Task, omega};
@@ -74,8 +74,9 @@ pub struct Posterior {
     /// The model's θ (SPEC units) and k per task, for its planners.
     pub(crate) theta: Vec<f64>,
     pub(crate) k: Vec<f64>,
-    /// Hessians Newton evaluated on the way to the mode.
+    /// Hessians the mode search evaluated, and evaluations of the objective and gradient alone.
     newton_hessians: usize,
+    newton_gradients: usize,
 }
 
 /// The model a posterior is taken at: θ (SPEC units), K by task name, α.
@@ -188,7 +189,7 @@ impl Posterior {
             Some(m) => m.z(tasks, &scale, &z_model),
             None => z_model.clone(),
         };
-        let end = newton_to_end(objective, z0, NEWTON_STEPS, 1e-10);
+        let end = newton_reusing_hessians(objective, z0, NEWTON_STEPS, 1e-10);
         Ok(Posterior {
             z_model,
             z_mode: end.x,
@@ -196,6 +197,7 @@ impl Posterior {
             // Newton's last Hessian is the one at the mode.
             precision: end.hessian,
             newton_hessians: end.hessians,
+            newton_gradients: end.gradients,
             tasks: tasks.to_vec(),
             choices: data.len(),
             scale,
@@ -255,9 +257,14 @@ impl Posterior {
         }
     }
 
-    /// Hessians Newton evaluated on the way to the mode.
+    /// Hessians the search for the mode evaluated (the last one, at the mode, is the precision).
     pub fn newton_hessians(&self) -> usize {
         self.newton_hessians
+    }
+
+    /// Evaluations of the objective and its gradient alone that the search for the mode made.
+    pub fn newton_gradients(&self) -> usize {
+        self.newton_gradients
     }
 
     /// Number of parameters (54 + one k per task).
@@ -545,6 +552,7 @@ mod tests {
             theta: vec![0.0; N_FEATURES],
             k: vec![1.0],
             newton_hessians: 0,
+            newton_gradients: 0,
         };
         let rows = post.reported_rows();
         for n in null_directions() {

@@ -137,14 +137,14 @@ fn a_warm_fit_whose_first_refit_is_worse_goes_on_instead_of_keeping_its_start() 
 /// is the one searched from the model: every reported interval's centre and standard deviation
 /// within a thousandth of the standard deviation (both are Newton's answers within its
 /// tolerance, which leaves the mode some freedom along directions the choices barely reveal;
-/// reports show two digits); and it took fewer
-/// Hessians. Also a mode of other advice sets (or nonsense) falls back to the model's values.
+/// reports show two digits); and it took less work (over three patients, fewer Hessians and
+/// fewer gradient evaluations). Also a mode of other advice sets (or nonsense) falls back to the model's values.
 #[test]
 fn the_posterior_searched_from_the_previous_mode_is_the_same_posterior_in_fewer_steps() {
     use orirl::laplace::{Posterior, method};
     let cat = Catalogue::prehab_rsi();
     let settings = Settings::default();
-    let mut saved = 0;
+    let (mut saved_hessians, mut saved_gradients) = (0, 0i64);
     for (i, preset) in ["back_lover", "variety_seeker", "neck_fan"]
         .iter()
         .enumerate()
@@ -198,12 +198,15 @@ fn the_posterior_searched_from_the_previous_mode_is_the_same_posterior_in_fewer_
             );
         }
         println!(
-            "{preset}: {} Hessians from the model, {} from the previous mode",
+            "{preset}: {} Hessians and {} gradients from the model, {} and {} from the previous mode",
             cold.newton_hessians(),
-            warm.newton_hessians()
+            cold.newton_gradients(),
+            warm.newton_hessians(),
+            warm.newton_gradients()
         );
         assert!(warm.newton_hessians() <= cold.newton_hessians(), "{preset}");
-        saved += cold.newton_hessians() - warm.newton_hessians();
+        saved_hessians += cold.newton_hessians() - warm.newton_hessians();
+        saved_gradients += cold.newton_gradients() as i64 - warm.newton_gradients() as i64;
         // A mode that names other advice sets, or is not a mode at all, starts from the model.
         let mut other = mode.clone();
         other.alpha_k = [("elsewhere".to_string(), 3.0)].into();
@@ -222,8 +225,11 @@ fn the_posterior_searched_from_the_previous_mode_is_the_same_posterior_in_fewer_
             }
         }
     }
+    // Each Hessian is reused while it still serves (see `newton_reusing_hessians`), so from
+    // either start only a few are computed: the previous mode saves some of them, and the steps
+    // between them (one gradient each).
     assert!(
-        saved >= 3,
-        "the previous mode saved {saved} Hessians over three patients"
+        saved_hessians >= 1 && saved_gradients > 0,
+        "the previous mode saved {saved_hessians} Hessians and {saved_gradients} gradients over three patients"
     );
 }

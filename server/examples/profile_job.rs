@@ -148,10 +148,12 @@ fn split(
     let p =
         orirl::laplace::Posterior::of_result_from(settings, cat, tasks, &obs, r, start).unwrap();
     println!(
-        "  laplace from the model: {a:.2?}, {} Hessians; from the previous mode: {:.2?}, {} Hessians",
+        "  laplace from the model: {a:.2?}, {} Hessians + {} gradients; from the previous mode: {:.2?}, {} + {}",
         cold.newton_hessians(),
+        cold.newton_gradients(),
         t.elapsed(),
-        p.newton_hessians()
+        p.newton_hessians(),
+        p.newton_gradients()
     );
     let t = Instant::now();
     let _ = p.uncertainty(orirl::laplace::method(r.estimator)).unwrap();
