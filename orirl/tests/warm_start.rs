@@ -80,6 +80,43 @@ fn a_warm_started_likelihood_fit_predicts_held_out_sessions_as_a_cold_one() {
     );
 }
 
+/// A nightly fit (one session on top of 40, from the previous model) stops, from its second
+/// refit on, at the first round whose gain on the best training NLL is below re-planning's noise
+/// (0.005 nats per choice): seen from its rounds' records, every earlier round from the second
+/// refit on gained at least that, and on some patient the last round gained less than that but
+/// more than the 0.001 that settles a cold fit (where the rounds would have gone on without the
+/// noise rule).
+#[test]
+fn a_nightly_fit_settles_when_its_gains_are_re_planning_noise() {
+    let cat = Catalogue::prehab_rsi();
+    let settings = Settings::default();
+    let mut stopped_by_noise = 0;
+    for seed in 31..41 {
+        let (tasks, obs) = sessions("short_activities", seed, 41, 600.0);
+        let previous = infer(&settings, &cat, &tasks, &obs[..40], &mut |_| {}).unwrap();
+        let warm = infer_from(&settings, &cat, &tasks, &obs, &previous, &mut |_| {}).unwrap();
+        let sums: Vec<f64> = warm.iterations.iter().map(|i| i.nll.total.sum).collect();
+        let actions = warm.iterations[0].nll.total.actions as f64;
+        let mut best = sums[0];
+        for (r, &v) in sums.iter().enumerate().skip(1) {
+            let gain = best - v;
+            best = best.min(v);
+            let last = r + 1 == sums.len();
+            if r >= 2 && !last {
+                assert!(gain >= 0.005 * actions, "seed {seed} round {r}: {sums:?}");
+            }
+            if r >= 2 && last && sums.len() < settings.likelihood_iterations + 1 {
+                assert!(gain < 0.005 * actions, "seed {seed}: {sums:?}");
+                if gain >= 0.001 * actions {
+                    stopped_by_noise += 1;
+                }
+            }
+        }
+        eprintln!("seed {seed}: {sums:.2?} over {actions} choices");
+    }
+    assert!(stopped_by_noise > 0, "no fit settled on noise");
+}
+
 #[test]
 fn max_margin_and_a_start_that_is_not_finite_start_cold() {
     let cat = Catalogue::prehab_rsi();

@@ -107,8 +107,9 @@ async fn main() -> anyhow::Result<()> {
     let mut out = engine::run(&input, Some(&row), Some(&row), &job, &mut |_, _| {})?;
     if let Some(c) = &out.history_fit {
         println!(
-            "  its shadow candidate: {} rounds, {:?}",
+            "  its shadow candidate: {} rounds (training NLL {}), {:?}",
             c.iterations.len(),
+            nlls(c),
             c.timings
         );
     }
@@ -119,8 +120,9 @@ async fn main() -> anyhow::Result<()> {
         out.phases
     );
     println!(
-        "  its final fit: {} rounds, {:?}",
+        "  its final fit: {} rounds (training NLL {}), {:?}",
         out.result.iterations.len(),
+        nlls(&out.result),
         out.result.timings
     );
     split(
@@ -161,4 +163,21 @@ fn split(
     let t = Instant::now();
     let _ = orirl::informative::next_session(settings, &input.catalogue, &p).unwrap();
     println!("  uncertainty {b:.2?}, next_session {:.2?}", t.elapsed());
+}
+
+/// Each round's training NLL (nats), the kept one marked.
+fn nlls(r: &orirl::inference::InferenceResult) -> String {
+    let best = r
+        .iterations
+        .iter()
+        .map(|i| i.nll.total.sum)
+        .fold(f64::INFINITY, f64::min);
+    r.iterations
+        .iter()
+        .map(|i| {
+            let v = i.nll.total.sum;
+            format!("{v:.2}{}", if v == best { "*" } else { "" })
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
 }

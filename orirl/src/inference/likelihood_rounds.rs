@@ -21,6 +21,14 @@ use crate::planner::{ActionFeatures, Planner, dot};
 /// L-BFGS steps of a likelihood round before Newton takes over (see [`fit`]).
 const LBFGS_STEPS: usize = 60;
 
+/// Training-NLL gain per action below which a round settles: 1e-3, and in a fit from an earlier
+/// model after its second refit [`WARM_NOISE`]. There re-planning moves the training NLL up and
+/// down by 1–10 nats (0.002–0.01 per choice on a month of sessions) without trend, so a smaller
+/// gain is that noise, not progress, and the round that would confirm it mostly came out worse
+/// and was not kept. From a far start (another patient's model) the gains stay larger.
+const SETTLED: f64 = 1e-3;
+const WARM_NOISE: f64 = 5e-3;
+
 /// Runs the likelihood rounds from `est` (θ = 0, K = 1, or the max-margin solution at its fitted
 /// α when warm-starting) and leaves the best round's θ, K in `est` and its α in `alpha`.
 pub(super) fn run(
@@ -97,8 +105,13 @@ pub(super) fn run(
             // only one that did not make it worse: re-planning under the refitted ω can cost
             // likelihood at first, and stopping there kept the start itself (a first job's
             // model was then its 35-session prediction rung, blind to the last 5 sessions).
+            let gain = if job.warm && round >= 2 {
+                WARM_NOISE
+            } else {
+                SETTLED
+            };
             settled = best.as_ref().is_some_and(|b| {
-                b.0 - total < 1e-3 * rep.total.actions.max(1) as f64
+                b.0 - total < gain * rep.total.actions.max(1) as f64
                     && (round > 1 || (job.warm && total <= b.0))
             });
             if best.as_ref().is_none_or(|b| total < b.0) {
