@@ -76,21 +76,18 @@ pub(crate) fn newton_to_end(
         if it == max_iter {
             break;
         }
-        let mut step = 1.0;
-        let mut accepted = false;
-        for _ in 0..40 {
-            for i in 0..n {
-                xn[i] = x[i] - step * d[i];
-            }
-            let fnew = f(&xn, &mut gn, None);
-            gradients += 1;
-            if fnew.is_finite() && fnew <= fx - 1e-4 * step * decrement {
-                accepted = true;
-                break;
-            }
-            step *= 0.5;
-        }
-        if !accepted {
+        if backtrack(
+            &mut f,
+            &x,
+            &d,
+            fx,
+            decrement,
+            &mut xn,
+            &mut gn,
+            &mut gradients,
+        )
+        .is_none()
+        {
             // Rounding, not the model, limits further progress.
             return end(x, true, hessian, hessians, gradients);
         }
@@ -179,22 +176,16 @@ pub(crate) fn newton_reusing_hessians(
         }
         steps += 1;
         last_decrement = decrement;
-        let mut step = 1.0;
-        let mut accepted = false;
-        for _ in 0..40 {
-            for i in 0..n {
-                xn[i] = x[i] - step * d[i];
-            }
-            let fnew = f(&xn, &mut gn, None);
-            gradients += 1;
-            if fnew.is_finite() && fnew <= fx - 1e-4 * step * decrement {
-                accepted = true;
-                fx = fnew;
-                break;
-            }
-            step *= 0.5;
-        }
-        if !accepted {
+        let Some(fnew) = backtrack(
+            &mut f,
+            &x,
+            &d,
+            fx,
+            decrement,
+            &mut xn,
+            &mut gn,
+            &mut gradients,
+        ) else {
             if fresh {
                 // Rounding, not the model, limits further progress.
                 return end(x, true, hessian, hessians, gradients);
@@ -202,11 +193,41 @@ pub(crate) fn newton_reusing_hessians(
             // The stale curvature may be what fails: retry with the Hessian here.
             last_decrement = 0.0;
             continue;
-        }
+        };
+        fx = fnew;
         x.copy_from_slice(&xn);
         g.copy_from_slice(&gn);
         fresh = false;
     }
+}
+
+/// Armijo backtracking along −d from `x` (value `fx`, decrement gᵀd): the first of the steps
+/// 1, ½, ¼, … (at most 40) that lowers `f` by at least 1e-4 of the decrease it predicts, into `xn`
+/// (its gradient in `gn`, its value returned); `None` when none does. Counts `f`'s evaluations.
+#[allow(clippy::too_many_arguments)]
+fn backtrack(
+    f: &mut impl FnMut(&[f64], &mut [f64], Option<&mut [f64]>) -> f64,
+    x: &[f64],
+    d: &[f64],
+    fx: f64,
+    decrement: f64,
+    xn: &mut [f64],
+    gn: &mut [f64],
+    evaluations: &mut usize,
+) -> Option<f64> {
+    let mut step = 1.0;
+    for _ in 0..40 {
+        for ((v, &xi), &di) in xn.iter_mut().zip(x).zip(d) {
+            *v = xi - step * di;
+        }
+        let fnew = f(xn, gn, None);
+        *evaluations += 1;
+        if fnew.is_finite() && fnew <= fx - 1e-4 * step * decrement {
+            return Some(fnew);
+        }
+        step *= 0.5;
+    }
+    None
 }
 
 /// Solves H·d = g for a symmetric positive definite H (row-major; its lower triangle is read and
