@@ -119,12 +119,10 @@ pub(crate) fn newton_reusing_hessians(
     let mut factor = vec![0.0; n * n];
     let mut xn = vec![0.0; n];
     let mut gn = vec![0.0; n];
-    let mut fx = f(&x, &mut g, Some(&mut hessian));
+    let (mut fx, mut factored) = curvature_at(&mut f, &x, &mut g, &mut hessian, &mut factor);
     let mut hessians = 1;
     // Whether `hessian` (and its factor) is the Hessian at x.
     let mut fresh = true;
-    factor.copy_from_slice(&hessian);
-    let mut factored = cholesky(&mut factor, n);
     let mut gradients = 0;
     let end = |x, converged, hessian, hessians, gradients| NewtonEnd {
         x,
@@ -133,42 +131,37 @@ pub(crate) fn newton_reusing_hessians(
         hessians,
         gradients,
     };
+    // The decrement before the last step (read only after a step on an older Hessian).
     let mut last_decrement = f64::INFINITY;
     let mut steps = 0;
     loop {
         if !fx.is_finite() {
             return end(x, false, hessian, hessians, gradients);
         }
-        if !factored && !fresh {
-            // The old curvature does not factor: take the one here.
-            fx = f(&x, &mut g, Some(&mut hessian));
-            hessians += 1;
-            fresh = true;
-            factor.copy_from_slice(&hessian);
-            factored = cholesky(&mut factor, n);
-        }
-        if !factored {
-            return end(x, false, hessian, hessians, gradients);
-        }
-        let d = solve_factored(&factor, &g);
-        let decrement = dot(&g, &d);
-        let small = decrement / 2.0 <= tol * (1.0 + fx.abs());
+        let step = factored.then(|| {
+            let d = solve_factored(&factor, &g);
+            let decrement = dot(&g, &d);
+            (d, decrement)
+        });
         // A stale Hessian's decrement is only an estimate: its steps go on (one gradient each)
         // to a thousandth of the tolerance, about where Newton's last quadratic step lands,
         // and then the Hessian there confirms the end (and is the one returned). Slow progress
-        // (less than halving the decrement per step) asks for a new Hessian sooner.
-        let polished = decrement / 2.0 <= 1e-3 * tol * (1.0 + fx.abs());
-        let slow = decrement > last_decrement / 2.0;
-        if !fresh && (polished || slow) {
-            fx = f(&x, &mut g, Some(&mut hessian));
+        // (less than halving the decrement per step), or an old curvature that does not
+        // factor, asks for a new Hessian sooner.
+        let renew = !fresh
+            && step.as_ref().is_none_or(|&(_, decrement)| {
+                decrement / 2.0 <= 1e-3 * tol * (1.0 + fx.abs()) || decrement > last_decrement / 2.0
+            });
+        if renew {
+            (fx, factored) = curvature_at(&mut f, &x, &mut g, &mut hessian, &mut factor);
             hessians += 1;
             fresh = true;
-            factor.copy_from_slice(&hessian);
-            factored = cholesky(&mut factor, n);
-            last_decrement = f64::INFINITY;
             continue;
         }
-        if small && fresh {
+        let Some((d, decrement)) = step else {
+            return end(x, false, hessian, hessians, gradients);
+        };
+        if fresh && decrement / 2.0 <= tol * (1.0 + fx.abs()) {
             return end(x, true, hessian, hessians, gradients);
         }
         if steps == max_iter {
@@ -176,7 +169,7 @@ pub(crate) fn newton_reusing_hessians(
         }
         steps += 1;
         last_decrement = decrement;
-        let Some(fnew) = backtrack(
+        match backtrack(
             &mut f,
             &x,
             &d,
@@ -185,20 +178,37 @@ pub(crate) fn newton_reusing_hessians(
             &mut xn,
             &mut gn,
             &mut gradients,
-        ) else {
-            if fresh {
-                // Rounding, not the model, limits further progress.
-                return end(x, true, hessian, hessians, gradients);
+        ) {
+            Some(fnew) => {
+                fx = fnew;
+                x.copy_from_slice(&xn);
+                g.copy_from_slice(&gn);
+                fresh = false;
             }
+            // Rounding, not the model, limits further progress.
+            None if fresh => return end(x, true, hessian, hessians, gradients),
             // The stale curvature may be what fails: retry with the Hessian here.
-            last_decrement = 0.0;
-            continue;
-        };
-        fx = fnew;
-        x.copy_from_slice(&xn);
-        g.copy_from_slice(&gn);
-        fresh = false;
+            None => {
+                (fx, factored) = curvature_at(&mut f, &x, &mut g, &mut hessian, &mut factor);
+                hessians += 1;
+                fresh = true;
+            }
+        }
     }
+}
+
+/// The value, gradient and Hessian of `f` at `x`, the Hessian also factored into `factor`;
+/// returns the value and whether the Hessian is positive definite.
+fn curvature_at(
+    f: &mut impl FnMut(&[f64], &mut [f64], Option<&mut [f64]>) -> f64,
+    x: &[f64],
+    g: &mut [f64],
+    hessian: &mut [f64],
+    factor: &mut [f64],
+) -> (f64, bool) {
+    let fx = f(x, g, Some(&mut *hessian));
+    factor.copy_from_slice(hessian);
+    (fx, cholesky(factor, x.len()))
 }
 
 /// Armijo backtracking along −d from `x` (value `fx`, decrement gᵀd): the first of the steps

@@ -175,7 +175,8 @@ fn a_warm_fit_whose_first_refit_is_worse_goes_on_instead_of_keeping_its_start() 
 /// within a thousandth of the standard deviation (both are Newton's answers within its
 /// tolerance, which leaves the mode some freedom along directions the choices barely reveal;
 /// reports show two digits); and it took less work (over three patients, fewer Hessians and
-/// fewer gradient evaluations). Also a mode of other advice sets (or nonsense) falls back to the model's values.
+/// fewer gradient evaluations). Also a mode of other advice sets (or nonsense) falls back to
+/// the model's values.
 #[test]
 fn the_posterior_searched_from_the_previous_mode_is_the_same_posterior_in_fewer_steps() {
     use orirl::laplace::{Posterior, method};
