@@ -219,6 +219,19 @@ pub fn window_size(s: &DriftSettings, days: Option<&[f64]>, held_from: usize) ->
     by_days.clamp(s.min_window, s.max_window)
 }
 
+/// A model of the check's history that the caller has (see [`check`]): a model of the sessions
+/// before the held-out ones, or of fewer of them, learned from θ = 0 or from a model that saw
+/// none of the held-out sessions.
+#[derive(Debug, Clone, Copy)]
+pub struct HistoryFit<'a> {
+    /// The model (its `sessions` first sessions are what it learned from).
+    pub model: &'a InferenceResult,
+    /// When `model` learned from every session before the held-out ones: its per-choice NLL on
+    /// each held-out session ([`choice_nlls`] of those sessions), when the caller already
+    /// computed them (a job's shadow check judges that model on the same sessions).
+    pub held_out: Option<&'a [Vec<f64>]>,
+}
+
 /// Runs the drift check on `observations` (oldest first); `days`, when given, holds each
 /// session's day (fractional days, any origin) and sets the window by time. `history_fit`, when
 /// the caller has it, is a model of the sessions before the `held_out` newest or of fewer of
@@ -226,7 +239,7 @@ pub fn window_size(s: &DriftSettings, days: Option<&[f64]>, held_from: usize) ->
 /// that saw none of the held-out sessions. A model of all of them is the check's whole-history
 /// model (a job's shadow candidate is), used instead of fitting them again; a model of fewer
 /// (a first job's last prediction rung) is where that fit starts, as the shadow candidate
-/// starts from an earlier one.
+/// starts from an earlier one. Its held-out NLLs, when given, are not computed again.
 pub fn check(
     settings: &Settings,
     drift: &DriftSettings,
@@ -234,7 +247,7 @@ pub fn check(
     tasks: &[Task],
     observations: &[Observation],
     days: Option<&[f64]>,
-    history_fit: Option<&InferenceResult>,
+    history_fit: Option<HistoryFit<'_>>,
 ) -> Result<DriftCheck> {
     if let Some(d) = days {
         if d.len() != observations.len() {
@@ -265,11 +278,23 @@ pub fn check(
     // history's model: the likelihood rounds stop once the training NLL settles, near where
     // they start, so the window stays the whole history's (back_lover's swap in tests/drift.rs
     // went from flagged to a gain of 0.007).
-    let whole = match history_fit.filter(|f| f.sessions <= history.len()) {
+    let given = history_fit.filter(|f| f.model.sessions <= history.len());
+    let whole = match given.map(|f| f.model) {
         Some(fit) if fit.sessions == history.len() => fit.clone(),
         Some(fit) => infer_from(settings, catalogue, tasks, history, fit, &mut |_| {})?,
         None => infer(settings, catalogue, tasks, history, &mut |_| {})?,
     };
+    // The whole model's held-out NLLs as the caller scored them, when they are of these
+    // sessions' choices (one per choice of each).
+    let whole_held_out = given
+        .filter(|f| f.model.sessions == history.len())
+        .and_then(|f| f.held_out)
+        .filter(|h| {
+            h.len() == test.len()
+                && h.iter()
+                    .zip(test)
+                    .all(|(n, o)| n.len() == o.trajectory.choices().len())
+        });
     let window = infer(
         settings,
         catalogue,
@@ -283,7 +308,11 @@ pub fn check(
     // Paired per-choice differences on the held-out sessions.
     let mut diffs = Vec::new();
     let (mut sw, mut sr) = (0.0, 0.0);
-    for (a, b) in scored(&whole, test)?.iter().zip(&scored(&window, test)?) {
+    let whole_test = match whole_held_out {
+        Some(h) => h.to_vec(),
+        None => scored(&whole, test)?,
+    };
+    for (a, b) in whole_test.iter().zip(&scored(&window, test)?) {
         for (x, y) in a.iter().zip(b) {
             sw += x;
             sr += y;
@@ -375,8 +404,9 @@ pub fn check(
     Ok(out)
 }
 
-/// Per-choice NLL of each of `obs` under the model `r` (none for a session of an unknown task).
-fn choice_nlls(
+/// Per-choice NLL of each of `obs` under the model `r` at its α (none for a session of an
+/// unknown task): what the check compares its two models on.
+pub fn choice_nlls(
     catalogue: &Catalogue,
     tasks: &[Task],
     r: &InferenceResult,

@@ -23,7 +23,7 @@ use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
 use crate::features::{Counts, Group, N_FEATURES};
 use crate::inference::{InferenceResult, Observation, Settings};
-use crate::laplace::{ModelPlanners, Posterior, method};
+use crate::laplace::{ModelChoices, ModelPlanners, Posterior, method};
 use crate::mnl::{MnlChoice, mnl_objective_hessian};
 use crate::newton::cholesky;
 use crate::task::Task;
@@ -240,7 +240,9 @@ pub fn next_session(
 
 /// Fills a job's result with its uncertainty ([`crate::laplace`]) and the next-session
 /// suggestion, from the observations it learned from; returns the posterior. Its mode is
-/// searched from `start` when given (an earlier version's, see [`Posterior::of_result_from`]).
+/// searched from `start` when given (an earlier version's), and `choices`, the fit's data at
+/// the result when it kept them, spare planning the observed states again (see
+/// [`Posterior::of_result_from`]).
 pub fn annotate(
     settings: &Settings,
     catalogue: &Catalogue,
@@ -248,9 +250,17 @@ pub fn annotate(
     observations: &[Observation],
     result: &mut InferenceResult,
     start: Option<&crate::laplace::PosteriorMode>,
+    choices: Option<ModelChoices>,
 ) -> Result<Posterior> {
-    let posterior =
-        Posterior::of_result_from(settings, catalogue, tasks, observations, result, start)?;
+    let posterior = Posterior::of_result_from(
+        settings,
+        catalogue,
+        tasks,
+        observations,
+        result,
+        start,
+        choices,
+    )?;
     result.uncertainty = Some(posterior.uncertainty(method(result.estimator))?);
     result.next_session = Some(next_session(settings, catalogue, &posterior)?);
     Ok(posterior)

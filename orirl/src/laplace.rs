@@ -77,6 +77,47 @@ pub struct Posterior {
     /// Hessians the mode search evaluated, and evaluations of the objective and gradient alone.
     newton_hessians: usize,
     newton_gradients: usize,
+    /// Whether it planned the observed states itself (not handed the fit's [`ModelChoices`]).
+    planned: bool,
+}
+
+/// The observed choices as the posterior's multinomial logit reads them at one model: ψ of
+/// every kind at every observed state under the model's continuations, in the fit's scaled
+/// units, with R_i·ψ. A likelihood fit computes exactly these for the round it keeps (as the
+/// refit's data), so a job hands them on ([`crate::inference::infer_keeping_choices`]) and the
+/// posterior at that model does not plan every observed state again. They are used only for
+/// the model they were computed at, bit for bit (θ, K, scales and tasks); anything else plans.
+pub struct ModelChoices {
+    pub(crate) theta: Vec<f64>,
+    /// k of each of `tasks`, in their order.
+    pub(crate) k: Vec<f64>,
+    pub(crate) tasks: Vec<String>,
+    pub(crate) scale: [f64; N_FEATURES],
+    pub(crate) data: Vec<MnlChoice>,
+}
+
+impl ModelChoices {
+    /// The data, when they are those of the model (θ, `kv` for `tasks`) under `scale`: the
+    /// tasks they were computed for must be the first of `tasks` (a posterior may add advice
+    /// sets without sessions, which contribute no choices).
+    fn of_model(
+        self,
+        theta: &[f64],
+        kv: &[f64],
+        tasks: &[Task],
+        scale: &[f64; N_FEATURES],
+    ) -> Option<Vec<MnlChoice>> {
+        let n = self.tasks.len();
+        let same_bits = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        let ok = same_bits(&self.theta, theta)
+            && n <= tasks.len()
+            && same_bits(&self.k, &kv[..n])
+            && same_bits(&self.scale, scale)
+            && self.tasks.iter().zip(tasks).all(|(a, t)| *a == t.name);
+        ok.then_some(self.data)
+    }
 }
 
 /// The model a posterior is taken at: θ (SPEC units), K by task name, α.
@@ -127,7 +168,7 @@ impl Posterior {
         alpha: f64,
     ) -> Result<Posterior> {
         let model = ModelAt { theta, k, alpha };
-        Posterior::laplace_from(settings, catalogue, tasks, observations, model, None)
+        Posterior::laplace_from(settings, catalogue, tasks, observations, model, None, None)
     }
 
     fn laplace_from(
@@ -137,6 +178,7 @@ impl Posterior {
         observations: &[Observation],
         model: ModelAt<'_>,
         start: Option<&PosteriorMode>,
+        choices: Option<ModelChoices>,
     ) -> Result<Posterior> {
         let ModelAt { theta, k, alpha } = model;
         if theta.len() != N_FEATURES || theta.iter().any(|v| !v.is_finite()) {
@@ -152,26 +194,15 @@ impl Posterior {
             .map(|t| k.get(&t.name).copied().unwrap_or(1.0))
             .collect();
         let scale = scales(settings, tasks, &obs);
-        let mut planners = ModelPlanners::new(settings, catalogue, tasks, theta, &kv);
-        let (kind_list, _) = kinds(catalogue);
-        // Task by task, one planner alive at a time (each holds tables of several MB), each
-        // observation's choices into its own slot so that the data keep observation order.
-        let mut per_obs: Vec<Vec<MnlChoice>> = Vec::new();
-        per_obs.resize_with(obs.len(), Vec::new);
-        for t in 0..nt {
-            for (slot, &(ti, o)) in per_obs.iter_mut().zip(&obs) {
-                if ti != t {
-                    continue;
-                }
-                for c in o.trajectory.choices() {
-                    let af = planners.get(ti)?.action_features(&c.state);
-                    let observed = kind_index(catalogue, &kind_list, &c.action);
-                    slot.push(planners.choice(ti, &af, &scale, observed));
-                }
-            }
-            planners.release(t);
-        }
-        let data: Vec<MnlChoice> = per_obs.into_iter().flatten().collect();
+        let choices_at: usize = obs.iter().map(|(_, o)| o.trajectory.choices().len()).sum();
+        let handed = choices
+            .and_then(|c| c.of_model(theta, &kv, tasks, &scale))
+            .filter(|d| d.len() == choices_at);
+        let planned = handed.is_none();
+        let data = match handed {
+            Some(d) => d,
+            None => model_choices(settings, catalogue, tasks, &obs, theta, &kv, &scale)?,
+        };
         let z_model: Vec<f64> = theta
             .iter()
             .zip(&scale)
@@ -198,6 +229,7 @@ impl Posterior {
             precision: end.hessian,
             newton_hessians: end.hessians,
             newton_gradients: end.gradients,
+            planned,
             tasks: tasks.to_vec(),
             choices: data.len(),
             scale,
@@ -216,12 +248,14 @@ impl Posterior {
         observations: &[Observation],
         result: &InferenceResult,
     ) -> Result<Posterior> {
-        Posterior::of_result_from(settings, catalogue, tasks, observations, result, None)
+        Posterior::of_result_from(settings, catalogue, tasks, observations, result, None, None)
     }
 
     /// [`Posterior::of_result`], its mode searched from `start` (an earlier posterior's mode,
     /// see [`Posterior::mode`]) when given: the same posterior within Newton's tolerance, found
-    /// with fewer Hessians when the start is near.
+    /// with fewer Hessians when the start is near. `choices`, the fit's own data at `result`
+    /// ([`ModelChoices`]), spare planning the observed states again: the same posterior bit
+    /// for bit.
     pub fn of_result_from(
         settings: &Settings,
         catalogue: &Catalogue,
@@ -229,13 +263,22 @@ impl Posterior {
         observations: &[Observation],
         result: &InferenceResult,
         start: Option<&PosteriorMode>,
+        choices: Option<ModelChoices>,
     ) -> Result<Posterior> {
         let model = ModelAt {
             theta: &result.theta,
             k: &result.k,
             alpha: result.alpha,
         };
-        Posterior::laplace_from(settings, catalogue, tasks, observations, model, start)
+        Posterior::laplace_from(
+            settings,
+            catalogue,
+            tasks,
+            observations,
+            model,
+            start,
+            choices,
+        )
     }
 
     /// The mode, in units that do not depend on this fit's feature scales: what a later
@@ -265,6 +308,12 @@ impl Posterior {
     /// Evaluations of the objective and its gradient alone that the search for the mode made.
     pub fn newton_gradients(&self) -> usize {
         self.newton_gradients
+    }
+
+    /// Whether it planned every observed state at the model itself, rather than taking the
+    /// fit's data there ([`ModelChoices`]).
+    pub fn planned_choices(&self) -> bool {
+        self.planned
     }
 
     /// Number of parameters (54 + one k per task).
@@ -445,6 +494,38 @@ impl<'a> ModelPlanners<'a> {
     }
 }
 
+/// The observed choices of `obs` at the model θ, `kv` (one k per task) in units `scale`:
+/// task by task, one planner alive at a time (each holds tables of several MB), each
+/// observation's choices in its place so that the data keep observation order.
+fn model_choices(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    obs: &[(usize, &Observation)],
+    theta: &[f64],
+    kv: &[f64],
+    scale: &[f64; N_FEATURES],
+) -> Result<Vec<MnlChoice>> {
+    let mut planners = ModelPlanners::new(settings, catalogue, tasks, theta, kv);
+    let (kind_list, _) = kinds(catalogue);
+    let mut per_obs: Vec<Vec<MnlChoice>> = Vec::new();
+    per_obs.resize_with(obs.len(), Vec::new);
+    for t in 0..tasks.len() {
+        for (slot, &(ti, o)) in per_obs.iter_mut().zip(obs) {
+            if ti != t {
+                continue;
+            }
+            for c in o.trajectory.choices() {
+                let af = planners.get(ti)?.action_features(&c.state);
+                let observed = kind_index(catalogue, &kind_list, &c.action);
+                slot.push(planners.choice(ti, &af, scale, observed));
+            }
+        }
+        planners.release(t);
+    }
+    Ok(per_obs.into_iter().flatten().collect())
+}
+
 /// The uncertainty of a job's result (the method follows its estimator).
 pub fn of_result(
     settings: &Settings,
@@ -553,6 +634,7 @@ mod tests {
             k: vec![1.0],
             newton_hessians: 0,
             newton_gradients: 0,
+            planned: true,
         };
         let rows = post.reported_rows();
         for n in null_directions() {

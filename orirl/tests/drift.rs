@@ -4,7 +4,7 @@
 //! (`cargo test -p orirl --test drift -- --nocapture`).
 use orirl::catalogue::Catalogue;
 use orirl::contrasts::Contrasts;
-use orirl::drift::{DriftCheck, DriftSettings, check};
+use orirl::drift::{DriftCheck, DriftSettings, HistoryFit, check};
 use orirl::features::{Group, N_FEATURES};
 use orirl::inference::{InferenceResult, Observation, Settings, infer};
 use orirl::likelihood::boltzmann_nll;
@@ -377,13 +377,25 @@ fn a_model_of_fewer_sessions_starts_the_whole_history_fit() {
     let whole =
         orirl::inference::infer_from(&s, &cat, &tasks, &obs[..history], &fewer, &mut |_| {})
             .unwrap();
-    let check_with = |fit: &orirl::inference::InferenceResult| {
+    let check_given = |model, held_out| {
+        let fit = HistoryFit { model, held_out };
         check(&s, &d, &cat, &tasks, &obs, Some(&days), Some(fit)).unwrap()
     };
+    let check_with = |model| check_given(model, None);
     let (from_fewer, given_whole) = (check_with(&fewer), check_with(&whole));
     assert!(from_fewer.tested);
     assert_eq!(from_fewer.whole_nll, given_whole.whole_nll);
     assert_eq!(from_fewer.gain, given_whole.gain);
+    // Held-out NLLs given with a model of fewer sessions are not the whole model's: not read.
+    let zeros: Vec<Vec<f64>> = obs[history..]
+        .iter()
+        .map(|o| vec![0.0; o.trajectory.choices().len()])
+        .collect();
+    assert_eq!(check_given(&fewer, Some(&zeros)), from_fewer);
+    // With the whole model they are what it judges that model by (here: perfect predictions),
+    // and of the wrong shape they are not read.
+    assert_eq!(check_given(&whole, Some(&zeros)).whole_nll, Some(0.0));
+    assert_eq!(check_given(&whole, Some(&zeros[1..])), given_whole);
     // And not the model of fewer sessions itself, which predicts the newest ones differently.
     let mut as_if_whole = fewer.clone();
     as_if_whole.sessions = history;

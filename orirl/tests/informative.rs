@@ -53,7 +53,7 @@ fn curve(preset: &str, seed: u64, policy: Policy) -> (Vec<f64>, Vec<String>) {
     let (mut sds, mut chosen) = (Vec::new(), Vec::new());
     for n in 0..=ADDED {
         let mut r = infer(&settings, &cat, &tasks, &obs, &mut |_| {}).unwrap();
-        let posterior = annotate(&settings, &cat, &tasks, &obs, &mut r, None).unwrap();
+        let posterior = annotate(&settings, &cat, &tasks, &obs, &mut r, None, None).unwrap();
         let quantities = Quantities::of(&posterior).unwrap();
         sds.push(quantities.geometric_sd(&posterior, None).unwrap());
         if n == ADDED {
@@ -134,7 +134,7 @@ fn an_advice_set_never_tried_teaches_most_and_sharpens_its_own_k() {
         })
         .collect();
     let mut r = infer(&settings, &cat, &tasks, &obs, &mut |_| {}).unwrap();
-    annotate(&settings, &cat, &tasks, &obs, &mut r, None).unwrap();
+    annotate(&settings, &cat, &tasks, &obs, &mut r, None, None).unwrap();
     let next = r.next_session.as_ref().unwrap();
     let best = next.best().unwrap();
     assert_eq!(best.advice_set, "limited_hallux_dorsiflexion", "{next:#?}");

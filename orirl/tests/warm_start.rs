@@ -194,7 +194,8 @@ fn the_posterior_searched_from_the_previous_mode_is_the_same_posterior_in_fewer_
         let cold = Posterior::of_result(&settings, &cat, &tasks, &obs, &model).unwrap();
         let mode = before.mode();
         let warm =
-            Posterior::of_result_from(&settings, &cat, &tasks, &obs, &model, Some(&mode)).unwrap();
+            Posterior::of_result_from(&settings, &cat, &tasks, &obs, &model, Some(&mode), None)
+                .unwrap();
         let m = method(model.estimator);
         let (a, b) = (cold.uncertainty(m).unwrap(), warm.uncertainty(m).unwrap());
         let worst =
@@ -251,8 +252,16 @@ fn the_posterior_searched_from_the_previous_mode_is_the_same_posterior_in_fewer_
         let mut nonsense = mode.clone();
         nonsense.alpha_theta = vec![f64::NAN; 3];
         for start in [other, nonsense] {
-            let p = Posterior::of_result_from(&settings, &cat, &tasks, &obs, &model, Some(&start))
-                .unwrap();
+            let p = Posterior::of_result_from(
+                &settings,
+                &cat,
+                &tasks,
+                &obs,
+                &model,
+                Some(&start),
+                None,
+            )
+            .unwrap();
             let u = p.uncertainty(m).unwrap();
             for (x, y) in a.contrasts.iter().zip(&u.contrasts) {
                 assert!(

@@ -147,8 +147,8 @@ fn split(
     let cold = orirl::laplace::Posterior::of_result(settings, cat, tasks, &obs, r).unwrap();
     let a = t.elapsed();
     let t = Instant::now();
-    let p =
-        orirl::laplace::Posterior::of_result_from(settings, cat, tasks, &obs, r, start).unwrap();
+    let p = orirl::laplace::Posterior::of_result_from(settings, cat, tasks, &obs, r, start, None)
+        .unwrap();
     println!(
         "  laplace from the model: {a:.2?}, {} Hessians + {} gradients; from the previous mode: {:.2?}, {} + {}",
         cold.newton_hessians(),

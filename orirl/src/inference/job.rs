@@ -10,6 +10,7 @@ use crate::catalogue::Catalogue;
 use crate::error::Result;
 use crate::features::N_FEATURES;
 use crate::likelihood::{ChoiceQ, NllReport, fit_alpha, observation_qs, report};
+use crate::mnl::MnlChoice;
 use crate::observation::Observation;
 use crate::planner::Planner;
 use crate::task::{Task, omega};
@@ -64,6 +65,10 @@ pub(super) struct Job<'a> {
     /// Whether the estimate starts from an earlier model (see `warm`): the likelihood rounds
     /// then skip the myopic round and may settle after one refit.
     pub(super) warm: bool,
+    /// Whether to keep the kept round's choice data for the posterior (see
+    /// [`crate::laplace::ModelChoices`]): they cost a round's data (~15 MB on a month of
+    /// sessions) from that round to the end of the fit.
+    pub(super) keep_choices: bool,
 }
 
 impl<'a> Job<'a> {
@@ -112,6 +117,7 @@ impl<'a> Job<'a> {
             exact: true,
             max_total,
             warm: false,
+            keep_choices: false,
         }
     }
 
@@ -182,6 +188,8 @@ pub(super) struct Estimate {
     pub(super) converged: bool,
     /// The last solver's status.
     pub(super) status: String,
+    /// The choice data at `theta`, `k`, when the job keeps them (see `Job::keep_choices`).
+    pub(super) choices: Option<Vec<MnlChoice>>,
 }
 
 impl Estimate {
@@ -193,6 +201,7 @@ impl Estimate {
             records: Vec::new(),
             converged: false,
             status: String::from("Unsolved"),
+            choices: None,
         }
     }
 }

@@ -74,7 +74,8 @@ pub(super) fn run(
         let kk = z[N_FEATURES..].to_vec();
         // Per task: Q* at its choices (the round's diagnostics), then, unless this is the last
         // round, ψ at its choices for the refit (computed while its planner is at hand, so
-        // wasted only in a round that turns out settled).
+        // wasted only in a round that turns out settled, unless it is the kept one and the
+        // job keeps its data for the posterior).
         // From θ = 0 the first continuations (plans under ω = R alone) say little about the
         // patient, so the first round fits the myopic model Q ≈ ω·φ(s′) to get a sensible
         // start; every later round uses the optimal continuations.
@@ -97,6 +98,9 @@ pub(super) fn run(
             }
         })?;
         let mut settled = false;
+        // Whether this round's model is the best so far and its data (ψ at its continuations)
+        // are the posterior's at it (not the myopic ψ), to keep when the job asks for them.
+        let mut keep = false;
         if diagnose {
             let rep = job.diagnostics(per_obs);
             let total = rep.total.sum;
@@ -116,6 +120,9 @@ pub(super) fn run(
             });
             if best.as_ref().is_none_or(|b| total < b.0) {
                 best = Some((total, th.clone(), kk.clone(), rep.alpha));
+                // The earlier best round's data no longer describe the kept model.
+                est.choices = None;
+                keep = job.keep_choices && refit && !myopic;
             }
             est.records.push(IterationRecord {
                 iteration: est.records.len(),
@@ -127,10 +134,13 @@ pub(super) fn run(
                 constraints: 0,
             });
         }
+        let data: Vec<MnlChoice> = data_per_obs.into_iter().flatten().collect();
         if round == settings.likelihood_iterations || settled {
+            if keep {
+                est.choices = Some(data);
+            }
             break;
         }
-        let data: Vec<MnlChoice> = data_per_obs.into_iter().flatten().collect();
         let before = z.clone();
         if myopic || curvature.is_none() {
             curvature = factored_hessian(settings, &data, nt, &z);
@@ -145,6 +155,9 @@ pub(super) fn run(
         )?;
         if myopic {
             curvature = None;
+        }
+        if keep {
+            est.choices = Some(data);
         }
         // Beyond a forced cap, an unconverged fit still improved the likelihood; keep it and say so.
         est.status = if ok {

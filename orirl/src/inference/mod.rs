@@ -40,6 +40,7 @@ pub use warm::{StartPoint, infer_from};
 use crate::catalogue::Catalogue;
 use crate::error::{Error, Result};
 use crate::features::{FEATURE_NAMES, N_FEATURES, centre};
+use crate::laplace::ModelChoices;
 use crate::observation::check_observations;
 use crate::task::Task;
 pub(crate) use job::block_scales;
@@ -53,18 +54,53 @@ pub fn infer(
     observations: &[Observation],
     progress: &mut dyn FnMut(Progress),
 ) -> Result<InferenceResult> {
-    run(settings, catalogue, tasks, observations, None, progress)
+    let (result, _) = run(
+        settings,
+        catalogue,
+        tasks,
+        observations,
+        None,
+        false,
+        progress,
+    )?;
+    Ok(result)
 }
 
-/// One job from θ = 0, K = 1, or from `from` (see [`infer_from`]).
-fn run(
+/// [`infer`], or [`infer_from`] when `from` is given, also handing on the observed choices at
+/// the returned model when the fit computed them (the likelihood estimator's kept round, unless
+/// it was the last round a cap allows): what the Laplace posterior at that model needs
+/// ([`crate::laplace::Posterior::of_result_from`]). Keeping them costs one more round's data
+/// (~15 MB on a month of sessions) while the fit runs.
+pub fn infer_keeping_choices(
     settings: &Settings,
     catalogue: &Catalogue,
     tasks: &[Task],
     observations: &[Observation],
     from: Option<&StartPoint>,
     progress: &mut dyn FnMut(Progress),
-) -> Result<InferenceResult> {
+) -> Result<(InferenceResult, Option<ModelChoices>)> {
+    run(
+        settings,
+        catalogue,
+        tasks,
+        observations,
+        from,
+        true,
+        progress,
+    )
+}
+
+/// One job from θ = 0, K = 1, or from `from` (see [`infer_from`]); with the kept model's
+/// choice data when `keep_choices` and the fit has them.
+fn run(
+    settings: &Settings,
+    catalogue: &Catalogue,
+    tasks: &[Task],
+    observations: &[Observation],
+    from: Option<&StartPoint>,
+    keep_choices: bool,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<(InferenceResult, Option<ModelChoices>)> {
     let start = Instant::now();
     settings.validate()?;
     if observations.is_empty() {
@@ -78,6 +114,7 @@ fn run(
         ));
     }
     let mut job = Job::new(settings, catalogue, tasks, obs);
+    job.keep_choices = keep_choices;
     let mut est = Estimate::start(tasks.len());
     let warm_alpha = warm::start(&mut job, &mut est, from);
     let run_mm =
@@ -90,7 +127,14 @@ fn run(
     if settings.estimator == Estimator::Likelihood {
         likelihood_rounds::run(&mut job, &mut est, &mut alpha, progress)?;
     }
-    Ok(finish(job, est, mm, alpha, start))
+    let choices = est.choices.take().map(|data| ModelChoices {
+        theta: est.theta.clone(),
+        k: est.k.clone(),
+        tasks: tasks.iter().map(|t| t.name.clone()).collect(),
+        scale: job.scale,
+        data,
+    });
+    Ok((finish(job, est, mm, alpha, start), choices))
 }
 
 /// The result: each record's distance to its phase's final θ, timings, and the final model.
@@ -107,6 +151,7 @@ fn finish(
         mut records,
         converged,
         status,
+        choices: _,
     } = est;
     // Each phase's convergence is measured against that phase's own final θ (thesis Fig. 5.4).
     let final_c = centre(&theta).theta;

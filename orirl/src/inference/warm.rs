@@ -66,14 +66,17 @@ pub fn infer_from(
     from: impl Into<StartPoint>,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<InferenceResult> {
-    super::run(
+    let from: StartPoint = from.into();
+    let (result, _) = super::run(
         settings,
         catalogue,
         tasks,
         observations,
-        Some(&from.into()),
+        Some(&from),
+        false,
         progress,
-    )
+    )?;
+    Ok(result)
 }
 
 /// Seeds `est` from `from` for the likelihood phase (setting `job.warm`); returns the α it

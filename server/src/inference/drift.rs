@@ -8,7 +8,7 @@
 //! that rule, written once.
 use std::collections::BTreeMap;
 
-use orirl::drift::{DriftCheck, DriftSettings};
+use orirl::drift::{DriftCheck, DriftSettings, HistoryFit};
 use orirl::inference::{InferenceResult, Observation, Settings};
 use sqlx::AnyConnection;
 
@@ -43,15 +43,16 @@ fn days(input: &EngineInput, starts: &[(SessionId, Timestamp)]) -> Option<Vec<f6
 }
 
 /// The check of a job (CPU-bound: call it off the async runtime), with the job's fit of all
-/// but its newest sessions as the whole-history model, or a model of fewer of them to start
-/// that fit from, when it has one ([`super::engine::EngineOutput::history_fit`]). It never
+/// but its newest sessions as the whole-history model (with its NLLs on them, as the shadow
+/// check scored it), or a model of fewer of them to start that fit from, when it has one
+/// ([`super::engine::EngineOutput::history_fit`]). It never
 /// fails the job: a check that cannot
 /// run is stored as not tested, with why.
 pub fn run(
     input: &EngineInput,
     starts: &[(SessionId, Timestamp)],
     settings: &Settings,
-    history_fit: Option<&InferenceResult>,
+    history_fit: Option<HistoryFit<'_>>,
 ) -> DriftOutput {
     let observations: Vec<Observation> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
     let days = days(input, starts);

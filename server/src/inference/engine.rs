@@ -51,10 +51,16 @@ pub struct EngineOutput {
     /// else in a first job the last prediction rung, where the check's fit of that history
     /// starts (a first job on 40 sessions: rung 35, the model itself).
     pub history_fit: Option<InferenceResult>,
+    /// When `history_fit` is the shadow candidate: its per-choice NLLs on the held-out
+    /// sessions (the drift check's held-out sessions too), which the shadow check computed.
+    pub history_held_out: Option<Vec<Vec<f64>>>,
     /// Where the shadow candidate ended, kept with the version for the next job's candidate.
     pub shadow_candidate: Option<ShadowCandidate>,
     /// The uncertainty's posterior mode (filled by `after_fit`), kept for the next version's.
     pub posterior_mode: Option<orirl::laplace::PosteriorMode>,
+    /// The final fit's choice data at its model, which `after_fit` hands to the posterior (and
+    /// so frees: ~15 MB on a month of sessions).
+    pub choices: Option<orirl::laplace::ModelChoices>,
     /// Wall time of the phases so far.
     pub phases: Phases,
 }
@@ -182,6 +188,7 @@ pub fn run(
     let mut phases = Phases::default();
     let t = Instant::now();
     let (shadow, candidate) = shadow_check(input, &settings, &observations, previous, newest)?;
+    let (candidate, candidate_held_out) = candidate.unzip();
     phases.shadow = t.elapsed();
     let t = Instant::now();
     let earlier = reusable_points(newest, input, settings.estimator.as_str());
@@ -207,19 +214,22 @@ pub fn run(
         start: StartPoint::from(c),
     });
     // The drift check's whole-history model, or (a first job) where its fit starts: that rung.
-    let history_fit = match candidate
-        .filter(|_| shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out)
-    {
-        Some(c) => Some(c),
-        None => cold_rung,
+    let same_held_out = shadow.held_out_sessions == orirl::drift::DriftSettings::default().held_out;
+    let (history_fit, history_held_out) = match candidate.filter(|_| same_held_out) {
+        Some(c) => (Some(c), candidate_held_out),
+        None => (cold_rung, None),
     };
     let t = Instant::now();
-    let result = fit(input, &settings, &observations, final_start, &mut |p| {
-        progress(p.iteration, p.max_iterations)
-    })?;
+    // With its kept round's choice data: the uncertainty's posterior at this model needs them.
+    let (result, choices) = orirl::inference::infer_keeping_choices(
+        &settings,
+        &input.catalogue,
+        &input.tasks,
+        &observations,
+        final_start.as_ref(),
+        &mut |p| progress(p.iteration, p.max_iterations),
+    )?;
     phases.fit = t.elapsed();
-    // The planner's pooled table buffers (up to 32 MB) would stay with this blocking thread.
-    orirl::planner::release_thread_buffers();
     Ok(EngineOutput {
         estimator: result.estimator.as_str().to_string(),
         solver_status: result.solver_status.clone(),
@@ -229,8 +239,10 @@ pub fn run(
         prediction,
         shadow,
         history_fit,
+        history_held_out,
         shadow_candidate,
         posterior_mode: None,
+        choices,
         phases,
     })
 }
@@ -273,13 +285,16 @@ fn candidate_start(
     same.then(|| c.start.clone())
 }
 
+/// The shadow check, and the candidate with its per-choice NLLs on the held-out sessions when
+/// there was one.
+#[allow(clippy::type_complexity)]
 fn shadow_check(
     input: &EngineInput,
     settings: &Settings,
     observations: &[Observation],
     previous: Option<&ModelRow>,
     newest: Option<&ModelRow>,
-) -> anyhow::Result<(ShadowCheck, Option<InferenceResult>)> {
+) -> anyhow::Result<(ShadowCheck, Option<(InferenceResult, Vec<Vec<f64>>)>)> {
     let n = observations.len();
     let held = SHADOW_MAX_HELD_OUT.min(n / 5);
     let Some(previous) = previous else {
@@ -324,8 +339,9 @@ fn shadow_check(
     // which saw none of them (see `ShadowCandidate`), or cold.
     let start = candidate_start(newest, input, train.len());
     let candidate = fit(input, settings, train, start, &mut |_| {})?;
-    let nll = |r: &InferenceResult| held_out_nll(input, r, test, settings.planner);
-    let (c, p) = (nll(&candidate)?, nll(prev)?);
+    let nlls_of = |r: &InferenceResult| held_out_nlls(input, r, test, settings.planner);
+    let candidate_nlls = nlls_of(&candidate)?;
+    let (c, p) = (mean(&candidate_nlls), mean(&nlls_of(prev)?));
     let accepted = c <= p + SHADOW_TOLERANCE;
     let reason = if accepted {
         format!("candidate {c:.3} vs previous {p:.3} nats per choice on the {held} newest sessions")
@@ -336,27 +352,28 @@ fn shadow_check(
     };
     Ok((
         scored(held, Some(c), Some(p), accepted, reason),
-        Some(candidate),
+        Some((candidate, candidate_nlls)),
     ))
 }
 
-/// Mean NLL per action of `r` on `test`, at its own α.
-fn held_out_nll(
+/// Per-choice NLL of `r` on each of `test`, at its own α: the drift check's measure, so that
+/// it can take the candidate's instead of planning the same sessions again.
+fn held_out_nlls(
     input: &EngineInput,
     r: &InferenceResult,
     test: &[Observation],
     planner: orirl::planner::PlannerOptions,
-) -> orirl::Result<f64> {
-    let report = orirl::likelihood::boltzmann_nll(
-        &input.catalogue,
-        &input.tasks,
-        &r.theta,
-        &r.k,
-        test,
-        Some(r.alpha),
-        planner,
-    )?;
-    Ok(report.total.mean_per_action)
+) -> orirl::Result<Vec<Vec<f64>>> {
+    orirl::drift::choice_nlls(&input.catalogue, &input.tasks, r, test, planner)
+}
+
+/// Mean NLL per choice (nats) of per-session per-choice NLLs.
+fn mean(nlls: &[Vec<f64>]) -> f64 {
+    let (sum, n) = nlls
+        .iter()
+        .flatten()
+        .fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { 0.0 } else { sum / n as f64 }
 }
 
 /// The prediction experiment's training sizes below `n_sessions`: every n up to 8, then each
@@ -736,7 +753,7 @@ mod tests {
 
     /// Mean NLL per choice of `r` on `test`, with the tests' settings.
     fn nll_on(input: &EngineInput, r: &InferenceResult, test: &[Observation]) -> f64 {
-        held_out_nll(input, r, test, settings(&quick()).unwrap().planner).unwrap()
+        mean(&held_out_nlls(input, r, test, settings(&quick()).unwrap().planner).unwrap())
     }
 
     /// A first job on the first `first` sessions, then the nightly job on the first `nightly`
@@ -875,10 +892,27 @@ mod tests {
             })
             .collect();
         let settings = settings(&quick()).unwrap();
-        let shared = super::super::drift::run(&nightly, &starts, &settings, Some(candidate));
-        let own = super::super::drift::run(&nightly, &starts, &settings, None);
+        // With the shadow check's NLLs of the candidate on the held-out sessions: the check
+        // takes them rather than planning those sessions again, and finds the same, bit for bit.
+        let held_out = out
+            .history_held_out
+            .as_deref()
+            .expect("the candidate's NLLs");
+        let given = |held_out| orirl::drift::HistoryFit {
+            model: candidate,
+            held_out,
+        };
+        let run = |fit| super::super::drift::run(&nightly, &starts, &settings, fit);
+        let shared = run(Some(given(Some(held_out))));
+        let own = run(None);
         assert!(shared.check.tested, "{:?}", shared.check.reason);
         assert_eq!(shared.check, own.check);
+        assert_eq!(run(Some(given(None))).check, own.check);
+        // They are what it reads: zeros in their place read as a whole history that predicts
+        // every held-out choice.
+        let zeros: Vec<Vec<f64>> = held_out.iter().map(|s| vec![0.0; s.len()]).collect();
+        assert_eq!(run(Some(given(Some(&zeros)))).check.whole_nll, Some(0.0));
+        assert!(own.check.whole_nll.unwrap() > 0.1);
     }
 
     #[test]

@@ -254,12 +254,23 @@ pub fn after_fit(
     let t = std::time::Instant::now();
     // Any earlier mode of the patient is a start: Newton ends at the same mode from anywhere.
     let start = newest.and_then(|n| n.posterior_mode.as_ref()).map(|m| &m.0);
-    output.posterior_mode =
-        teaching::annotate(input, &engine_settings, untried, &mut output.result, start);
+    let choices = output.choices.take();
+    output.posterior_mode = teaching::annotate(
+        input,
+        &engine_settings,
+        untried,
+        &mut output.result,
+        start,
+        choices,
+    );
     output.phases.uncertainty = t.elapsed();
     let t = std::time::Instant::now();
     let history_fit = output.history_fit.take();
-    let drift = drift::run(input, starts, &engine_settings, history_fit.as_ref());
+    let history_fit = history_fit.as_ref().map(|model| orirl::drift::HistoryFit {
+        model,
+        held_out: output.history_held_out.as_deref(),
+    });
+    let drift = drift::run(input, starts, &engine_settings, history_fit);
     output.phases.drift = t.elapsed();
     Ok(drift)
 }
@@ -295,6 +306,15 @@ async fn run_job(pool: &AnyPool, settings: &JobSettings, job: Job) -> anyhow::Re
     let (job_id, attempt) = (job.id, job.attempts);
     let settings = settings.clone();
     let (output, drift) = tokio::task::spawn_blocking(move || {
+        // The job's planning ends with this closure, however it ends: the planner's pooled
+        // table buffers (up to 32 MB) would otherwise stay with this blocking thread.
+        struct Release;
+        impl Drop for Release {
+            fn drop(&mut self) {
+                orirl::planner::release_thread_buffers();
+            }
+        }
+        let _release = Release;
         let mut last_written = std::time::Instant::now() - Duration::from_secs(1);
         let mut output = engine::run(
             &input,

@@ -8,7 +8,7 @@
 use anyhow::Context;
 use orirl::features::Group;
 use orirl::inference::{InferenceResult, Observation, Settings};
-use orirl::laplace::PosteriorMode;
+use orirl::laplace::{ModelChoices, PosteriorMode};
 use orirl::task::Task;
 use sqlx::AnyConnection;
 
@@ -52,13 +52,15 @@ pub async fn untried_tasks(
 /// cannot be computed (a precision that is not positive definite) the version is stored without
 /// them, reads as one stored before them did, and the failure is logged (no patient data).
 /// Returns the posterior's mode to keep with the version; the search for it starts at `start`
-/// (the newest version's) when there is one.
+/// (the newest version's) when there is one. `choices` are the fit's data at `result`, when it
+/// kept them: the posterior then plans none of the observed states again.
 pub fn annotate(
     input: &EngineInput,
     settings: &Settings,
     untried: &[Task],
     result: &mut InferenceResult,
     start: Option<&PosteriorMode>,
+    choices: Option<ModelChoices>,
 ) -> Option<PosteriorMode> {
     let tasks: Vec<Task> = input.tasks.iter().chain(untried).cloned().collect();
     let observations: Vec<Observation> = input.sessions.iter().map(|(_, o)| o.clone()).collect();
@@ -69,6 +71,7 @@ pub fn annotate(
         &observations,
         result,
         start,
+        choices,
     );
     match annotated {
         Ok(posterior) => Some(posterior.mode()),

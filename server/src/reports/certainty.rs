@@ -270,7 +270,7 @@ mod tests {
             .collect();
         let settings = Settings::default();
         let mut r = infer(&settings, &cat, &tasks, &obs, &mut |_| {}).unwrap();
-        orirl::informative::annotate(&settings, &cat, &tasks, &obs, &mut r, None).unwrap();
+        orirl::informative::annotate(&settings, &cat, &tasks, &obs, &mut r, None, None).unwrap();
         super::super::preference::model_preference_report(&r, 4)
     }
 
