@@ -13,11 +13,19 @@ pub(crate) struct MnlChoice {
     pub obs: usize,
     /// ψ′ of kinds 4b … 4b + 3 interleaved by feature (`psi4[b][f][l]` = ψ′_{4b+l}[f]), so the
     /// four sums of a block read one contiguous group of four per feature.
-    psi4: Vec<[[f64; 4]; N_FEATURES]>,
-    /// ψ′ of the kinds after the last whole block of four. ψ′ is stored once (it is most of a
-    /// job's memory: ~15 MB for 520 choices × 65 kinds); [`MnlChoice::psi`] reads one kind.
-    tail: Vec<[f64; N_FEATURES]>,
+    psi4: Vec<[[Psi; 4]; N_FEATURES]>,
+    /// ψ′ of the kinds after the last whole block of four. ψ′ is stored once, in [`Psi`]
+    /// precision (it is most of a job's memory: ~7.5 MB for 520 choices × 65 kinds);
+    /// [`MnlChoice::psi`] reads one kind.
+    tail: Vec<[Psi; N_FEATURES]>,
 }
+
+/// How ψ′ is stored: single precision, every sum over it in double. ψ′ is a feature count
+/// discounted and divided by its block's scale (of order 1); its seventh digit moves a
+/// choice's utility by about 1e-7, far below anything the fits resolve (their tolerances are
+/// 1e-5 and more), and halves the memory the fit's data (two rounds' of them at a time when
+/// the kept round's are handed on, see `laplace::ModelChoices`) and every pass over them take.
+type Psi = f32;
 
 impl MnlChoice {
     pub fn new(
@@ -28,12 +36,16 @@ impl MnlChoice {
         obs: usize,
     ) -> MnlChoice {
         let blocks = psi.chunks_exact(4);
-        let tail = blocks.remainder().to_vec();
+        let tail = blocks
+            .remainder()
+            .iter()
+            .map(|p| p.map(|v| v as Psi))
+            .collect();
         let psi4 = blocks
             .map(|c| {
                 let mut b = [[0.0; 4]; N_FEATURES];
                 for (f, v) in b.iter_mut().enumerate() {
-                    *v = [c[0][f], c[1][f], c[2][f], c[3][f]];
+                    *v = [c[0][f], c[1][f], c[2][f], c[3][f]].map(|x| x as Psi);
                 }
                 b
             })
@@ -57,8 +69,8 @@ impl MnlChoice {
     pub fn psi(&self, j: usize) -> [f64; N_FEATURES] {
         let (b, l) = (j / 4, j % 4);
         match self.psi4.get(b) {
-            Some(blk) => std::array::from_fn(|f| blk[f][l]),
-            None => self.tail[j - 4 * self.psi4.len()],
+            Some(blk) => std::array::from_fn(|f| f64::from(blk[f][l])),
+            None => self.tail[j - 4 * self.psi4.len()].map(f64::from),
         }
     }
 }
@@ -90,6 +102,7 @@ pub(crate) fn mnl_objective(
                 *v = k * c.r[j + l] + c.log_mult[j + l];
             }
             for (&t, p) in th.iter().zip(blk) {
+                let p = p.map(f64::from);
                 s[0] += t * p[0];
                 s[1] += t * p[1];
                 s[2] += t * p[2];
@@ -117,6 +130,7 @@ pub(crate) fn mnl_objective(
         for (b, blk) in c.psi4.iter().enumerate() {
             let p = [w(4 * b), w(4 * b + 1), w(4 * b + 2), w(4 * b + 3)];
             for (g, x) in grad[..N_FEATURES].iter_mut().zip(blk) {
+                let x = x.map(f64::from);
                 *g += p[0] * x[0] + p[1] * x[1] + p[2] * x[2] + p[3] * x[3];
             }
             gk += p[0] * c.r[4 * b]
@@ -130,8 +144,8 @@ pub(crate) fn mnl_objective(
             if p == 0.0 {
                 continue;
             }
-            for (g, x) in grad[..N_FEATURES].iter_mut().zip(x) {
-                *g += p * x;
+            for (g, &x) in grad[..N_FEATURES].iter_mut().zip(x) {
+                *g += p * f64::from(x);
             }
             gk += p * c.r[j];
         }

@@ -66,7 +66,7 @@ pub(super) struct Job<'a> {
     /// then skip the myopic round and may settle after one refit.
     pub(super) warm: bool,
     /// Whether to keep the kept round's choice data for the posterior (see
-    /// [`crate::laplace::ModelChoices`]): they cost a round's data (~15 MB on a month of
+    /// [`crate::laplace::ModelChoices`]): they cost a round's data (~7.5 MB on a month of
     /// sessions) from that round to the end of the fit.
     pub(super) keep_choices: bool,
 }

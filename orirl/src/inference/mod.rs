@@ -70,7 +70,7 @@ pub fn infer(
 /// the returned model when the fit computed them (the likelihood estimator's kept round, unless
 /// it was the last round a cap allows): what the Laplace posterior at that model needs
 /// ([`crate::laplace::Posterior::of_result_from`]). Keeping them costs one more round's data
-/// (~15 MB on a month of sessions) while the fit runs.
+/// (~7.5 MB on a month of sessions) while the fit runs.
 pub fn infer_keeping_choices(
     settings: &Settings,
     catalogue: &Catalogue,

@@ -59,7 +59,7 @@ pub struct EngineOutput {
     /// The uncertainty's posterior mode (filled by `after_fit`), kept for the next version's.
     pub posterior_mode: Option<orirl::laplace::PosteriorMode>,
     /// The final fit's choice data at its model, which `after_fit` hands to the posterior (and
-    /// so frees: ~15 MB on a month of sessions).
+    /// so frees: ~7.5 MB on a month of sessions).
     pub choices: Option<orirl::laplace::ModelChoices>,
     /// Wall time of the phases so far.
     pub phases: Phases,
