@@ -1,4 +1,5 @@
-//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|warm|rank|rankvar|uncached] [n] [preset]`
+//! Profiling driver (not a benchmark): `cargo run --release -p orirl --example profile -- [infer|mm|warm|keep|rank|rankvar|uncached] [n] [preset]`
+//! (`keep`: `warm` as the server's final fit runs it, keeping the kept round's choice data)
 //! (preset of the simulated patient, default `back_lover`: ~300 choices in 40 sessions;
 //! `short_activities`: ~520, a month of a real patient).
 //! Prints wall time and, via /proc/thread-self/schedstat, this thread's CPU time per run (up to
@@ -42,7 +43,7 @@ fn main() {
         })
         .collect();
     let obs = &all[..40];
-    let previous = (what == "warm")
+    let previous = (what == "warm" || what == "keep")
         .then(|| infer(&Settings::default(), &cat, &tasks, obs, &mut |_| {}).unwrap());
     // As the server ranks: a cache of rankers by model.
     let cache = RankerCache::default();
@@ -71,17 +72,18 @@ fn main() {
                     eprintln!("  {:?}", r.timings);
                 }
             }
-            "warm" => {
+            "warm" | "keep" => {
                 let from = previous.as_ref().expect("fitted above");
-                let r = orirl::inference::infer_from(
-                    &Settings::default(),
-                    &cat,
-                    &tasks,
-                    &all,
-                    from,
-                    &mut |_| {},
-                )
-                .unwrap();
+                let from = orirl::inference::StartPoint::from(from);
+                let s = Settings::default();
+                let r = if what == "keep" {
+                    let fit = orirl::inference::infer_keeping_choices;
+                    fit(&s, &cat, &tasks, &all, Some(&from), &mut |_| {})
+                        .unwrap()
+                        .0
+                } else {
+                    orirl::inference::infer_from(&s, &cat, &tasks, &all, from, &mut |_| {}).unwrap()
+                };
                 if n <= 20 {
                     eprintln!("  rounds {} {:?}", r.iterations.len(), r.timings);
                 }

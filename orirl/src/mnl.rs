@@ -327,6 +327,35 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn psi_is_stored_in_single_precision_and_the_objective_is_that_of_the_exact_psi() {
+        // 65 kinds (a month's choices have 64 and stop): ψ′ takes 4 bytes a value, not 8.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let psi: Vec<[f64; N_FEATURES]> = (0..65)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-3.0..3.0)))
+            .collect();
+        let r: Vec<f64> = (0..65).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let c = MnlChoice::new(0, psi.clone(), r.clone(), vec![0.0; 65], 7);
+        let bytes = std::mem::size_of_val(&c.psi4[..]) + std::mem::size_of_val(&c.tail[..]);
+        assert_eq!(bytes, 65 * N_FEATURES * 4);
+        // The NLL from the exact ψ in double precision, against the stored one's.
+        let z: Vec<f64> = (0..=N_FEATURES)
+            .map(|_| rng.random_range(-0.5..0.5))
+            .collect();
+        let u: Vec<f64> = (0..65)
+            .map(|j| z[N_FEATURES] * r[j] + (0..N_FEATURES).map(|f| z[f] * psi[j][f]).sum::<f64>())
+            .collect();
+        let max = u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let exact = max + u.iter().map(|v| (v - max).exp()).sum::<f64>().ln() - u[7];
+        let mut g = vec![0.0; N_FEATURES + 1];
+        let stored = mnl_objective(&[c], 1, 0.0, &z, &mut g);
+        assert!(
+            (stored - exact).abs() < 1e-6 * exact.abs(),
+            "{stored} vs {exact}"
+        );
+        assert_ne!(stored, exact, "rounded, not exact");
+    }
+
+    #[test]
     fn the_hessian_is_the_derivative_of_the_gradient() {
         let data = problem(1);
         let d = N_FEATURES + 2;
