@@ -86,7 +86,8 @@ pub struct Posterior {
 /// units, with R_i·ψ. A likelihood fit computes exactly these for the round it keeps (as the
 /// refit's data), so a job hands them on ([`crate::inference::infer_keeping_choices`]) and the
 /// posterior at that model does not plan every observed state again. They are used only for
-/// the model they were computed at, bit for bit (θ, K, scales and tasks); anything else plans.
+/// the model they were computed at, bit for bit (θ, K, scales and tasks), and for the same
+/// choices in the same order (each one's task and observed kind); anything else plans.
 pub struct ModelChoices {
     pub(crate) theta: Vec<f64>,
     /// k of each of `tasks`, in their order.
@@ -194,10 +195,9 @@ impl Posterior {
             .map(|t| k.get(&t.name).copied().unwrap_or(1.0))
             .collect();
         let scale = scales(settings, tasks, &obs);
-        let choices_at: usize = obs.iter().map(|(_, o)| o.trajectory.choices().len()).sum();
         let handed = choices
             .and_then(|c| c.of_model(theta, &kv, tasks, &scale))
-            .filter(|d| d.len() == choices_at);
+            .filter(|d| choices_of(catalogue, &obs, d));
         let planned = handed.is_none();
         let data = match handed {
             Some(d) => d,
@@ -492,6 +492,19 @@ impl<'a> ModelPlanners<'a> {
         rr.push(0.0);
         MnlChoice::new(t, psi, rr, self.log_mult.clone(), observed)
     }
+}
+
+/// Whether `data` are the choices of `obs` in their order: each one's task and observed kind.
+fn choices_of(catalogue: &Catalogue, obs: &[(usize, &Observation)], data: &[MnlChoice]) -> bool {
+    let (kind_list, _) = kinds(catalogue);
+    let mut next = data.iter();
+    let all = obs.iter().all(|&(ti, o)| {
+        o.trajectory.choices().iter().all(|c| {
+            let kind = kind_index(catalogue, &kind_list, &c.action);
+            next.next().is_some_and(|d| d.task == ti && d.obs == kind)
+        })
+    });
+    all && next.next().is_none()
 }
 
 /// The observed choices of `obs` at the model θ, `kv` (one k per task) in units `scale`:

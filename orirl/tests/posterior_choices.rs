@@ -2,7 +2,8 @@
 //! (`infer_keeping_choices`, `laplace::ModelChoices`): ψ of every kind at every observed state
 //! under the model's continuations. The posterior then plans none of those states, and it is the
 //! posterior planned afresh bit for bit, for a cold fit, a nightly warm fit and with an advice set
-//! without sessions added (as the server judges one). Data of another model are not used.
+//! without sessions added (as the server judges one). Data of another model, or of other
+//! observations, are not used.
 mod common;
 
 use common::sessions;
@@ -68,6 +69,22 @@ fn the_fits_own_data_give_the_posterior_planned_afresh_bit_for_bit() {
                 assert!(!handed.planned_choices(), "{what}: the data were not used");
                 assert_same(&fresh, &handed, model.estimator, &what);
             }
+            // Nor for other observations (two sessions of different tasks swapped).
+            let (_, again) = fit(
+                &settings,
+                &fitted,
+                &obs,
+                (name == "nightly").then_some(&previous),
+            );
+            let mut swapped = obs.clone();
+            swapped.swap(n - 1, n - 2);
+            let p =
+                Posterior::of_result_from(&settings, &cat, &fitted, &swapped, model, None, again)
+                    .unwrap();
+            assert!(
+                p.planned_choices(),
+                "{preset} {name}: data of other observations used"
+            );
             // The data of another model (the other fit's) are not used for this one.
             let other = if name == "cold" { &warm } else { &cold };
             assert_ne!(other.theta, model.theta);
