@@ -278,23 +278,25 @@ pub fn check(
     // history's model: the likelihood rounds stop once the training NLL settles, near where
     // they start, so the window stays the whole history's (back_lover's swap in tests/drift.rs
     // went from flagged to a gain of 0.007).
-    let given = history_fit.filter(|f| f.model.sessions <= history.len());
-    let whole = match given.map(|f| f.model) {
-        Some(fit) if fit.sessions == history.len() => fit.clone(),
-        Some(fit) => infer_from(settings, catalogue, tasks, history, fit, &mut |_| {})?,
-        None => infer(settings, catalogue, tasks, history, &mut |_| {})?,
+    // With the whole model given, its held-out NLLs as the caller scored them, when they are
+    // of these sessions' choices (one per choice of each).
+    let (whole, whole_held_out) = match history_fit.filter(|f| f.model.sessions <= history.len()) {
+        Some(f) if f.model.sessions == history.len() => (f.model.clone(), f.held_out),
+        Some(f) => {
+            let fit = infer_from(settings, catalogue, tasks, history, f.model, &mut |_| {})?;
+            (fit, None)
+        }
+        None => (
+            infer(settings, catalogue, tasks, history, &mut |_| {})?,
+            None,
+        ),
     };
-    // The whole model's held-out NLLs as the caller scored them, when they are of these
-    // sessions' choices (one per choice of each).
-    let whole_held_out = given
-        .filter(|f| f.model.sessions == history.len())
-        .and_then(|f| f.held_out)
-        .filter(|h| {
-            h.len() == test.len()
-                && h.iter()
-                    .zip(test)
-                    .all(|(n, o)| n.len() == o.trajectory.choices().len())
-        });
+    let whole_held_out = whole_held_out.filter(|h| {
+        h.len() == test.len()
+            && h.iter()
+                .zip(test)
+                .all(|(n, o)| n.len() == o.trajectory.choices().len())
+    });
     let window = infer(
         settings,
         catalogue,

@@ -483,14 +483,7 @@ impl<'a> ModelPlanners<'a> {
         observed: usize,
     ) -> MnlChoice {
         let r = self.tasks[t].reward();
-        let mut psi: Vec<[f64; N_FEATURES]> = af
-            .iter()
-            .map(|a| std::array::from_fn(|f| a.psi[f] / scale[f]))
-            .collect();
-        let mut rr: Vec<f64> = af.iter().map(|a| dot(&r, &a.psi)).collect();
-        psi.push([0.0; N_FEATURES]);
-        rr.push(0.0);
-        MnlChoice::new(t, psi, rr, self.log_mult.clone(), observed)
+        MnlChoice::of_features(t, af, &r, scale, self.log_mult.clone(), observed)
     }
 }
 

@@ -3,6 +3,7 @@
 //! kind); the objective is the negative log-likelihood plus a ridge over z = [θ′, K], with its
 //! gradient and, for Newton's method, its Hessian.
 use crate::features::N_FEATURES;
+use crate::planner::{ActionFeatures, dot};
 
 /// One observed choice for the likelihood estimator: ψ of every kind (scaled), R_i·ψ, and the
 /// observed kind. Utility of kind j is θ′·ψ′_j + k_i·r_j.
@@ -58,6 +59,29 @@ impl MnlChoice {
             psi4,
             tail,
         }
+    }
+
+    /// The choice of task `task` among the action kinds `af` and stop (last), `observed` the
+    /// index of the kind chosen: ψ′ = ψ / `scale`, r = `reward`·ψ, and `log_mult` (the log
+    /// number of options of each kind, stop's last). One definition for the fit's refit data
+    /// and the posterior's, which the fit hands on to it (`laplace::ModelChoices`) in place
+    /// of its own: the two must agree bit for bit.
+    pub fn of_features(
+        task: usize,
+        af: &[ActionFeatures],
+        reward: &[f64; N_FEATURES],
+        scale: &[f64; N_FEATURES],
+        log_mult: Vec<f64>,
+        observed: usize,
+    ) -> MnlChoice {
+        let mut psi: Vec<[f64; N_FEATURES]> = af
+            .iter()
+            .map(|a| std::array::from_fn(|f| a.psi[f] / scale[f]))
+            .collect();
+        let mut r: Vec<f64> = af.iter().map(|a| dot(reward, &a.psi)).collect();
+        psi.push([0.0; N_FEATURES]);
+        r.push(0.0);
+        MnlChoice::new(task, psi, r, log_mult, observed)
     }
 
     /// Number of kinds.

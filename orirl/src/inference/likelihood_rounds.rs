@@ -16,7 +16,7 @@ use crate::mnl::{MnlChoice, mnl_objective, mnl_objective_hessian};
 use crate::newton::newton;
 use crate::observation::Observation;
 use crate::optimize::lbfgs;
-use crate::planner::{ActionFeatures, Planner, dot};
+use crate::planner::{ActionFeatures, Planner};
 
 /// L-BFGS steps of a likelihood round before Newton takes over (see [`fit`]).
 const LBFGS_STEPS: usize = 60;
@@ -195,34 +195,24 @@ fn observation_data(
     myopic: bool,
 ) -> Vec<MnlChoice> {
     let (catalogue, scale) = (job.catalogue, &job.scale);
-    let (kind_list, log_mult) = kinds(catalogue);
-    let mut data = Vec::with_capacity(o.trajectory.choices().len());
+    let (kind_list, mut log_mult) = kinds(catalogue);
+    log_mult.push(0.0);
     let r = job.tasks[ti].reward();
+    let mut data = Vec::with_capacity(o.trajectory.choices().len());
     for c in o.trajectory.choices() {
         let af = if myopic {
             myopic_features(catalogue, &c.state)
         } else {
             p.action_features(&c.state)
         };
-        let mut psi: Vec<[f64; N_FEATURES]> = af
-            .iter()
-            .map(|a| {
-                let mut x = a.psi;
-                x.iter_mut().zip(scale).for_each(|(v, s)| *v /= s);
-                x
-            })
-            .collect();
-        let mut rr: Vec<f64> = af.iter().map(|a| dot(&r, &a.psi)).collect();
-        psi.push([0.0; N_FEATURES]);
-        rr.push(0.0);
-        let mut lm = log_mult.clone();
-        lm.push(0.0);
-        data.push(MnlChoice::new(
+        let observed = kind_index(catalogue, &kind_list, &c.action);
+        data.push(MnlChoice::of_features(
             ti,
-            psi,
-            rr,
-            lm,
-            kind_index(catalogue, &kind_list, &c.action),
+            &af,
+            &r,
+            scale,
+            log_mult.clone(),
+            observed,
         ));
     }
     data
