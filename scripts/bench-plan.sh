@@ -3,7 +3,9 @@
 # temporary database, a free port on 127.0.0.1, inference drained first so nothing else runs)
 # and `server/examples/bare_plan.rs` serving the same plan bytes and ETag. wrk (1 thread,
 # 32 connections, BENCH_SECS seconds each, default 10) polls the plan with `If-None-Match`
-# (304) and without (200) on both, then `/healthz` and `/robot/me` on the server; prints
+# (304) and without (200) on both, then on the server the plan as a BehaviorTree.CPP tree
+# (`Accept: application/xml`, 304 and 200: the bare route serves no tree), `/healthz` and
+# `/robot/me`; prints
 # req/s, p50 and p99 of each, wrk's own lines, and the server/bare ratio of the same run. It also
 # prints the CPU time the answering process spent per request (all its threads, from
 # /proc/PID/stat) and the ratio of those: on a busy machine (a build next door)
@@ -76,6 +78,11 @@ run "$bare_pid" "bare 304" "$bare/api/v1/robot/plan" "${inm[@]}"; bare304="$resu
 run "$server_pid" "server 304" "$base/api/v1/robot/plan" "${auth[@]}" "${inm[@]}"; server304="$result"
 run "$bare_pid" "bare 200" "$bare/api/v1/robot/plan"; bare200="$result"
 run "$server_pid" "server 200" "$base/api/v1/robot/plan" "${auth[@]}"; server200="$result"
+xml=(-H "Accept: application/xml")
+curl -fsS -D "$tmp/tree.headers" -o /dev/null "${auth[@]}" "${xml[@]}" "$base/api/v1/robot/plan"
+tree_etag="$(sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' "$tmp/tree.headers" | tr -d '\r')"
+run "$server_pid" "server XML 304" "$base/api/v1/robot/plan" "${auth[@]}" "${xml[@]}" -H "If-None-Match: $tree_etag"; xml304="$result"
+run "$server_pid" "server XML 200" "$base/api/v1/robot/plan" "${auth[@]}" "${xml[@]}"; xml200="$result"
 run "$server_pid" "server /healthz" "$base/healthz"; healthz="$result"
 run "$server_pid" "server /robot/me" "$base/api/v1/robot/me" "${auth[@]}"; me="$result"
 
@@ -91,6 +98,8 @@ row "plan 304 bare" "$bare304"
 row "plan 304 server" "$server304" "$(ratio "$server304" "$bare304")"
 row "plan 200 bare" "$bare200"
 row "plan 200 server" "$server200" "$(ratio "$server200" "$bare200")"
+row "plan XML 304" "$xml304"
+row "plan XML 200" "$xml200"
 row "/healthz" "$healthz"
 row "/robot/me" "$me"
 echo "server log: $(wc -l <"$tmp/server.log") lines ($(du -h "$tmp/server.log" | cut -f1)) for patient $patient"

@@ -44,14 +44,24 @@ struct Served {
 }
 
 async fn poll(client: &Client, base: &str, token: &str) -> Served {
+    poll_as(client, base, token, "application/json").await
+}
+
+/// A poll asking for the representation `accept` (the JSON plan, or the XML tree).
+async fn poll_as(client: &Client, base: &str, token: &str, accept: &str) -> Served {
     let r = client
         .get(format!("{base}/api/v1/robot/plan"))
         .bearer_auth(token)
+        .header("accept", accept)
         .send()
         .await
         .expect("poll");
     let status = r.status().as_u16();
-    let etag = r.headers()["etag"].to_str().unwrap().to_string();
+    // A 409 (no tree without an active goal) carries no ETag.
+    let etag = r
+        .headers()
+        .get("etag")
+        .map_or(String::new(), |v| v.to_str().unwrap().to_string());
     Served {
         status,
         etag,
@@ -59,8 +69,9 @@ async fn poll(client: &Client, base: &str, token: &str) -> Served {
     }
 }
 
-/// Polls the caching server at `cached`, then the uncached one, and compares; `changes`: the
-/// change must have given a new plan (so that a stale cache could not pass unnoticed).
+/// Polls the caching server at `cached`, then the uncached one, and compares, the JSON plan and
+/// the XML tree; `changes`: the change must have given a new plan (so that a stale cache could
+/// not pass unnoticed).
 async fn same_as_computed(
     app: &TestApp,
     cached: &str,
@@ -94,6 +105,29 @@ async fn same_as_computed(
         .await
         .unwrap();
     assert_eq!(r.status(), 304, "{what}");
+    // The XML tree, drawn from the same cached plan: as computed, and its 304 from memory.
+    let xml = "application/xml";
+    let tree = poll_as(&app.client, base, token, xml).await;
+    assert_eq!(
+        tree,
+        poll_as(&app.client, &fresh.base, token, xml).await,
+        "{what}: the tree"
+    );
+    if tree.status == 200 {
+        assert_ne!(tree.etag, cached.etag, "{what}: the tree's ETag is its own");
+        let r = app
+            .client
+            .get(format!("{base}/api/v1/robot/plan"))
+            .bearer_auth(token)
+            .header("accept", xml)
+            .header("if-none-match", &tree.etag)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 304, "{what}: the tree");
+    } else {
+        assert_eq!(tree.status, 409, "{what}: no active goal, no tree");
+    }
     *before = cached;
 }
 

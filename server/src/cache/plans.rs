@@ -3,17 +3,21 @@
 //! local day ends (the plan shows today's goal and today's sessions). A poll that finds its
 //! patient's entry answers from memory; any other computes the plan exactly as before
 //! (`plan::current_plan`, which also publishes a new version when the content changed) and
-//! keeps the result.
+//! keeps the result. The XML representation (a BehaviorTree.CPP tree of the plan's graph) is
+//! drawn from the same entry, once, when a robot first asks for it.
 use std::collections::HashMap;
-use std::sync::{Arc, RwLock};
+use std::sync::{Arc, OnceLock, RwLock};
 
 use axum::body::Bytes;
 use axum::http::HeaderValue;
 use sqlx::AnyPool;
 use time::OffsetDateTime;
 
+use protocol::ExecutionGraph;
+
 use super::generation::{self, ChangeFeed, PlanGeneration};
 use crate::domain::PatientId;
+use crate::export::btcpp;
 use crate::plan::{self, PublishedPlan};
 
 /// A plan as served: the body of a 200, its ETag, and what it was computed at.
@@ -24,24 +28,40 @@ pub struct ServedPlan {
     pub etag_header: HeaderValue,
     /// The JSON body, exactly as `axum::Json` writes the plan.
     pub body: Bytes,
+    /// The plan's execution graph (`None`: no active goal today), for the XML tree.
+    graph: Option<ExecutionGraph>,
+    /// The XML tree, drawn when first asked for (most robots poll JSON only).
+    tree: OnceLock<Bytes>,
     generation: PlanGeneration,
     /// The patient's local day it was computed in, `[start, end)` in Unix seconds.
     day: (i64, i64),
 }
 
 impl ServedPlan {
-    fn new(published: &PublishedPlan, generation: PlanGeneration) -> anyhow::Result<Self> {
+    fn new(published: PublishedPlan, generation: PlanGeneration) -> anyhow::Result<Self> {
         Ok(ServedPlan {
             version: published.plan.plan_version,
             etag_header: HeaderValue::from_str(&published.etag)?,
-            etag: published.etag.clone(),
             body: Bytes::from(serde_json::to_vec(&published.plan)?),
+            etag: published.etag,
+            graph: published.plan.graph,
+            tree: OnceLock::new(),
             generation,
             day: (
                 published.day.start.unix_timestamp(),
                 published.day.end.unix_timestamp(),
             ),
         })
+    }
+
+    /// The plan's graph as a BehaviorTree.CPP v4 tree, drawn once; 409 without an active goal.
+    pub fn tree(&self) -> crate::error::Result<Bytes> {
+        if let Some(xml) = self.tree.get() {
+            return Ok(xml.clone());
+        }
+        let xml = Bytes::from(btcpp::graph_tree(self.graph.as_ref())?);
+        // Two polls drawing at once draw the same tree; either one is kept.
+        Ok(self.tree.get_or_init(|| xml).clone())
     }
 
     /// Whether this is still the plan at `generation` and `now`.
@@ -90,7 +110,7 @@ impl PlanCache {
         }
         let mut conn = pool.acquire().await?;
         let published = plan::current_plan_at(&mut conn, patient, now).await?;
-        let served = Arc::new(ServedPlan::new(&published, generation)?);
+        let served = Arc::new(ServedPlan::new(published, generation)?);
         if self.enabled {
             self.keep(patient, served.clone());
         }
@@ -136,6 +156,8 @@ mod tests {
             etag: "\"p1\"".into(),
             etag_header: HeaderValue::from_static("\"p1\""),
             body: Bytes::from_static(b"{}"),
+            graph: None,
+            tree: OnceLock::new(),
             generation,
             day: (day.0.unix_timestamp(), day.1.unix_timestamp()),
         }

@@ -1,16 +1,16 @@
 //! The plan's execution graph as a BehaviorTree.CPP v4 XML document: the HTTP side of
 //! [`protocol::btcpp`] (which holds the translation, so that an agent could run it too):
 //! the XML representation's ETag, and the error when there is no graph.
-use protocol::Plan;
+use protocol::ExecutionGraph;
 
 use crate::error::{ApiError, Result};
 
 /// The media type of the tree.
 pub const MEDIA_TYPE: &str = "application/xml";
 
-/// The tree of the plan's graph; 409 when the plan has none (no active goal today).
-pub fn plan_tree(plan: &Plan) -> Result<String> {
-    let graph = plan.graph.as_ref().ok_or_else(|| ApiError::Conflict {
+/// The tree of a plan's graph (`plan.graph`); 409 when the plan has none (no active goal today).
+pub fn graph_tree(graph: Option<&ExecutionGraph>) -> Result<String> {
+    let graph = graph.ok_or_else(|| ApiError::Conflict {
         message: "the patient has no active goal today, so there is no execution graph to export"
             .into(),
         field: None,

@@ -145,7 +145,7 @@ async fn download_behavior_tree(
 ) -> Result<Response, PageError> {
     let (mut conn, guard) = open(&state, &user, patient_id).await?;
     let plan = service::for_staff(&mut conn, &guard).await?;
-    let xml = btcpp::plan_tree(&plan.plan)?;
+    let xml = btcpp::graph_tree(plan.plan.graph.as_ref())?;
     let file = format!(
         "attachment; filename=\"robota-plan-{}-v{}.xml\"",
         patient_id, plan.plan.plan_version

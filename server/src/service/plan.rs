@@ -5,6 +5,8 @@ use protocol::{Plan, RankRequest, RankResponse};
 use serde::Serialize;
 use std::sync::Arc;
 
+use axum::body::Bytes;
+
 use sqlx::{AnyConnection, AnyPool};
 
 use super::PatientGuard;
@@ -15,7 +17,8 @@ use crate::db;
 use crate::db::robots::Robot;
 use crate::domain::{Action, Entity, RobotId, Timestamp};
 use crate::error::{ApiError, Result};
-use crate::plan::{self, PublishedPlan};
+use crate::export::btcpp;
+use crate::plan;
 
 /// A robot's view of the plan.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
@@ -74,14 +77,6 @@ pub async fn for_staff(conn: &mut AnyConnection, guard: &PatientGuard) -> Result
     })
 }
 
-/// What a robot's poll gets.
-pub enum Poll {
-    /// The robot already has this version (its `If-None-Match` named the ETag).
-    NotModified { etag: String },
-    /// The plan (a new version for this robot, or one it asked for without an ETag).
-    Plan(Box<PublishedPlan>),
-}
-
 /// A robot's poll of its plan as JSON, the hot path: the plan as served (from the plan cache
 /// while nothing it is computed from changed) and whether to send it (false: the robot's
 /// `If-None-Match` named its ETag). Records the version fetched and audits a sent plan (see
@@ -100,35 +95,38 @@ pub async fn poll(
     Ok((served, send))
 }
 
-/// A robot's poll of the plan in full (the XML tree is drawn from it): computed, not cached.
-pub async fn poll_plan(
+/// What a robot's poll of the XML tree gets.
+pub enum TreePoll {
+    /// The robot already has this version (its `If-None-Match` named the tree's ETag).
+    NotModified { etag: String },
+    /// The tree of the plan's graph.
+    Tree { etag: String, xml: Bytes },
+}
+
+/// A robot's poll of its plan as a BehaviorTree.CPP tree: the same cached plan as [`poll`],
+/// under the tree's own ETag (`has` is asked about that one). 409 without an active goal; a
+/// tree not sent (409) is not recorded as delivered.
+pub async fn poll_tree(
     pool: &AnyPool,
     caches: &Caches,
     robot: &Robot,
     has: impl Fn(&str) -> bool,
-) -> Result<Poll> {
+) -> Result<TreePoll> {
     let guard = PatientGuard::robot(robot);
     guard.allow(PatientAction::RunSessions)?;
-    let mut conn = pool.acquire().await?;
-    let published = plan::current_plan(&mut conn, guard.patient_id()).await?;
-    drop(conn);
-    let send = !has(&published.etag);
-    delivered(
-        pool,
-        caches,
-        &guard,
-        robot,
-        published.plan.plan_version,
-        send,
-    )
-    .await?;
-    Ok(if send {
-        Poll::Plan(Box::new(published))
+    let served = caches.plans.served(pool, guard.patient_id()).await?;
+    let etag = btcpp::etag(&served.etag);
+    let answer = if has(&etag) {
+        TreePoll::NotModified { etag }
     } else {
-        Poll::NotModified {
-            etag: published.etag,
+        TreePoll::Tree {
+            xml: served.tree()?,
+            etag,
         }
-    })
+    };
+    let send = matches!(answer, TreePoll::Tree { .. });
+    delivered(pool, caches, &guard, robot, served.version, send).await?;
+    Ok(answer)
 }
 
 /// What a poll writes: the version the robot fetched, when it changed or the record is older

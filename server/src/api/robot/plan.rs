@@ -8,7 +8,7 @@ use crate::auth::RobotAuth;
 use crate::error::Result;
 use crate::export::btcpp;
 use crate::extract::ApiJson;
-use crate::service::plan::{self as service, Poll};
+use crate::service::plan::{self as service, TreePoll};
 use crate::state::AppState;
 
 /// Whether an `If-None-Match` header names this ETag (or is `*`). `If-None-Match` uses the weak
@@ -40,19 +40,17 @@ pub async fn get_plan(
 ) -> Result<Response> {
     if crate::api::negotiate::prefers(&headers, &[btcpp::MEDIA_TYPE, "text/xml"]) {
         // Content negotiation: the same poll, the graph as a BehaviorTree.CPP tree.
-        let poll = service::poll_plan(&state.db, &state.caches, &robot, |e| {
-            matches(&headers, &btcpp::etag(e))
-        })
-        .await?;
-        let etag = |e: &str| HeaderValue::from_str(&btcpp::etag(e)).map_err(anyhow::Error::from);
+        let poll =
+            service::poll_tree(&state.db, &state.caches, &robot, |e| matches(&headers, e)).await?;
+        let etag = |e: &str| HeaderValue::from_str(e).map_err(anyhow::Error::from);
         let vary = (header::VARY, HeaderValue::from_static("accept"));
         return Ok(match poll {
-            Poll::NotModified { etag: e } => {
+            TreePoll::NotModified { etag: e } => {
                 (StatusCode::NOT_MODIFIED, [(header::ETAG, etag(&e)?), vary]).into_response()
             }
-            Poll::Plan(published) => (
+            TreePoll::Tree { etag: e, xml } => (
                 [
-                    (header::ETAG, etag(&published.etag)?),
+                    (header::ETAG, etag(&e)?),
                     (header::CACHE_CONTROL, HeaderValue::from_static("no-cache")),
                     (
                         header::CONTENT_TYPE,
@@ -60,7 +58,7 @@ pub async fn get_plan(
                     ),
                     vary,
                 ],
-                btcpp::plan_tree(&published.plan)?,
+                xml,
             )
                 .into_response(),
         });
