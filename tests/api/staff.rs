@@ -94,6 +94,43 @@ async fn tokens_can_be_created_listed_and_revoked() {
 }
 
 #[tokio::test]
+async fn a_token_used_many_times_a_second_is_marked_used_once_per_refresh() {
+    let app = spawn_app().await;
+    let token = &app.caregiver.token;
+    let marked = || async {
+        sqlx::query_scalar::<_, Option<String>>(
+            "SELECT t.last_used_at FROM api_tokens t JOIN users u ON u.id = t.user_id \
+             WHERE u.username = 'caregiver' AND t.revoked_at IS NULL",
+        )
+        .fetch_one(&app.pool)
+        .await
+        .unwrap()
+    };
+    assert_eq!(app.get("/api/v1/me", token).await.status(), 200);
+    let first = marked().await;
+    assert!(first.is_some(), "a used token is marked used");
+    // Used again at once: the same mark, no write.
+    for _ in 0..5 {
+        assert_eq!(app.get("/api/v1/me", token).await.status(), 200);
+    }
+    assert_eq!(marked().await, first);
+    // A mark older than the refresh is renewed by the next use, and the token list shows it.
+    let old = server::db::timestamp(time::OffsetDateTime::now_utc() - time::Duration::hours(1));
+    sqlx::query(
+        "UPDATE api_tokens SET last_used_at = $1 WHERE user_id = \
+         (SELECT id FROM users WHERE username = 'caregiver')",
+    )
+    .bind(&old)
+    .execute(&app.pool)
+    .await
+    .unwrap();
+    let list: Vec<Value> = app.get("/api/v1/tokens", token).await.json().await.unwrap();
+    let renewed = marked().await.expect("marked");
+    assert!(renewed > old, "{renewed} after {old}");
+    assert_eq!(list[0]["last_used_at"], renewed.as_str(), "{list:?}");
+}
+
+#[tokio::test]
 async fn admin_creates_lists_and_disables_users() {
     let app = spawn_app().await;
     let r = app

@@ -42,28 +42,44 @@ pub async fn insert(
     Ok(token)
 }
 
-/// The enabled user owning a live token, marking the token used.
+/// A live token's owner and when the token was last marked used.
+#[derive(sqlx::FromRow)]
+struct Holder {
+    #[sqlx(flatten)]
+    user: User,
+    last_used_at: Option<Timestamp>,
+}
+
+/// The enabled user owning a live token, marking the token used when its mark is older than
+/// [`super::robots::SEEN_REFRESH`] (as a robot's "seen"). A read first: a script calling the
+/// API many times a second writes once per 30 s, not once per request, so it does not queue
+/// on SQLite's single write lock; the token list shows when a token was used to the minute.
 pub async fn authenticate(
     conn: &mut AnyConnection,
     token_hash: &str,
 ) -> sqlx::Result<Option<User>> {
-    let user: Option<User> = sqlx::query_as(
+    let found: Option<Holder> = sqlx::query_as(
         "SELECT u.id, u.username, u.display_name, u.role, u.password_hash, \
          CAST(u.disabled AS INTEGER) AS disabled, u.created_at, \
-         CAST(u.must_change_password AS INTEGER) AS must_change_password FROM api_tokens t JOIN users u ON u.id = t.user_id \
+         CAST(u.must_change_password AS INTEGER) AS must_change_password, t.last_used_at \
+         FROM api_tokens t JOIN users u ON u.id = t.user_id \
          WHERE t.token_hash = $1 AND t.revoked_at IS NULL AND NOT u.disabled",
     )
     .bind(token_hash)
     .fetch_optional(&mut *conn)
     .await?;
-    if user.is_some() {
+    let Some(holder) = found else {
+        return Ok(None);
+    };
+    let now = time::OffsetDateTime::now_utc();
+    if super::robots::seen_is_stale(holder.last_used_at, now) {
         sqlx::query("UPDATE api_tokens SET last_used_at = $1 WHERE token_hash = $2")
-            .bind(super::now())
+            .bind(Timestamp(now))
             .bind(token_hash)
             .execute(conn)
             .await?;
     }
-    Ok(user)
+    Ok(Some(holder.user))
 }
 
 pub async fn list_for_user(
