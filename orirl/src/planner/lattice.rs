@@ -1,6 +1,12 @@
 //! Count lattices for the exact planner: every vector of non-negative increments over `g` arms
 //! summing to at most `horizon`, layered by sum, with successor links. They depend on neither
 //! rewards nor tasks, so they are built once per shape and shared.
+//!
+//! Within a layer the points come in the lexicographic order of their increments written as a
+//! non-decreasing sequence of arms (δ = (2, 0, 1) is 0, 0, 2), the order [`Lattice::build`]
+//! generates them in, so a point's index is computed from its increments ([`Lattice::point`])
+//! rather than looked up: a hash index of the 320,000 points of eight groups over a 600 s
+//! session took 17 MB of every server's memory.
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::{Arc, Mutex, OnceLock};
@@ -67,7 +73,9 @@ pub(crate) struct Lattice {
     pub layer_off: Vec<usize>,
     /// Total length of a value table.
     pub table_len: usize,
-    index: KeyMap<u128, u32>,
+    /// `ways[k * (horizon + 1) + r]`: the non-decreasing sequences of length r over k arms,
+    /// C(k + r − 1, r) (what [`Lattice::point`] counts with).
+    ways: Vec<usize>,
 }
 
 impl Lattice {
@@ -91,11 +99,29 @@ impl Lattice {
             }
             layer_start.push(delta.len());
         }
-        let mut index = KeyMap::default();
-        index.reserve(delta.len());
-        for (p, d) in delta.iter().enumerate() {
-            index.insert(pack(&d[..g]), p as u32);
+        let top = horizon + 1;
+        let mut ways = vec![0usize; (g + 1) * top];
+        for k in 0..=g {
+            for r in 0..top {
+                ways[k * top + r] = match (k, r) {
+                    (_, 0) => 1,
+                    (0, _) => 0,
+                    // A sequence over k arms starts with arm 0 (then any over k) or not (over k − 1).
+                    _ => ways[k * top + r - 1] + ways[(k - 1) * top + r],
+                };
+            }
         }
+        let mut lat = Lattice {
+            g,
+            horizon,
+            delta,
+            layer_start,
+            succ_local: Vec::new(),
+            layer_off: Vec::new(),
+            table_len: 0,
+            ways,
+        };
+        let (delta, layer_start) = (&lat.delta, &lat.layer_start);
         let mut succ_local = vec![0u32; layer_start[horizon] * g];
         let mut layer_off = Vec::with_capacity(horizon + 2);
         let mut off = 0;
@@ -109,23 +135,17 @@ impl Lattice {
                     for a in 0..g {
                         let mut d = delta[p];
                         d[a] += 1;
-                        let q = index[&pack(&d[..g])] as usize;
+                        let q = lat.point(&d[..g]).expect("a successor within the horizon");
                         succ_local[p * g + a] = (q - next) as u32;
                     }
                 }
             }
         }
         layer_off.push(off);
-        Lattice {
-            g,
-            horizon,
-            delta,
-            layer_start,
-            succ_local,
-            layer_off,
-            table_len: off,
-            index,
-        }
+        lat.succ_local = succ_local;
+        lat.layer_off = layer_off;
+        lat.table_len = off;
+        lat
     }
 
     /// Layer (increment sum) of a point.
@@ -149,9 +169,31 @@ impl Lattice {
         self.layer_start[t + 1] + self.succ_local[p * self.g + a] as usize
     }
 
-    /// The point with these increments, if within the lattice.
+    /// The point with these increments (one per arm), if within the lattice: its layer's start
+    /// plus the number of the layer's sequences that come before its own (see the module
+    /// documentation). Only the first element of each arm's run adds any: those that share
+    /// the elements before it and continue with a smaller arm b (no smaller than the previous
+    /// element), each followed by any non-decreasing rest over arms b and up.
     pub fn point(&self, delta: &[u16]) -> Option<usize> {
-        self.index.get(&pack(delta)).map(|&p| p as usize)
+        debug_assert_eq!(delta.len(), self.g);
+        let t: usize = delta.iter().map(|&d| d as usize).sum();
+        if t > self.horizon {
+            return None;
+        }
+        let top = self.horizon + 1;
+        let (mut rank, mut placed, mut prev) = (0, 0, 0);
+        for (b, &d) in delta.iter().enumerate() {
+            if d == 0 {
+                continue;
+            }
+            let rest = t - placed - 1;
+            rank += (prev..b)
+                .map(|smaller| self.ways[(self.g - smaller) * top + rest])
+                .sum::<usize>();
+            placed += d as usize;
+            prev = b;
+        }
+        Some(self.layer_start[t] + rank)
     }
 
     /// Number of points.
@@ -182,6 +224,27 @@ pub(crate) fn lattice(g: usize, horizon: usize) -> Arc<Lattice> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_point_is_found_from_its_increments_and_nothing_beyond_the_horizon() {
+        for (g, horizon) in [(1, 5), (2, 14), (3, 4), (8, 7), (5, 9)] {
+            let l = Lattice::build(g, horizon);
+            assert_eq!(l.len() as f64, lattice_size(g, horizon));
+            for (p, d) in l.delta.iter().enumerate() {
+                assert_eq!(
+                    l.point(&d[..g]),
+                    Some(p),
+                    "{g} arms, horizon {horizon}: {d:?}"
+                );
+            }
+            let mut over = [0u16; 8];
+            over[g - 1] = horizon as u16 + 1;
+            assert_eq!(l.point(&over[..g]), None);
+            over[0] += 1;
+            over[g - 1] -= 1;
+            assert_eq!(l.point(&over[..g]), None, "{over:?}");
+        }
+    }
 
     #[test]
     fn lattice_enumerates_every_composition_once() {
