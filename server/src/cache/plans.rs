@@ -28,9 +28,8 @@ pub struct ServedPlan {
     pub etag_header: HeaderValue,
     /// The JSON body, exactly as `axum::Json` writes the plan.
     pub body: Bytes,
-    /// The plan's execution graph (`None`: no active goal today), for the XML tree.
-    graph: Option<ExecutionGraph>,
-    /// The XML tree, drawn when first asked for (most robots poll JSON only).
+    /// The XML tree, drawn when first asked for (most robots poll JSON only, and the cache
+    /// keeps no more than their bytes for them).
     tree: OnceLock<Bytes>,
     generation: PlanGeneration,
     /// The patient's local day it was computed in, `[start, end)` in Unix seconds.
@@ -44,7 +43,6 @@ impl ServedPlan {
             etag_header: HeaderValue::from_str(&published.etag)?,
             body: Bytes::from(serde_json::to_vec(&published.plan)?),
             etag: published.etag,
-            graph: published.plan.graph,
             tree: OnceLock::new(),
             generation,
             day: (
@@ -55,11 +53,18 @@ impl ServedPlan {
     }
 
     /// The plan's graph as a BehaviorTree.CPP v4 tree, drawn once; 409 without an active goal.
+    /// The graph is read back from the JSON body (numbers round-trip exactly), so that an entry
+    /// holds one copy of the plan.
     pub fn tree(&self) -> crate::error::Result<Bytes> {
+        #[derive(serde::Deserialize)]
+        struct Graph {
+            graph: Option<ExecutionGraph>,
+        }
         if let Some(xml) = self.tree.get() {
             return Ok(xml.clone());
         }
-        let xml = Bytes::from(btcpp::graph_tree(self.graph.as_ref())?);
+        let plan: Graph = serde_json::from_slice(&self.body).map_err(anyhow::Error::from)?;
+        let xml = Bytes::from(btcpp::graph_tree(plan.graph.as_ref())?);
         // Two polls drawing at once draw the same tree; either one is kept.
         Ok(self.tree.get_or_init(|| xml).clone())
     }
@@ -156,7 +161,6 @@ mod tests {
             etag: "\"p1\"".into(),
             etag_header: HeaderValue::from_static("\"p1\""),
             body: Bytes::from_static(b"{}"),
-            graph: None,
             tree: OnceLock::new(),
             generation,
             day: (day.0.unix_timestamp(), day.1.unix_timestamp()),
