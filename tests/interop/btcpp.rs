@@ -404,8 +404,17 @@ async fn random_graphs_with_a_tree_form_tick_through_behaviortree_cpp_as_the_int
 #[tokio::test]
 async fn a_plan_without_a_goal_has_no_tree() {
     let app = spawn_app().await;
-    let (_, _, token) =
+    let (patient, _, token) =
         demo_like_patient(&app, "Paused", &[("pelvic_tilt", GoalStatus::Paused)]).await;
+    let fetched = || async {
+        sqlx::query_scalar::<_, Option<i64>>(
+            "SELECT plan_fetched_version FROM robots WHERE patient_id = $1",
+        )
+        .bind(&patient)
+        .fetch_one(&app.pool)
+        .await
+        .unwrap()
+    };
     let r = app
         .client
         .get(app.url("/api/v1/robot/plan"))
@@ -416,8 +425,11 @@ async fn a_plan_without_a_goal_has_no_tree() {
         .unwrap();
     let body = assert_error(r, 409, None).await;
     assert!(body.message.contains("no active goal"), "{}", body.message);
+    // Nothing was sent, so the robot is not recorded as having fetched a plan.
+    assert_eq!(fetched().await, None);
     // JSON stays the default, and answers as before.
     assert_eq!(app.get("/api/v1/robot/plan", &token).await.status(), 200);
+    assert!(fetched().await.is_some());
 }
 
 #[tokio::test]
